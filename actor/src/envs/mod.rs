@@ -1,0 +1,146 @@
+//! Environments with Gymnasium's semantics: `reset(seed)` -> observation, `step(action)` ->
+//! observation, reward, terminated, truncated; Box and Discrete spaces; exportable state.
+//!
+//! Each environment reproduces its Gymnasium 1.4.0 namesake step for step (see the fidelity
+//! tests in `actor/tests/`), including the random draws `reset(seed)` makes.
+
+pub mod rng;
+pub mod time_limit;
+
+pub use time_limit::TimeLimit;
+
+use serde::{Deserialize, Serialize};
+
+/// A Gymnasium space.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Space {
+    /// `Discrete(n)`: the integers 0..n.
+    Discrete { n: u32 },
+    /// `Box(low, high)` of one dimension; bounds may be infinite.
+    Box { low: Vec<f32>, high: Vec<f32> },
+}
+
+impl Space {
+    /// A Box with the same bounds on every coordinate.
+    pub fn uniform_box(dim: usize, low: f32, high: f32) -> Space {
+        Space::Box { low: vec![low; dim], high: vec![high; dim] }
+    }
+
+    /// Number of f32 values an element of this space takes (1 for Discrete).
+    pub fn flat_dim(&self) -> usize {
+        match self {
+            Space::Discrete { .. } => 1,
+            Space::Box { low, .. } => low.len(),
+        }
+    }
+}
+
+/// One action, borrowed from the caller.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Action<'a> {
+    Discrete(u32),
+    Continuous(&'a [f32]),
+}
+
+/// What `step` returns besides the observation (written into the caller's buffer).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Step {
+    pub reward: f64,
+    pub terminated: bool,
+    pub truncated: bool,
+}
+
+/// Errors an environment reports instead of panicking or stepping bad input.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum EnvError {
+    #[error("action has {got} values, the action space needs {expected}")]
+    ActionLength { expected: usize, got: usize },
+    #[error("action value {index} is {value}, not a finite number")]
+    ActionNotFinite { index: usize, value: f32 },
+    #[error("discrete action {action} is outside 0..{n}")]
+    ActionOutOfRange { action: u32, n: u32 },
+    #[error("a {got} action was given to an environment with a {expected} action space")]
+    ActionKind { expected: &'static str, got: &'static str },
+    #[error("observation buffer has {got} values, the observation space needs {expected}")]
+    ObservationBuffer { expected: usize, got: usize },
+    #[error("step called before reset")]
+    NotReset,
+    #[error("invalid state: {0}")]
+    State(String),
+    #[error("unknown environment {0:?}; known: {1}")]
+    UnknownEnv(String, String),
+    #[error("{0}")]
+    Config(String),
+}
+
+/// An environment's full simulator state, enough to continue an episode exactly where it was
+/// (bodies, velocities, episode variables and the random stream). `data`'s layout belongs to
+/// the environment named by `env_id` and is documented there.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SimState {
+    pub env_id: String,
+    pub data: Vec<f64>,
+    pub rng: rng::RngState,
+    pub elapsed_steps: u64,
+}
+
+/// A Gymnasium-style environment. Observations are written into a caller-owned buffer, so a
+/// step allocates nothing.
+pub trait Env: Send {
+    /// Gymnasium's id, e.g. "LunarLander-v3".
+    fn id(&self) -> &str;
+    fn observation_space(&self) -> &Space;
+    fn action_space(&self) -> &Space;
+    /// Gymnasium's `reset(seed=seed)`: with a seed, reseeds the random stream as
+    /// `np.random.default_rng(seed)`; without, continues the stream.
+    fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<(), EnvError>;
+    /// Gymnasium's `step(action)`. Bad actions are errors and leave the state untouched.
+    fn step(&mut self, action: Action<'_>, obs: &mut [f32]) -> Result<Step, EnvError>;
+    /// Named per-step diagnostics (Gymnasium's `info`), built only when asked for.
+    fn info(&self) -> Vec<(&'static str, f64)> {
+        Vec::new()
+    }
+    /// The full simulator state.
+    fn state(&self) -> SimState;
+    /// Restores a state taken by `state()` from an environment of the same id; writes the
+    /// observation of that state into `obs`.
+    fn set_state(&mut self, state: &SimState, obs: &mut [f32]) -> Result<(), EnvError>;
+}
+
+/// Checks an action against a space: length, finiteness, discrete range, kind.
+pub fn check_action(space: &Space, action: Action<'_>) -> Result<(), EnvError> {
+    match (space, action) {
+        (Space::Discrete { n }, Action::Discrete(a)) => {
+            if a < *n {
+                Ok(())
+            } else {
+                Err(EnvError::ActionOutOfRange { action: a, n: *n })
+            }
+        }
+        (Space::Box { low, .. }, Action::Continuous(values)) => {
+            if values.len() != low.len() {
+                return Err(EnvError::ActionLength { expected: low.len(), got: values.len() });
+            }
+            match values.iter().position(|v| !v.is_finite()) {
+                Some(index) => Err(EnvError::ActionNotFinite { index, value: values[index] }),
+                None => Ok(()),
+            }
+        }
+        (Space::Discrete { .. }, Action::Continuous(_)) => {
+            Err(EnvError::ActionKind { expected: "discrete", got: "continuous" })
+        }
+        (Space::Box { .. }, Action::Discrete(_)) => {
+            Err(EnvError::ActionKind { expected: "continuous", got: "discrete" })
+        }
+    }
+}
+
+/// Checks that an observation buffer fits a space.
+pub fn check_obs_buffer(space: &Space, obs: &[f32]) -> Result<(), EnvError> {
+    let expected = space.flat_dim();
+    if obs.len() == expected {
+        Ok(())
+    } else {
+        Err(EnvError::ObservationBuffer { expected, got: obs.len() })
+    }
+}

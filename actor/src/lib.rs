@@ -1,0 +1,2 @@
+//! devvfs actor: environments with Gymnasium's semantics and the batched rollout the actor runs.
+pub mod envs;

@@ -1,0 +1,69 @@
+#!/usr/bin/env bash
+# Installs everything devvfs needs, idempotently, into the project folder (git-ignored):
+#   - Debian packages the build needs (cmake for the bundled Box2D), when missing;
+#   - .venv: the Python reference (Gymnasium 1.4.0, box2d 2.3.10, mujoco 3.17.0) for the
+#     fidelity tests and the comparison benchmarks;
+#   - .deps/mujoco/lib: MuJoCo 3.17.0's shared library, taken from PyPI's mujoco==3.17.0 wheel,
+#     which .cargo/config.toml points mujoco-rs at;
+#   - .deps/gymnasium-assets: Gymnasium's MuJoCo model files (humanoid.xml), compiled into the
+#     actor crate so its binaries need nothing at run time but libmujoco.
+# Safe to run again: each step is skipped when its result is already in place.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+say() { printf '[setup] %s\n' "$*" >&2; }
+
+# --- Debian packages --------------------------------------------------------------------------
+need_apt=()
+command -v cmake >/dev/null 2>&1 || need_apt+=(cmake)
+command -v c++ >/dev/null 2>&1 || need_apt+=(g++)
+command -v python3 >/dev/null 2>&1 || need_apt+=(python3 python3-venv)
+if ((${#need_apt[@]})); then
+  if [ "$(id -u)" -ne 0 ] && ! command -v sudo >/dev/null 2>&1; then
+    say "missing Debian packages: ${need_apt[*]}; install them (apt-get install ${need_apt[*]}) and rerun"
+    exit 1
+  fi
+  SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO=sudo
+  say "installing Debian packages: ${need_apt[*]}"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${need_apt[@]}" >/dev/null
+fi
+
+# --- Python reference environment -------------------------------------------------------------
+requirements="$root/scripts/requirements-reference.txt"
+venv="$root/.venv"
+stamp="$venv/.devvfs-requirements"
+if [ ! -x "$venv/bin/python" ] || ! cmp -s "$requirements" "$stamp"; then
+  if [ ! -x "$venv/bin/python" ]; then
+    say "creating $venv"
+    if ! python3 -m venv "$venv" 2>/dev/null; then
+      SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO=sudo
+      $SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq python3-venv >/dev/null
+      rm -rf "$venv"; python3 -m venv "$venv"
+    fi
+  fi
+  say "installing the Python reference packages (scripts/requirements-reference.txt)"
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check -r "$requirements"
+  cp "$requirements" "$stamp"
+fi
+
+# --- MuJoCo shared library from the mujoco==3.17.0 wheel --------------------------------------
+mj_dir="$root/.deps/mujoco/lib"
+if [ ! -e "$mj_dir/libmujoco.so.3.17.0" ]; then
+  say "installing MuJoCo 3.17.0's shared library into $mj_dir"
+  src="$("$venv/bin/python" -c 'import mujoco, os; print(os.path.dirname(mujoco.__file__))')"
+  mkdir -p "$mj_dir"
+  cp "$src/libmujoco.so.3.17.0" "$mj_dir/"
+fi
+ln -sfn libmujoco.so.3.17.0 "$mj_dir/libmujoco.so"
+
+# --- Gymnasium's own MuJoCo model files (never hand-copied: taken from the installed package) --
+assets="$root/.deps/gymnasium-assets"
+if [ ! -e "$assets/humanoid.xml" ] || ! cmp -s "$requirements" "$assets/.devvfs-requirements"; then
+  say "copying Gymnasium's MuJoCo assets into $assets"
+  src="$("$venv/bin/python" -c 'import gymnasium, os; print(os.path.join(os.path.dirname(gymnasium.__file__), "envs", "mujoco", "assets"))')"
+  mkdir -p "$assets"
+  cp "$src"/*.xml "$assets/"
+  cp "$requirements" "$assets/.devvfs-requirements"
+fi
+say "ready"
