@@ -1,2 +1,3 @@
 //! devvfs actor: environments with Gymnasium's semantics and the batched rollout the actor runs.
 pub mod envs;
+pub mod render;

@@ -4,10 +4,13 @@
 //! Each environment reproduces its Gymnasium 1.4.0 namesake step for step (see the fidelity
 //! tests in `actor/tests/`), including the random draws `reset(seed)` makes.
 
+pub mod classic_control;
 pub mod rng;
 pub mod time_limit;
+pub mod vec_env;
 
 pub use time_limit::TimeLimit;
+pub use vec_env::{BatchActions, VecEnv};
 
 use serde::{Deserialize, Serialize};
 

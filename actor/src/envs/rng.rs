@@ -162,3 +162,38 @@ impl NumpyRng {
         low + (m >> 32) as i64
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::NumpyRng;
+
+    /// Vectors printed by numpy 2.4.6: `r = np.random.default_rng(seed)`;
+    /// `r.bit_generator.random_raw(3)`, then `r.uniform(-1, 1)`, `r.integers(5, 10)`,
+    /// `r.integers(-9999, 9999)`, `r.uniform(0, 5)`.
+    #[test]
+    fn matches_numpy_default_rng() {
+        let cases: [(u64, [u64; 3], f64, i64, i64, f64); 5] = [
+            (0, [11749869230777074271, 4976686463289251617, 755828109848996024], -9.66944728942941811e-01, 5, 6264, 4.56377788638860871e+00),
+            (1, [9441442522235856127, 17532960557476522086, 2659275481604167885], 8.97298894274487724e-01, 6, -3763, 2.11663224486287849e+00),
+            (42, [14276969152011380360, 8095878257575067585, 15838336090824644132], 3.94736058118727806e-01, 6, -8116, 4.87811175818377940e+00),
+            (123456789, [511209809126027580, 16725663875132018381, 16258841331763118777], 2.49794550841817342e-01, 5, 5813, 4.12954007181547045e+00),
+            (1 << 40, [6655761860222389633, 11588987068175201250, 18358741258079589334], -6.84556594903039661e-01, 8, 3806, 2.36129728895285318e+00),
+        ];
+        for (seed, raw, u, i1, i2, u2) in cases {
+            let mut r = NumpyRng::from_seed(seed);
+            assert_eq!([r.next_u64(), r.next_u64(), r.next_u64()], raw, "seed {seed}");
+            assert_eq!(r.uniform(-1.0, 1.0), u, "seed {seed}");
+            assert_eq!(r.integers(5, 10), i1, "seed {seed}");
+            assert_eq!(r.integers(-9999, 9999), i2, "seed {seed}");
+            assert_eq!(r.uniform(0.0, 5.0), u2, "seed {seed}");
+        }
+    }
+
+    #[test]
+    fn state_continues_the_stream() {
+        let mut a = NumpyRng::from_seed(9);
+        a.integers(0, 7); // leaves half a 64-bit draw in the buffer
+        let mut b = NumpyRng::from_state(a.state());
+        assert_eq!((a.integers(0, 1000), a.random()), (b.integers(0, 1000), b.random()));
+    }
+}

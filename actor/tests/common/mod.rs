@@ -18,8 +18,9 @@ pub struct Rollout {
 #[derive(Deserialize)]
 #[serde(untagged)]
 pub enum Record {
-    Reset { reset: Option<u64>, obs: Vec<f64> },
+    // Step first: serde tries untagged variants in order, and a missing `reset` would read as None.
     Step { action: ActionJson, obs: Vec<f64>, reward: f64, terminated: bool, truncated: bool },
+    Reset { reset: Option<u64>, obs: Vec<f64> },
 }
 
 #[derive(Deserialize)]

@@ -3,8 +3,8 @@
 usage: gym_rollout.py ENV_ID SEED STEPS MODE [KWARGS_JSON]
 
 MODE is "random" (seeded uniform actions, for Box spaces drawn 25% beyond the bounds on each
-side so clipping is exercised) or "scripted" (Gymnasium's own heuristic where it has one,
-otherwise a fixed sinusoid). Continuous actions are float32, so both sides step the very same
+side so clipping is exercised) or "scripted" (Gymnasium's own heuristic where it has one, a
+balancing rule for CartPole, otherwise a fixed sinusoid). Continuous actions are float32, so both sides step the very same
 numbers. After an episode ends the rollout resets without a seed (the stream carries on), as a
 training loop would. Output on stdout:
   {"env_id", "seed", "records": [{"reset": seed|null, "obs": [...]} |
@@ -35,7 +35,12 @@ def scripted_policy(env_id, env):
 
         h = BipedalWalkerHeuristics()
         return lambda obs, t: np.asarray(h.step_heuristic(obs), dtype=np.float32)
+    if env_id.startswith("CartPole"):
+        # A balancing rule: push toward the side the pole falls to (episodes reach the time limit).
+        return lambda obs, t: int(obs[2] + 0.3 * obs[3] > 0)
     space = env.action_space
+    if isinstance(space, gym.spaces.Discrete):
+        return lambda obs, t: t % space.n
     dim = space.shape[0]
     high = space.high.astype(np.float64)
     return lambda obs, t: (high * np.sin(0.05 * t + np.arange(dim))).astype(np.float32)
