@@ -3,6 +3,7 @@
 //! gymnasium/envs/classic_control (including numpy 2's float32 promotion in Pendulum's cost).
 
 use super::rng::NumpyRng;
+use crate::render::Canvas;
 use super::{check_action, check_obs_buffer, Action, Env, EnvError, SimState, Space, Step, TimeLimit};
 
 /// CartPole-v1 (Barto, Sutton & Anderson's cart-pole, Euler integration).
@@ -124,6 +125,36 @@ impl Env for CartPole {
         Ok(Step { reward, terminated, truncated: false })
     }
 
+    /// Gymnasium's 600x400 picture: black cart on a track, brown pole, blue axle.
+    fn render(&self) -> Option<Canvas> {
+        let [x, _, theta, _] = self.state?;
+        let (width, height) = (600.0, 400.0);
+        let scale = width / (CARTPOLE_X_THRESHOLD * 2.0);
+        let (pole_width, pole_len) = (10.0, scale * (2.0 * CARTPOLE_HALF_LENGTH));
+        let (cart_w, cart_h) = (50.0, 30.0);
+        let axle_offset = cart_h / 4.0;
+        let cart_x = x * scale + width / 2.0;
+        let cart_y = 100.0;
+        // Gymnasium draws with y up and flips; we draw with y down directly.
+        let flip = |(px, py): (f64, f64)| (px, height - py);
+        let mut c = Canvas::new(width as usize, height as usize, [255, 255, 255]);
+        c.line(flip((0.0, cart_y)), flip((width, cart_y)), [0, 0, 0], 1.0);
+        let cart: Vec<_> = [(-cart_w / 2.0, -cart_h / 2.0), (-cart_w / 2.0, cart_h / 2.0), (cart_w / 2.0, cart_h / 2.0), (cart_w / 2.0, -cart_h / 2.0)]
+            .iter()
+            .map(|&(px, py)| flip((px + cart_x, py + cart_y)))
+            .collect();
+        c.fill_polygon(&cart, [0, 0, 0]);
+        let (l, r, t, b) = (-pole_width / 2.0, pole_width / 2.0, pole_len - pole_width / 2.0, -pole_width / 2.0);
+        let (sin, cos) = (-theta).sin_cos();
+        let pole: Vec<_> = [(l, b), (l, t), (r, t), (r, b)]
+            .iter()
+            .map(|&(px, py)| flip((px * cos - py * sin + cart_x, px * sin + py * cos + cart_y + axle_offset)))
+            .collect();
+        c.fill_polygon(&pole, [202, 152, 101]);
+        c.fill_circle(flip((cart_x, cart_y + axle_offset)), pole_width / 2.0, [129, 132, 203]);
+        Some(c)
+    }
+
     fn state(&self) -> SimState {
         let mut data = self.state.map(|s| s.to_vec()).unwrap_or_default();
         if self.state.is_some() {
@@ -238,6 +269,22 @@ impl Env for Pendulum {
         self.state = Some([newth, newthdot]);
         self.write_obs(obs);
         Ok(Step { reward: -costs, terminated: false, truncated: false })
+    }
+
+    /// Gymnasium's 500x500 picture: a red rod swinging about a black axle.
+    fn render(&self) -> Option<Canvas> {
+        let [theta, _] = self.state?;
+        let size = 500.0;
+        let scale = size / 4.4;
+        let centre = (size / 2.0, size / 2.0);
+        let (rod_len, rod_width) = (scale, 0.2 * scale);
+        // Gymnasium rotates by theta + pi/2 with y up: the rod points up at theta = 0.
+        let angle = theta + std::f64::consts::FRAC_PI_2;
+        let tip = (centre.0 + rod_len * angle.cos(), centre.1 - rod_len * angle.sin());
+        let mut c = Canvas::new(size as usize, size as usize, [255, 255, 255]);
+        c.capsule(centre, tip, rod_width / 2.0, [204, 77, 77]);
+        c.fill_circle(centre, 0.05 * scale, [0, 0, 0]);
+        Some(c)
     }
 
     fn state(&self) -> SimState {

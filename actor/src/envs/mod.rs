@@ -5,6 +5,7 @@
 //! tests in `actor/tests/`), including the random draws `reset(seed)` makes.
 
 pub mod classic_control;
+pub mod humanoid;
 pub mod rng;
 pub mod time_limit;
 pub mod vec_env;
@@ -102,6 +103,11 @@ pub trait Env: Send {
     /// Named per-step diagnostics (Gymnasium's `info`), built only when asked for.
     fn info(&self) -> Vec<(&'static str, f64)> {
         Vec::new()
+    }
+    /// A picture of the current state, drawn like Gymnasium's `render()` (None where an
+    /// environment has no drawing).
+    fn render(&self) -> Option<crate::render::Canvas> {
+        None
     }
     /// The full simulator state.
     fn state(&self) -> SimState;
