@@ -29,6 +29,7 @@
 //!   `tendon_velocity` (v5) are split as `tendon_length[0]`, `tendon_length[1]`.
 
 use super::rng::NumpyRng;
+use crate::render::Canvas;
 use super::{check_action, check_obs_buffer, Action, Env, EnvError, SimState, Space, Step, TimeLimit};
 use mujoco_rs::mujoco_c::mjtState;
 use mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
@@ -685,6 +686,43 @@ const LAST_STEP: f64 = 2.0;
 impl Env for Humanoid {
     fn id(&self) -> &str {
         self.config.version.id()
+    }
+
+    /// A side view (camera on -y looking along +y, following the torso): each geom projected
+    /// onto the x-z plane, far ones drawn first and darker, over a floor with 0.5 m ticks.
+    fn render(&self) -> Option<Canvas> {
+        const SIZE: f64 = 400.0;
+        const PX_PER_M: f64 = 140.0;
+        const FLOOR_PX: f64 = 60.0;
+        let centre_x = self.data.xpos()[1][0];
+        let to_px = |x: f64, z: f64| ((x - centre_x) * PX_PER_M + SIZE / 2.0, SIZE - FLOOR_PX - z * PX_PER_M);
+        let mut c = Canvas::new(SIZE as usize, SIZE as usize, [222, 230, 240]);
+        c.fill_polygon(&[(0.0, SIZE - FLOOR_PX), (SIZE, SIZE - FLOOR_PX), (SIZE, SIZE), (0.0, SIZE)], [90, 110, 90]);
+        let first_tick = ((centre_x - SIZE / 2.0 / PX_PER_M) / 0.5).floor() as i64;
+        for k in first_tick..first_tick + (SIZE / PX_PER_M / 0.5) as i64 + 2 {
+            let (x, y) = to_px(k as f64 * 0.5, 0.0);
+            c.line((x, y), (x, y + 10.0), [200, 210, 200], 2.0);
+        }
+        let (xpos, xmat, sizes) = (self.geom_xpos(), self.geom_xmat(), self.geom_sizes());
+        let mut order: Vec<usize> = (0..self.geom_types.len()).filter(|&g| self.geom_types[g] != 0).collect();
+        order.sort_by(|&a, &b| xpos[b][1].total_cmp(&xpos[a][1]));
+        for g in order {
+            let rgba = self.geom_rgba()[g];
+            let shade = (1.0 - 0.6 * xpos[g][1]).clamp(0.55, 1.15);
+            let color = [0, 1, 2].map(|i| ((rgba[i] as f64 * 255.0 * shade).clamp(0.0, 255.0)) as u8);
+            let p = to_px(xpos[g][0], xpos[g][2]);
+            let radius = sizes[g][0] * PX_PER_M;
+            if self.geom_types[g] == 3 {
+                let (ax, az) = (xmat[g][2] * sizes[g][1], xmat[g][8] * sizes[g][1]);
+                let a = to_px(xpos[g][0] + ax, xpos[g][2] + az);
+                let b = to_px(xpos[g][0] - ax, xpos[g][2] - az);
+                c.capsule(a, b, radius, color);
+            } else {
+                let r = sizes[g].iter().fold(0.0f64, |m, &v| m.max(v)) * PX_PER_M;
+                c.fill_circle(p, if self.geom_types[g] == 2 { radius } else { r }, color);
+            }
+        }
+        Some(c)
     }
 
     fn observation_space(&self) -> &Space {

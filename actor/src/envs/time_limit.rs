@@ -52,6 +52,9 @@ impl<E: Env> Env for TimeLimit<E> {
     fn info(&self) -> Vec<(&'static str, f64)> {
         self.inner.info()
     }
+    fn render(&self) -> Option<crate::render::Canvas> {
+        self.inner.render()
+    }
     fn state(&self) -> SimState {
         SimState { elapsed_steps: self.elapsed_steps, ..self.inner.state() }
     }
