@@ -1,2 +1,27 @@
 //! devvfs learner: the algorithms of the thesis (chapter 2, appendix A) over batches of
 //! experience, whatever carrier brought them, and the in-process runner.
+//!
+//! - [`config::PpoConfig`]: hyperparameters named and defaulted as in the thesis's tables.
+//! - [`rollout::Rollout`]: the on-policy batch a carrier delivers; GAE over it.
+//! - [`ppo::Ppo`]: `update(&Rollout)`, checkpoints, resume.
+//! - [`runner`]: the in-process collector, trainer and evaluation.
+//! - [`ddqn::Ddqn`] over a [`replay::ReplayBuffer`]: `observe(&Transition)` / `update()`,
+//!   checkpoints, resume; [`ddqn_runner::DdqnTrainer`] runs it in-process.
+
+pub mod config;
+pub mod ddqn;
+pub mod ddqn_runner;
+pub mod error;
+pub mod ppo;
+pub mod replay;
+pub mod rollout;
+pub mod runner;
+
+pub use config::{NetworkConfig, PpoConfig};
+pub use ddqn::{Ddqn, DdqnConfig, DdqnLoss, DdqnStats, QNetworkConfig};
+pub use ddqn_runner::{evaluate_greedy, DdqnProgress, DdqnTrainer};
+pub use error::{LearnerError, Result};
+pub use ppo::{Ppo, PpoMeta, PpoState, UpdateStats};
+pub use replay::{ReplayBuffer, Transition};
+pub use rollout::Rollout;
+pub use runner::{evaluate, Collector, Progress, RunConfig, Trainer};

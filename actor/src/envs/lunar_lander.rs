@@ -12,18 +12,24 @@
 //!   order), and values are rounded to f32 exactly where pybox2d hands them to Box2D. The
 //!   observation is computed in f64 from Box2D's f32 values and then cast to f32; the reward
 //!   stays f64. Trigonometry (`sin`, `cos`, `tanh`) goes to the same C library Python uses.
-//! * Gymnasium's particles are not simulated. Gymnasium itself only creates them when a
-//!   `render_mode` is set (`gym.make` without one, as in training and in our reference rollouts,
-//!   never creates any), and even then they cannot touch the lander: their mask collides with the
-//!   ground only, the lander and legs never collide with them, and a particle shares an island with
-//!   the lander only through a common contact with a static body, which Box2D does not
-//!   propagate islands through. So the lander's island is solved with the same bodies,
-//!   constraints and order either way.
-//! * Box2D: `wrapped2d` 0.4.2 bundles Box2D 2.3.1; Gymnasium's pybox2d 2.3.10 bundles the 2.3.x
-//!   line too (its `b2_maxPolygonVertices` is 16 instead of 8, a storage size only). The
-//!   fidelity test (`actor/tests/fidelity_lunar_lander.rs`) replays Gymnasium's own rollouts.
+//! * pybox2d's `revoluteJointDef(bodyA=.., bodyB=..)` sets `referenceAngle` to the bodies' angle
+//!   difference at creation (the legs' ±0.05), which plain Box2D leaves at 0; we do the same.
+//! * Gymnasium's particles are not simulated. Gymnasium creates them only when a `render_mode` is
+//!   set (`gym.make` without one, as in training and in the reference rollouts, makes none), and
+//!   even then they cannot reach the lander: their filter collides with the ground only, islands
+//!   do not propagate through the static ground, and a particle's time-of-impact sub-step moves
+//!   only the particle; the lander's island is solved with the same bodies, constraints and order.
+//! * Box2D: crates.io's `wrapped2d` 0.4.2 bundles Box2D 2.3.1, Gymnasium's pybox2d 2.3.10 bundles
+//!   2.3.0. On LunarLander's code paths they differ in one line, `b2Sweep::Advance` (continuous
+//!   collision: `c0 += beta * (c - c0)` against 2.3.0's `c0 = (1 - beta) * c0 + beta * c`, the same
+//!   for the angle), so every time-of-impact event (a leg or the hull hitting the ground fast)
+//!   left an f32-rounding difference that contacts amplified. The workspace builds the copy in
+//!   `third_party/wrapped2d`, altered to 2.3.0's formula (see its PYBOX2D.md); with it the
+//!   fidelity test's rollouts match Gymnasium bit for bit.
 //!
 //! # State layout (`SimState::data`, all f64)
+//!
+//! The physical snapshot, indices 0..36 ([`STATE_LEN`]):
 //!
 //! | index  | value                                                                   |
 //! |--------|-------------------------------------------------------------------------|
@@ -37,20 +43,38 @@
 //! | 33     | prev_shaping                                                            |
 //! | 34, 35 | wind_idx, torque_idx (wind offsets; 0 without wind)                     |
 //!
-//! The random stream goes in `SimState::rng`. `state()` before the first reset has empty `data`,
-//! which `set_state` refuses.
+//! then, for an episode that started with `reset` (and has run at most 1000 steps), the replay
+//! section:
 //!
-//! Restoring rebuilds a fresh Box2D world from these values. What Box2D keeps besides them is not
-//! restored: the contacts' and joints' warm-start impulses, the broad-phase tree and contact order,
-//! and each body's sleep timer (so a lander resting on the ground takes up to 0.5 s longer to fall
-//! asleep after a restore). Positions and angles are exact; a body's centre of mass is recomputed
-//! from its origin (within an f32 rounding). The state round-trip test measures the effect.
+//! | index   | value                                                                  |
+//! |---------|------------------------------------------------------------------------|
+//! | 36..40  | the random stream as the episode's reset found it (after seeding): PCG64 state, four 32-bit words, least significant first |
+//! | 40..44  | its increment, the same way                                            |
+//! | 44, 45  | its buffered 32-bit half: present (1 or 0), value                      |
+//! | 46      | n, the number of steps taken since the reset                           |
+//! | 47..    | n actions, two values each: (main, lateral) after clipping, or (discrete action, 0) |
+//!
+//! The current random stream goes in `SimState::rng`. `state()` before the first reset has empty
+//! `data`, which `set_state` refuses.
+//!
+//! # Restoring
+//!
+//! Box2D keeps more than the snapshot: the contacts' and joints' warm-start impulses, the
+//! broad-phase tree and contact order, each body's sleep timer. None of it can be read or written
+//! through `wrapped2d`, so `set_state` rebuilds the episode instead: it replays the reset and the
+//! logged actions (at most 1000 steps, about 15 ms), and keeps the result if it arrives bit for bit
+//! at the snapshot and the random stream; the restored environment then continues exactly as the
+//! original would. Otherwise (a state without the replay section, edited values, another
+//! configuration) it builds a fresh world from the snapshot alone: positions and angles exact,
+//! each body's centre of mass recomputed from its origin (within an f32 rounding), warm starts and
+//! sleep timers from zero; the state round-trip test measures how far that drifts.
 
-use super::rng::NumpyRng;
+use super::rng::{NumpyRng, RngState};
 use super::{check_action, check_obs_buffer, Action, Env, EnvError, SimState, Space, Step, TimeLimit};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use wrapped2d::b2;
+use wrapped2d::dynamics::world::callbacks::ContactAccess;
 use wrapped2d::user_data::NoUserData;
 
 // Gymnasium's constants, with its types (Python floats or ints; all exact in f64).
@@ -60,7 +84,8 @@ pub const SCALE: f64 = 30.0;
 const MAIN_ENGINE_POWER: f64 = 13.0;
 const SIDE_ENGINE_POWER: f64 = 0.6;
 const INITIAL_RANDOM: f64 = 1000.0;
-const LANDER_POLY: [(f64, f64); 6] = [(-14.0, 17.0), (-17.0, 0.0), (-17.0, -10.0), (17.0, -10.0), (17.0, 0.0), (14.0, 17.0)];
+const LANDER_POLY: [(f64, f64); 6] =
+    [(-14.0, 17.0), (-17.0, 0.0), (-17.0, -10.0), (17.0, -10.0), (17.0, 0.0), (14.0, 17.0)];
 const LEG_AWAY: f64 = 20.0;
 const LEG_DOWN: f64 = 18.0;
 const LEG_W: f64 = 2.0;
@@ -75,6 +100,10 @@ pub const VIEWPORT_H: f64 = 400.0;
 /// Number of terrain points (Gymnasium's `CHUNKS`).
 pub const CHUNKS: usize = 11;
 const MAX_EPISODE_STEPS: u64 = 1000;
+/// Actions kept per episode for an exact restore (a `make` episode never exceeds it).
+const LOG_CAPACITY: usize = MAX_EPISODE_STEPS as usize;
+/// Values before the logged actions in the replay section (see the module documentation).
+const REPLAY_HEADER: usize = 11;
 
 const W: f64 = VIEWPORT_W / SCALE;
 const H: f64 = VIEWPORT_H / SCALE;
@@ -100,7 +129,13 @@ pub struct LunarLanderConfig {
 
 impl Default for LunarLanderConfig {
     fn default() -> Self {
-        LunarLanderConfig { continuous: false, gravity: -10.0, enable_wind: false, wind_power: 15.0, turbulence_power: 1.5 }
+        LunarLanderConfig {
+            continuous: false,
+            gravity: -10.0,
+            enable_wind: false,
+            wind_power: 15.0,
+            turbulence_power: 1.5,
+        }
     }
 }
 
@@ -111,10 +146,7 @@ impl LunarLanderConfig {
     /// physics into NaN.
     pub fn validate(&self) -> Result<(), EnvError> {
         if !(-12.0 < self.gravity && self.gravity < 0.0) {
-            return Err(EnvError::Config(format!(
-                "gravity is {}; LunarLander needs -12 < gravity < 0",
-                self.gravity
-            )));
+            return Err(EnvError::Config(format!("gravity is {}; LunarLander needs -12 < gravity < 0", self.gravity)));
         }
         if !self.wind_power.is_finite() {
             return Err(EnvError::Config(format!(
@@ -146,7 +178,7 @@ struct ContactDetector {
 }
 
 impl b2::ContactListener<NoUserData> for ContactDetector {
-    fn begin_contact(&mut self, c: b2::ContactAccess<NoUserData>) {
+    fn begin_contact(&mut self, c: ContactAccess<NoUserData>) {
         let (a, b) = (c.body_a.handle(), c.body_b.handle());
         if self.lander == a || self.lander == b {
             self.flags.game_over.store(true, Ordering::Relaxed);
@@ -158,7 +190,7 @@ impl b2::ContactListener<NoUserData> for ContactDetector {
         }
     }
 
-    fn end_contact(&mut self, c: b2::ContactAccess<NoUserData>) {
+    fn end_contact(&mut self, c: ContactAccess<NoUserData>) {
         let (a, b) = (c.body_a.handle(), c.body_b.handle());
         for i in 0..2 {
             if self.legs[i] == a || self.legs[i] == b {
@@ -189,6 +221,37 @@ struct Sim {
     prev_shaping: Option<f64>,
     wind_idx: i64,
     torque_idx: i64,
+    /// The random stream as this episode's reset found it, and the (clipped) actions stepped
+    /// since: enough to rebuild the episode exactly (see `set_state`).
+    start_rng: RngState,
+    log: Vec<[f32; 2]>,
+    /// False once the episode outgrew `LOG_CAPACITY` (the log then stops, to keep steps free of
+    /// allocation, and `state()` exports the physical snapshot alone).
+    log_complete: bool,
+}
+
+impl Sim {
+    /// Gymnasium's state vector (f64, from Box2D's f32 values); writes its f32 cast into `obs`.
+    fn observe(&self, obs: &mut [f32]) -> [f64; 8] {
+        let lander = self.world.body(self.lander);
+        let pos = *lander.position();
+        let vel = *lander.linear_velocity();
+        let helipad_y = H / 4.0;
+        let state = [
+            (pos.x as f64 - VIEWPORT_W / SCALE / 2.0) / (VIEWPORT_W / SCALE / 2.0),
+            (pos.y as f64 - (helipad_y + LEG_DOWN / SCALE)) / (VIEWPORT_H / SCALE / 2.0),
+            vel.x as f64 * (VIEWPORT_W / SCALE / 2.0) / FPS,
+            vel.y as f64 * (VIEWPORT_H / SCALE / 2.0) / FPS,
+            lander.angle() as f64,
+            20.0 * lander.angular_velocity() as f64 / FPS,
+            if self.flags.leg_contact[0].load(Ordering::Relaxed) { 1.0 } else { 0.0 },
+            if self.flags.leg_contact[1].load(Ordering::Relaxed) { 1.0 } else { 0.0 },
+        ];
+        for (o, s) in obs.iter_mut().zip(state.iter()) {
+            *o = *s as f32;
+        }
+        state
+    }
 }
 
 /// World-space shapes for a renderer (Box2D's f32 coordinates; multiply by [`SCALE`] for
@@ -245,8 +308,7 @@ impl LunarLander {
         config.validate()?;
         let low = vec![-2.5, -2.5, -10.0, -10.0, (-2.0 * std::f64::consts::PI) as f32, -10.0, -0.0, -0.0];
         let high = vec![2.5, 2.5, 10.0, 10.0, (2.0 * std::f64::consts::PI) as f32, 10.0, 1.0, 1.0];
-        let action_space =
-            if config.continuous { Space::uniform_box(2, -1.0, 1.0) } else { Space::Discrete { n: 4 } };
+        let action_space = if config.continuous { Space::uniform_box(2, -1.0, 1.0) } else { Space::Discrete { n: 4 } };
         Ok(LunarLander {
             config,
             observation_space: Space::Box { low, high },
@@ -285,7 +347,7 @@ impl LunarLander {
         let lander_xf = sim.world.body(sim.lander).transform().clone();
         let mut lander = [[0f32; 2]; 6];
         for (p, &(x, y)) in lander.iter_mut().zip(LANDER_POLY.iter()) {
-            let v = lander_xf.clone() * v2(x / SCALE, y / SCALE);
+            let v = &lander_xf * v2(x / SCALE, y / SCALE);
             *p = [v.x, v.y];
         }
         let mut legs = [[[0f32; 2]; 4]; 2];
@@ -293,7 +355,7 @@ impl LunarLander {
         for (leg, &handle) in legs.iter_mut().zip(sim.legs.iter()) {
             let xf = sim.world.body(handle).transform().clone();
             for (p, (sx, sy)) in leg.iter_mut().zip([(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]) {
-                let v = xf.clone() * v2(sx * hw, sy * hh);
+                let v = &xf * v2(sx * hw, sy * hh);
                 *p = [v.x, v.y];
             }
         }
@@ -324,7 +386,10 @@ impl LunarLander {
             moon.create_fixture(&edge, &mut b2::FixtureDef::new());
             for i in 0..CHUNKS - 1 {
                 let edge = b2::EdgeShape::new_with(&v2(chunk_x(i), smooth_y[i]), &v2(chunk_x(i + 1), smooth_y[i + 1]));
-                moon.create_fixture(&edge, &mut b2::FixtureDef { density: 0.0, friction: 0.1, ..b2::FixtureDef::new() });
+                moon.create_fixture(
+                    &edge,
+                    &mut b2::FixtureDef { density: 0.0, friction: 0.1, ..b2::FixtureDef::new() },
+                );
             }
         }
 
@@ -384,6 +449,10 @@ impl LunarLander {
             };
             world.body_mut(leg).create_fixture(&shape, &mut def);
             let mut rjd = b2::RevoluteJointDef::new(lander, leg);
+            // pybox2d's revoluteJointDef(bodyA=.., bodyB=..) sets referenceAngle to
+            // bodyB.angle - bodyA.angle at creation: the leg's initial angle (the lander starts at 0).
+            // A restore keeps that creation-time value, not the current angles.
+            rjd.reference_angle = ((i * 0.05) as f32 as f64 - 0.0f32 as f64) as f32;
             rjd.local_anchor_a = v2(0.0, 0.0);
             rjd.local_anchor_b = v2(i * LEG_AWAY / SCALE, LEG_DOWN / SCALE);
             rjd.enable_motor = true;
@@ -415,7 +484,19 @@ impl LunarLander {
         // Gymnasium installs its listener before creating the bodies; contacts only begin inside
         // Step, so installing it now is the same.
         world.set_contact_listener(Box::new(ContactDetector { lander, legs, flags: flags.clone() }));
-        Sim { world, lander, legs, flags, smooth_y, prev_shaping: None, wind_idx, torque_idx }
+        Sim {
+            world,
+            lander,
+            legs,
+            flags,
+            smooth_y,
+            prev_shaping: None,
+            wind_idx,
+            torque_idx,
+            start_rng: self.rng.state(),
+            log: Vec::with_capacity(LOG_CAPACITY),
+            log_complete: true,
+        }
     }
 
     /// Gymnasium's `step` body, after the action's checks. Returns (reward, terminated).
@@ -423,7 +504,8 @@ impl LunarLander {
         let config = &self.config;
         let rng = &mut self.rng;
         let sim = self.sim.as_mut().expect("advance is only called on a live episode");
-        let legs_touch = sim.flags.leg_contact[0].load(Ordering::Relaxed) || sim.flags.leg_contact[1].load(Ordering::Relaxed);
+        let legs_touch =
+            sim.flags.leg_contact[0].load(Ordering::Relaxed) || sim.flags.leg_contact[1].load(Ordering::Relaxed);
         let mut lander = sim.world.body_mut(sim.lander);
 
         if config.enable_wind && !legs_touch {
@@ -486,23 +568,7 @@ impl LunarLander {
 
         sim.world.step((1.0 / FPS) as f32, 6 * 30, 2 * 30);
 
-        let lander = sim.world.body(sim.lander);
-        let pos = *lander.position();
-        let vel = *lander.linear_velocity();
-        let helipad_y = H / 4.0;
-        let state = [
-            (pos.x as f64 - VIEWPORT_W / SCALE / 2.0) / (VIEWPORT_W / SCALE / 2.0),
-            (pos.y as f64 - (helipad_y + LEG_DOWN / SCALE)) / (VIEWPORT_H / SCALE / 2.0),
-            vel.x as f64 * (VIEWPORT_W / SCALE / 2.0) / FPS,
-            vel.y as f64 * (VIEWPORT_H / SCALE / 2.0) / FPS,
-            lander.angle() as f64,
-            20.0 * lander.angular_velocity() as f64 / FPS,
-            if sim.flags.leg_contact[0].load(Ordering::Relaxed) { 1.0 } else { 0.0 },
-            if sim.flags.leg_contact[1].load(Ordering::Relaxed) { 1.0 } else { 0.0 },
-        ];
-        for (o, s) in obs.iter_mut().zip(state.iter()) {
-            *o = *s as f32;
-        }
+        let state = sim.observe(obs);
 
         let shaping = -100.0 * (state[0] * state[0] + state[1] * state[1]).sqrt()
             - 100.0 * (state[2] * state[2] + state[3] * state[3]).sqrt()
@@ -522,11 +588,136 @@ impl LunarLander {
             terminated = true;
             reward = -100.0;
         }
-        if !lander.is_awake() {
+        if !sim.world.body(sim.lander).is_awake() {
             terminated = true;
             reward = 100.0;
         }
         (reward, terminated)
+    }
+
+    /// Gymnasium's reset after the seeding: terrain, world, the internal no-op step.
+    fn begin_episode(&mut self, obs: &mut [f32]) {
+        let start_rng = self.rng.state();
+        // Terrain: 12 heights drawn (the helipad's five then overwritten), smoothed with
+        // Python's wrap-around at i = 0 (height[-1] is height[11]).
+        let mut height = [0f64; CHUNKS + 1];
+        for h in height.iter_mut() {
+            *h = self.rng.uniform(0.0, H / 2.0);
+        }
+        let helipad_y = H / 4.0;
+        for h in &mut height[CHUNKS / 2 - 2..=CHUNKS / 2 + 2] {
+            *h = helipad_y;
+        }
+        let mut smooth_y = [0f64; CHUNKS];
+        for (i, s) in smooth_y.iter_mut().enumerate() {
+            let prev = height[(i + CHUNKS) % (CHUNKS + 1)];
+            *s = 0.33 * (prev + height[i] + height[i + 1]);
+        }
+        let mut sim = self.build(smooth_y, None);
+        sim.start_rng = start_rng;
+        self.sim = Some(sim);
+        self.advance(Act::Discrete(0), obs);
+    }
+
+    fn act(&self, a: [f32; 2]) -> Act {
+        if self.config.continuous {
+            Act::Continuous([a[0].clamp(-1.0, 1.0) as f64, a[1].clamp(-1.0, 1.0) as f64])
+        } else {
+            Act::Discrete(a[0] as u32)
+        }
+    }
+
+    /// The physical part of `state()` (indices 0..STATE_LEN).
+    fn snapshot(sim: &Sim, data: &mut Vec<f64>) {
+        data.extend_from_slice(&sim.smooth_y);
+        for handle in [sim.lander, sim.legs[0], sim.legs[1]] {
+            let b = Self::body_state(&sim.world, handle);
+            data.extend([b.x, b.y, b.angle, b.vx, b.vy, b.omega].map(f64::from));
+        }
+        let bit = |b: bool| if b { 1.0 } else { 0.0 };
+        data.push(bit(sim.world.body(sim.lander).is_awake()));
+        data.push(bit(sim.flags.game_over.load(Ordering::Relaxed)));
+        data.push(bit(sim.flags.leg_contact[0].load(Ordering::Relaxed)));
+        data.push(bit(sim.flags.leg_contact[1].load(Ordering::Relaxed)));
+        data.push(sim.prev_shaping.unwrap_or(0.0));
+        data.push(sim.wind_idx as f64);
+        data.push(sim.torque_idx as f64);
+    }
+
+    /// Rebuilds the episode from its reset's random stream and its actions. Returns whether it
+    /// arrived at exactly `snapshot` and `rng` (the environment is rebuilt either way).
+    fn replay(
+        &mut self,
+        start_rng: RngState,
+        actions: &[[f32; 2]],
+        snapshot: &[f64],
+        rng: RngState,
+        obs: &mut [f32],
+    ) -> bool {
+        self.rng = NumpyRng::from_state(start_rng);
+        self.begin_episode(obs);
+        for &a in actions {
+            let act = self.act(a);
+            self.advance(act, obs);
+            let sim = self.sim.as_mut().expect("begin_episode made an episode");
+            sim.log.push(a);
+        }
+        let sim = self.sim.as_ref().expect("begin_episode made an episode");
+        let mut replayed = Vec::with_capacity(STATE_LEN);
+        Self::snapshot(sim, &mut replayed);
+        // Bit for bit (`to_bits`, so that -0.0 and 0.0 differ as they would in Box2D).
+        replayed.len() == snapshot.len()
+            && replayed.iter().zip(snapshot).all(|(a, b)| a.to_bits() == b.to_bits())
+            && self.rng.state() == rng
+    }
+
+    /// The replay section of a state (after the physical snapshot): `None` if there is none.
+    #[allow(clippy::type_complexity)]
+    fn parse_replay(&self, r: &[f64]) -> Result<Option<(RngState, Vec<[f32; 2]>)>, EnvError> {
+        if r.is_empty() {
+            return Ok(None);
+        }
+        if r.len() < REPLAY_HEADER {
+            return Err(EnvError::State(format!(
+                "replay section has {} values, needs {REPLAY_HEADER} or more",
+                r.len()
+            )));
+        }
+        let word = |v: f64, what: &str| -> Result<u128, EnvError> {
+            if v.is_finite() && v.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(&v) {
+                Ok(v as u128)
+            } else {
+                Err(EnvError::State(format!("{what} is {v}, not a 32-bit word")))
+            }
+        };
+        let (mut st, mut inc) = (0u128, 0u128);
+        for k in 0..4 {
+            st |= word(r[k], "start rng state word")? << (32 * k);
+            inc |= word(r[4 + k], "start rng increment word")? << (32 * k);
+        }
+        let buffered =
+            if flag(r[8], "start rng buffer flag")? { Some(word(r[9], "start rng buffer")? as u32) } else { None };
+        let n = as_index(r[10], "logged action count")?;
+        if n < 0 || n as usize > LOG_CAPACITY || r.len() != REPLAY_HEADER + 2 * n as usize {
+            return Err(EnvError::State(format!(
+                "replay section claims {n} actions but holds {} values",
+                r.len() - REPLAY_HEADER
+            )));
+        }
+        let mut actions = Vec::with_capacity(n as usize);
+        for pair in r[REPLAY_HEADER..].chunks_exact(2) {
+            let a = [pair[0] as f32, pair[1] as f32];
+            let valid = if self.config.continuous {
+                a.iter().all(|v| (-1.0..=1.0).contains(v)) && a.iter().zip(pair).all(|(&v, &p)| v as f64 == p)
+            } else {
+                pair[0].fract() == 0.0 && (0.0..4.0).contains(&pair[0]) && pair[1] == 0.0
+            };
+            if !valid {
+                return Err(EnvError::State(format!("logged action {pair:?} is not a valid clipped action")));
+            }
+            actions.push(a);
+        }
+        Ok(Some((RngState { state: st, inc, buffered_u32: buffered }, actions)))
     }
 
     fn body_state(world: &World, handle: b2::BodyHandle) -> BodyState {
@@ -602,26 +793,7 @@ impl Env for LunarLander {
         }
         self.seeded = true;
         self.sim = None;
-
-        // Terrain: 12 heights drawn (the helipad's five then overwritten), smoothed with
-        // Python's wrap-around at i = 0 (height[-1] is height[11]).
-        let mut height = [0f64; CHUNKS + 1];
-        for h in height.iter_mut() {
-            *h = self.rng.uniform(0.0, H / 2.0);
-        }
-        let helipad_y = H / 4.0;
-        for h in &mut height[CHUNKS / 2 - 2..=CHUNKS / 2 + 2] {
-            *h = helipad_y;
-        }
-        let mut smooth_y = [0f64; CHUNKS];
-        for (i, s) in smooth_y.iter_mut().enumerate() {
-            let prev = height[(i + CHUNKS) % (CHUNKS + 1)];
-            *s = 0.33 * (prev + height[i] + height[i + 1]);
-        }
-
-        let sim = self.build(smooth_y, None);
-        self.sim = Some(sim);
-        self.advance(Act::Discrete(0), obs);
+        self.begin_episode(obs);
         Ok(())
     }
 
@@ -631,32 +803,41 @@ impl Env for LunarLander {
         }
         check_action(&self.action_space, action)?;
         check_obs_buffer(&self.observation_space, obs)?;
-        let act = match action {
-            Action::Discrete(a) => Act::Discrete(a),
-            Action::Continuous(a) => Act::Continuous([a[0].clamp(-1.0, 1.0) as f64, a[1].clamp(-1.0, 1.0) as f64]),
+        let logged = match action {
+            Action::Discrete(a) => [a as f32, 0.0],
+            Action::Continuous(a) => [a[0].clamp(-1.0, 1.0), a[1].clamp(-1.0, 1.0)],
         };
-        let (reward, terminated) = self.advance(act, obs);
+        let (reward, terminated) = self.advance(self.act(logged), obs);
+        let sim = self.sim.as_mut().expect("checked above");
+        if sim.log_complete && sim.log.len() < LOG_CAPACITY {
+            sim.log.push(logged);
+        } else {
+            sim.log_complete = false;
+        }
         Ok(Step { reward, terminated, truncated: false })
     }
 
     fn state(&self) -> SimState {
         let mut data = Vec::new();
         if let Some(sim) = &self.sim {
-            data.reserve(STATE_LEN);
-            data.extend_from_slice(&sim.smooth_y);
-            for handle in [sim.lander, sim.legs[0], sim.legs[1]] {
-                let b = Self::body_state(&sim.world, handle);
-                data.extend([b.x, b.y, b.angle, b.vx, b.vy, b.omega].map(f64::from));
+            let logged = if sim.log_complete { REPLAY_HEADER + 2 * sim.log.len() } else { 0 };
+            data.reserve(STATE_LEN + logged);
+            Self::snapshot(sim, &mut data);
+            if sim.log_complete {
+                let r = sim.start_rng;
+                for word in 0..4 {
+                    data.push(((r.state >> (32 * word)) as u32) as f64);
+                }
+                for word in 0..4 {
+                    data.push(((r.inc >> (32 * word)) as u32) as f64);
+                }
+                data.push(if r.buffered_u32.is_some() { 1.0 } else { 0.0 });
+                data.push(r.buffered_u32.unwrap_or(0) as f64);
+                data.push(sim.log.len() as f64);
+                for a in &sim.log {
+                    data.extend([a[0] as f64, a[1] as f64]);
+                }
             }
-            let bit = |b: bool| if b { 1.0 } else { 0.0 };
-            data.push(bit(sim.world.body(sim.lander).is_awake()));
-            data.push(bit(sim.flags.game_over.load(Ordering::Relaxed)));
-            data.push(bit(sim.flags.leg_contact[0].load(Ordering::Relaxed)));
-            data.push(bit(sim.flags.leg_contact[1].load(Ordering::Relaxed)));
-            data.push(sim.prev_shaping.unwrap_or(0.0));
-            data.push(sim.wind_idx as f64);
-            data.push(sim.torque_idx as f64);
-            debug_assert_eq!(data.len(), STATE_LEN);
         }
         SimState { env_id: self.id().to_string(), data, rng: self.rng.state(), elapsed_steps: 0 }
     }
@@ -667,8 +848,12 @@ impl Env for LunarLander {
             return Err(EnvError::State(format!("a state of {:?} given to {:?}", state.env_id, self.id())));
         }
         let d = &state.data;
-        if d.len() != STATE_LEN {
-            return Err(EnvError::State(format!("{} has {STATE_LEN} state values, got {}", self.id(), d.len())));
+        if d.len() < STATE_LEN {
+            return Err(EnvError::State(format!(
+                "{} needs at least {STATE_LEN} state values, got {}",
+                self.id(),
+                d.len()
+            )));
         }
         let mut smooth_y = [0f64; CHUNKS];
         for (i, s) in smooth_y.iter_mut().enumerate() {
@@ -698,14 +883,26 @@ impl Env for LunarLander {
         }
         let wind_idx = as_index(d[34], "wind_idx")?;
         let torque_idx = as_index(d[35], "torque_idx")?;
+        let replay = self.parse_replay(&d[STATE_LEN..])?;
+
+        if let Some((start_rng, actions)) = replay {
+            if self.replay(start_rng, &actions, &d[..STATE_LEN], state.rng, obs) {
+                self.seeded = true;
+                return Ok(());
+            }
+            // The episode did not replay to this snapshot (edited values, or another
+            // configuration): restore the snapshot itself.
+        }
 
         let mut sim = self.build(smooth_y, Some(&bodies));
         sim.prev_shaping = Some(d[33]);
         sim.wind_idx = wind_idx;
         sim.torque_idx = torque_idx;
+        // This world did not come from a reset: no replay can rebuild it.
+        sim.log_complete = false;
         sim.flags.game_over.store(game_over, Ordering::Relaxed);
-        for i in 0..2 {
-            sim.flags.leg_contact[i].store(contacts[i], Ordering::Relaxed);
+        for (flag, &contact) in sim.flags.leg_contact.iter().zip(contacts.iter()) {
+            flag.store(contact, Ordering::Relaxed);
         }
         if !awake {
             for handle in [sim.lander, sim.legs[0], sim.legs[1]] {
@@ -715,22 +912,7 @@ impl Env for LunarLander {
         self.rng = NumpyRng::from_state(state.rng);
         self.seeded = true;
 
-        // The observation of the restored state, as `step` computes it.
-        let b = &bodies[0];
-        let helipad_y = H / 4.0;
-        let s = [
-            (b.x as f64 - VIEWPORT_W / SCALE / 2.0) / (VIEWPORT_W / SCALE / 2.0),
-            (b.y as f64 - (helipad_y + LEG_DOWN / SCALE)) / (VIEWPORT_H / SCALE / 2.0),
-            b.vx as f64 * (VIEWPORT_W / SCALE / 2.0) / FPS,
-            b.vy as f64 * (VIEWPORT_H / SCALE / 2.0) / FPS,
-            b.angle as f64,
-            20.0 * b.omega as f64 / FPS,
-            if contacts[0] { 1.0 } else { 0.0 },
-            if contacts[1] { 1.0 } else { 0.0 },
-        ];
-        for (o, v) in obs.iter_mut().zip(s.iter()) {
-            *o = *v as f32;
-        }
+        sim.observe(obs);
         self.sim = Some(sim);
         Ok(())
     }

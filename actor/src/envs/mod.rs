@@ -4,8 +4,12 @@
 //! Each environment reproduces its Gymnasium 1.4.0 namesake step for step (see the fidelity
 //! tests in `actor/tests/`), including the random draws `reset(seed)` makes.
 
+pub mod bipedal_walker;
+pub mod box2d_util;
 pub mod classic_control;
 pub mod humanoid;
+pub mod lunar_lander;
+pub mod registry;
 pub mod rng;
 pub mod time_limit;
 pub mod vec_env;

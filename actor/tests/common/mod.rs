@@ -47,21 +47,13 @@ fn project_root() -> PathBuf {
 pub fn reference_rollout(env_id: &str, seed: u64, steps: usize, mode: &str, kwargs_json: &str) -> Rollout {
     let root = project_root();
     let python = root.join(".venv/bin/python");
-    assert!(
-        python.exists(),
-        "the Python reference is missing ({}): run scripts/setup.sh",
-        python.display()
-    );
+    assert!(python.exists(), "the Python reference is missing ({}): run scripts/setup.sh", python.display());
     let out = Command::new(&python)
         .arg(root.join("actor/tests/reference/gym_rollout.py"))
         .args([env_id, &seed.to_string(), &steps.to_string(), mode, kwargs_json])
         .output()
         .expect("could not start the Python reference");
-    assert!(
-        out.status.success(),
-        "gym_rollout.py {env_id} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "gym_rollout.py {env_id} failed:\n{}", String::from_utf8_lossy(&out.stderr));
     serde_json::from_slice(&out.stdout).expect("gym_rollout.py printed something that is not a rollout")
 }
 

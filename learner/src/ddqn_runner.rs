@@ -1,0 +1,308 @@
+//! The in-process DDQN runner, shaped like [`crate::runner::Trainer`] (same [`RunConfig`],
+//! `step` / `run` / `checkpoint` / `resume`): one process, deterministic for a seed, stepping a
+//! `VecEnv` epsilon-greedily with the online Q-network and feeding every transition to
+//! [`Ddqn::observe`], updating whenever it says so.
+
+use std::collections::VecDeque;
+
+use devvfs_actor::envs::{Action, BatchActions, Env, EnvError, SimState, Space, VecEnv};
+use devvfs_nets::{Checkpoint, Net, Rng};
+use serde::{Deserialize, Serialize};
+
+use crate::ddqn::{argmax, epsilon_greedy, q_values, Ddqn, DdqnConfig, DdqnStats};
+use crate::error::{LearnerError, Result};
+use crate::replay::Transition;
+use crate::runner::{space_spec, RunConfig};
+
+/// Environment-side state written into checkpoints so a resumed run continues exactly.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DdqnCollectorState {
+    pub env_states: Vec<SimState>,
+    pub raw_obs: Vec<f32>,
+    /// The exploration generator.
+    pub rng: [u64; 4],
+    pub episode_returns: Vec<f64>,
+    pub episode_lengths: Vec<u64>,
+    pub recent_returns: Vec<f64>,
+    pub episodes: u64,
+    pub steps: u64,
+}
+
+/// One line of progress: after an update (or at the end of the budget).
+#[derive(Clone, Debug, Serialize)]
+pub struct DdqnProgress {
+    pub update: u64,
+    pub steps: u64,
+    pub episodes: u64,
+    /// Mean return of the last (up to) 100 finished training episodes.
+    pub mean_return: Option<f64>,
+    pub epsilon: f64,
+    pub stats: DdqnStats,
+}
+
+/// DDQN over a vector of environments, in one process.
+pub struct DdqnTrainer {
+    pub ddqn: Ddqn,
+    pub run: RunConfig,
+    env: VecEnv,
+    raw_obs: Vec<f32>,
+    rng: Rng,
+    ep_return: Vec<f64>,
+    ep_len: Vec<u64>,
+    recent: VecDeque<f64>,
+    episodes: u64,
+    steps: u64,
+    /// Inference copy of the online network and the version it was taken at.
+    policy: Net,
+    policy_version: u64,
+    actions: Vec<u32>,
+    device: devvfs_nets::burn::tensor::Device,
+}
+
+fn check_run(run: &RunConfig) -> Result<()> {
+    run.validate()?;
+    if run.normalize_obs {
+        return Err(LearnerError::Config { field: "normalize_obs", value: "true".into(), allowed: "false (DDQN trains on raw observations)" });
+    }
+    if run.normalize_reward {
+        return Err(LearnerError::Config { field: "normalize_reward", value: "true".into(), allowed: "false (DDQN trains on raw rewards)" });
+    }
+    Ok(())
+}
+
+impl DdqnTrainer {
+    /// `run.num_envs` environments from `make`, reset with seeds `run.seed + i`; the learner's
+    /// epsilon schedule spans `run.total_timesteps` transitions.
+    pub fn new(mut make: impl FnMut() -> std::result::Result<Box<dyn Env>, EnvError>, config: DdqnConfig, run: RunConfig) -> Result<Self> {
+        check_run(&run)?;
+        config.validate()?;
+        let mut env = VecEnv::from_fn(run.num_envs, &mut make)?;
+        let raw_obs = env.reset(Some(run.seed))?.to_vec();
+        let ddqn = Ddqn::new(config, space_spec(env.observation_space()), space_spec(env.action_space()), run.total_timesteps, run.seed)?;
+        Ok(Self::assemble(ddqn, run, env, raw_obs))
+    }
+
+    fn assemble(ddqn: Ddqn, run: RunConfig, env: VecEnv, raw_obs: Vec<f32>) -> Self {
+        let n = run.num_envs;
+        DdqnTrainer {
+            policy: ddqn.policy(),
+            policy_version: ddqn.state().policy_version,
+            ddqn,
+            rng: Rng::derive(run.seed, 0x4551_4e),
+            ep_return: vec![0.0; n],
+            ep_len: vec![0; n],
+            recent: VecDeque::new(),
+            episodes: 0,
+            steps: 0,
+            env,
+            run,
+            raw_obs,
+            actions: Vec::with_capacity(n),
+            device: devvfs_nets::inference_device(),
+        }
+    }
+
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+    pub fn episodes(&self) -> u64 {
+        self.episodes
+    }
+    /// Mean return of the last (up to) 100 finished episodes.
+    pub fn mean_recent_return(&self) -> Option<f64> {
+        (!self.recent.is_empty()).then(|| self.recent.iter().sum::<f64>() / self.recent.len() as f64)
+    }
+
+    pub fn done(&self) -> bool {
+        self.steps >= self.run.total_timesteps
+    }
+
+    /// Steps every environment once, feeding the transitions to the learner and running the
+    /// updates that fall due; returns the last update's statistics, if any ran.
+    fn env_step(&mut self) -> Result<Option<DdqnStats>> {
+        let n = self.env.num_envs();
+        let d = self.env.obs_dim();
+        let na = self.ddqn.n_actions();
+        let eps = self.ddqn.acting_epsilon();
+        if eps >= 1.0 {
+            // Uniform actions: no forward pass needed (the same draws epsilon_greedy makes).
+            self.actions.clear();
+            for _ in 0..n {
+                let _ = self.rng.uniform();
+                self.actions.push(self.rng.below(na) as u32);
+            }
+        } else {
+            if self.policy_version != self.ddqn.state().policy_version {
+                self.policy = self.ddqn.policy();
+                self.policy_version = self.ddqn.state().policy_version;
+            }
+            let q = q_values(&self.policy, &self.raw_obs, &self.device)?;
+            epsilon_greedy(&q, na, eps, &mut self.rng, &mut self.actions);
+        }
+        self.env.step(BatchActions::Discrete(&self.actions))?;
+        self.steps += n as u64;
+        let mut last = None;
+        for i in 0..n {
+            let (rew, term, trunc) = (self.env.rewards()[i], self.env.terminated()[i], self.env.truncated()[i]);
+            let done = term || trunc;
+            let next = if done { &self.env.final_obs()[i * d..(i + 1) * d] } else { &self.env.obs()[i * d..(i + 1) * d] };
+            let t = Transition { obs: &self.raw_obs[i * d..(i + 1) * d], action: self.actions[i], reward: rew as f32, next_obs: next, terminated: term, tau: 1 };
+            if self.ddqn.observe(&t)? {
+                last = Some(self.ddqn.update()?);
+            }
+            self.ep_return[i] += rew;
+            self.ep_len[i] += 1;
+            if done {
+                self.episodes += 1;
+                self.recent.push_back(self.ep_return[i]);
+                if self.recent.len() > 100 {
+                    self.recent.pop_front();
+                }
+                self.ep_return[i] = 0.0;
+                self.ep_len[i] = 0;
+            }
+        }
+        self.raw_obs.copy_from_slice(self.env.obs());
+        Ok(last)
+    }
+
+    /// Steps the environments until an update has run (or the budget is spent).
+    pub fn step(&mut self) -> Result<DdqnProgress> {
+        let mut stats = None;
+        while stats.is_none() && !self.done() {
+            stats = self.env_step()?;
+        }
+        Ok(DdqnProgress {
+            update: self.ddqn.state().updates,
+            steps: self.steps,
+            episodes: self.episodes,
+            mean_return: self.mean_recent_return(),
+            epsilon: self.ddqn.epsilon(),
+            stats: stats.unwrap_or_default(),
+        })
+    }
+
+    /// Trains until `total_timesteps`, reporting progress every `report_every` updates (and
+    /// at the end).
+    pub fn run(&mut self, report_every: u64, mut report: impl FnMut(&DdqnProgress)) -> Result<()> {
+        while !self.done() {
+            let p = self.step()?;
+            if report_every > 0 && (p.update % report_every == 0 || self.done()) {
+                tracing::info!(update = p.update, steps = p.steps, mean_return = ?p.mean_return, epsilon = p.epsilon, "ddqn progress");
+                report(&p);
+            }
+        }
+        Ok(())
+    }
+
+    pub fn collector_state(&self) -> DdqnCollectorState {
+        DdqnCollectorState {
+            env_states: (0..self.env.num_envs()).map(|i| self.env.env(i).state()).collect(),
+            raw_obs: self.raw_obs.clone(),
+            rng: self.rng.state(),
+            episode_returns: self.ep_return.clone(),
+            episode_lengths: self.ep_len.clone(),
+            recent_returns: self.recent.iter().cloned().collect(),
+            episodes: self.episodes,
+            steps: self.steps,
+        }
+    }
+
+    /// Learner and environment state, ready to save; with `include_replay` the buffer's
+    /// contents too (needed for an exact resume).
+    pub fn checkpoint(&self, include_replay: bool) -> Result<Checkpoint> {
+        let runner = serde_json::json!({ "run": self.run, "collector": self.collector_state() });
+        self.ddqn.checkpoint(include_replay, runner)
+    }
+
+    /// A trainer continuing where the checkpoint stopped (exactly, if it holds the buffer).
+    pub fn resume(mut make: impl FnMut() -> std::result::Result<Box<dyn Env>, EnvError>, ck: &Checkpoint) -> Result<Self> {
+        let (ddqn, runner) = Ddqn::from_checkpoint(ck)?;
+        let run: RunConfig = serde_json::from_value(runner["run"].clone()).map_err(|e| LearnerError::Checkpoint(format!("runner.run: {e}")))?;
+        let s: DdqnCollectorState =
+            serde_json::from_value(runner["collector"].clone()).map_err(|e| LearnerError::Checkpoint(format!("runner.collector: {e}")))?;
+        check_run(&run)?;
+        let mut env = VecEnv::from_fn(run.num_envs, &mut make)?;
+        let n = env.num_envs();
+        let d = env.obs_dim();
+        if s.env_states.len() != n || s.raw_obs.len() != n * d || s.episode_returns.len() != n || s.episode_lengths.len() != n {
+            return Err(LearnerError::Checkpoint(format!("collector state is for another number of environments (this run has {n})")));
+        }
+        if space_spec(env.observation_space()) != *ddqn.observation_space() || space_spec(env.action_space()) != *ddqn.action_space() {
+            return Err(LearnerError::Checkpoint("the environment's spaces differ from the checkpoint's".into()));
+        }
+        env.reset(None)?;
+        let mut scratch = vec![0.0f32; d];
+        for (i, st) in s.env_states.iter().enumerate() {
+            env.env_mut(i).set_state(st, &mut scratch)?;
+        }
+        let mut t = Self::assemble(ddqn, run, env, s.raw_obs.clone());
+        t.rng = Rng::from_state(s.rng);
+        t.ep_return = s.episode_returns;
+        t.ep_len = s.episode_lengths;
+        t.recent = s.recent_returns.into_iter().collect();
+        t.episodes = s.episodes;
+        t.steps = s.steps;
+        Ok(t)
+    }
+}
+
+/// Greedy (epsilon 0) evaluation: returns of `episodes` episodes on fresh environments
+/// seeded `seed, seed + 1, ...`.
+pub fn evaluate_greedy(q: &Net, mut make: impl FnMut() -> std::result::Result<Box<dyn Env>, EnvError>, episodes: usize, seed: u64) -> Result<Vec<f64>> {
+    let device = devvfs_nets::inference_device();
+    let mut returns = Vec::with_capacity(episodes);
+    for e in 0..episodes {
+        let mut env = make()?;
+        if !matches!(env.action_space(), Space::Discrete { .. }) {
+            return Err(LearnerError::Config { field: "action_space", value: format!("{:?}", env.action_space()), allowed: "Discrete" });
+        }
+        let mut obs = vec![0.0f32; env.observation_space().flat_dim()];
+        env.reset(Some(seed + e as u64), &mut obs)?;
+        let mut total = 0.0;
+        loop {
+            let a = argmax(&q_values(q, &obs, &device)?) as u32;
+            let step = env.step(Action::Discrete(a), &mut obs)?;
+            total += step.reward;
+            if step.terminated || step.truncated {
+                break;
+            }
+        }
+        returns.push(total);
+    }
+    Ok(returns)
+}
+
+/// Known-good settings for the classic-control proof, used by the CI test.
+pub mod presets {
+    use crate::ddqn::{DdqnConfig, DdqnLoss, QInit, QNetworkConfig};
+    use crate::runner::RunConfig;
+    use devvfs_nets::Activation;
+
+    /// CartPole-v1 with the RL Baselines3 Zoo's tuned DQN settings (`hyperparams/dqn.yml`):
+    /// lr 2.3e-3, batch 64, buffer 1e5, learning_starts 1000, gamma 0.99, target update
+    /// every 10 steps, train_freq 256 with 128 gradient steps, exploration over 16% of the
+    /// run to 0.04, [256, 256] ReLU, 5e4 steps; SB3's DQN defaults elsewhere (Huber loss,
+    /// max_grad_norm 10, Adam eps 1e-8). Double-DQN targets instead of SB3's plain max.
+    pub fn cartpole(seed: u64) -> (DdqnConfig, RunConfig) {
+        let ddqn = DdqnConfig {
+            network: QNetworkConfig { hidden: vec![256, 256], activation: Activation::Relu, init: QInit::Torch },
+            learning_rate: 2.3e-3,
+            batch_size: 64,
+            replay_buffer_size: 100_000,
+            gamma: 0.99,
+            updates_per_option: 128,
+            train_frequency: 256,
+            learning_starts: 1000,
+            epsilon_start: 1.0,
+            epsilon_end: 0.04,
+            epsilon_decay_fraction: 0.16,
+            target_sync_period: 10,
+            loss: DdqnLoss::Huber,
+            max_grad_norm: Some(10.0),
+            ..DdqnConfig::default()
+        };
+        let run = RunConfig { num_envs: 1, total_timesteps: 50_000, seed, ..RunConfig::default() };
+        (ddqn, run)
+    }
+}

@@ -1,0 +1,551 @@
+//! The in-process runner: one process, deterministic for a seed, steps a `VecEnv` with the
+//! current policy ([`Collector`], which produces [`Rollout`]s) and hands each rollout to
+//! [`Ppo::update`]. A distributed runtime replaces the collector, not the update.
+
+use std::collections::VecDeque;
+
+use devvfs_actor::envs::{BatchActions, Env, EnvError, SimState, Space, VecEnv};
+use devvfs_nets::{ActorCritic, Actions, Checkpoint, RunningMeanStd, Rng, SpaceSpec};
+use serde::{Deserialize, Serialize};
+
+use crate::config::PpoConfig;
+use crate::error::{LearnerError, Result};
+use crate::ppo::{Ppo, UpdateStats};
+use crate::rollout::Rollout;
+
+pub fn space_spec(space: &Space) -> SpaceSpec {
+    match space {
+        Space::Discrete { n } => SpaceSpec::Discrete { n: *n },
+        Space::Box { low, high } => SpaceSpec::Box { low: low.clone(), high: high.clone() },
+    }
+}
+
+/// Run settings that are not PPO hyperparameters.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    pub num_envs: usize,
+    pub total_timesteps: u64,
+    pub seed: u64,
+    /// Normalise observations with running statistics (saved with the model).
+    pub normalize_obs: bool,
+    /// Scale rewards by the running std of the discounted return (SB3 `VecNormalize`).
+    pub normalize_reward: bool,
+    /// Clip of scaled rewards.
+    pub reward_clip: f64,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        RunConfig { num_envs: 1, total_timesteps: 1_000_000, seed: 0, normalize_obs: false, normalize_reward: false, reward_clip: 10.0 }
+    }
+}
+
+impl RunConfig {
+    pub fn validate(&self) -> Result<()> {
+        let bad = |field, value: String, allowed| Err(LearnerError::Config { field, value, allowed });
+        if self.num_envs == 0 || self.num_envs > 65536 {
+            return bad("num_envs", self.num_envs.to_string(), "1..=65536");
+        }
+        if !(self.reward_clip.is_finite() && self.reward_clip > 0.0) {
+            return bad("reward_clip", self.reward_clip.to_string(), "a finite number > 0");
+        }
+        Ok(())
+    }
+}
+
+/// Scales rewards by the running standard deviation of the discounted return.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ReturnNormalizer {
+    pub rms: RunningMeanStd,
+    pub returns: Vec<f64>,
+    pub gamma: f64,
+}
+
+impl ReturnNormalizer {
+    fn scale(&mut self, rewards: &[f64], dones: &[bool], clip: f64, out: &mut [f32]) -> Result<()> {
+        for i in 0..rewards.len() {
+            self.returns[i] = self.returns[i] * self.gamma + rewards[i];
+        }
+        let r: Vec<f32> = self.returns.iter().map(|&x| x as f32).collect();
+        self.rms.update(&r)?;
+        let std = (self.rms.var[0] + 1e-8).sqrt();
+        for i in 0..rewards.len() {
+            out[i] = (rewards[i] / std).clamp(-clip, clip) as f32;
+            if dones[i] {
+                self.returns[i] = 0.0;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// An environment's [`SimState`] in JSON-friendly form (its 128-bit PCG64 words as decimal
+/// strings, since JSON numbers stop at 64 bits).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EnvStateJson {
+    pub env_id: String,
+    pub data: Vec<f64>,
+    pub rng_state: String,
+    pub rng_inc: String,
+    pub rng_buffered_u32: Option<u32>,
+    pub elapsed_steps: u64,
+}
+
+impl From<&SimState> for EnvStateJson {
+    fn from(s: &SimState) -> Self {
+        EnvStateJson {
+            env_id: s.env_id.clone(),
+            data: s.data.clone(),
+            rng_state: s.rng.state.to_string(),
+            rng_inc: s.rng.inc.to_string(),
+            rng_buffered_u32: s.rng.buffered_u32,
+            elapsed_steps: s.elapsed_steps,
+        }
+    }
+}
+
+impl EnvStateJson {
+    fn to_sim(&self) -> Result<SimState> {
+        let word = |s: &str| s.parse::<u128>().map_err(|e| LearnerError::Checkpoint(format!("environment rng word {s:?}: {e}")));
+        Ok(SimState {
+            env_id: self.env_id.clone(),
+            data: self.data.clone(),
+            rng: devvfs_actor::envs::rng::RngState { state: word(&self.rng_state)?, inc: word(&self.rng_inc)?, buffered_u32: self.rng_buffered_u32 },
+            elapsed_steps: self.elapsed_steps,
+        })
+    }
+}
+
+/// Collector state written into checkpoints so a resumed run continues exactly.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CollectorState {
+    pub env_states: Vec<EnvStateJson>,
+    pub raw_obs: Vec<f32>,
+    pub obs_norm: Option<RunningMeanStd>,
+    pub reward_norm: Option<ReturnNormalizer>,
+    pub rng: [u64; 4],
+    pub episode_returns: Vec<f64>,
+    pub episode_lengths: Vec<u64>,
+    pub recent_returns: Vec<f64>,
+    pub episodes: u64,
+    pub steps: u64,
+}
+
+/// Steps a `VecEnv` with a policy and produces rollouts.
+pub struct Collector {
+    env: VecEnv,
+    run: RunConfig,
+    obs_norm: Option<RunningMeanStd>,
+    reward_norm: Option<ReturnNormalizer>,
+    raw_obs: Vec<f32>,
+    rng: Rng,
+    ep_return: Vec<f64>,
+    ep_len: Vec<u64>,
+    recent: VecDeque<f64>,
+    episodes: u64,
+    steps: u64,
+    device: burn::tensor::Device,
+}
+
+use devvfs_nets::burn;
+
+fn clip_to(space: &Space, actions: &[f32], out: &mut Vec<f32>) {
+    out.clear();
+    out.extend_from_slice(actions);
+    if let Space::Box { low, high } = space {
+        let d = low.len();
+        for (k, a) in out.iter_mut().enumerate() {
+            *a = a.clamp(low[k % d], high[k % d]);
+        }
+    }
+}
+
+impl Collector {
+    /// `run.num_envs` environments from `make`, reset with seeds `run.seed + i`.
+    pub fn new(mut make: impl FnMut() -> std::result::Result<Box<dyn Env>, EnvError>, run: RunConfig, gamma: f64) -> Result<Self> {
+        run.validate()?;
+        let mut env = VecEnv::from_fn(run.num_envs, &mut make)?;
+        let raw_obs = env.reset(Some(run.seed))?.to_vec();
+        let d = env.obs_dim();
+        let mut obs_norm = run.normalize_obs.then(|| RunningMeanStd::new(d));
+        if let Some(n) = obs_norm.as_mut() {
+            n.update(&raw_obs)?;
+        }
+        let reward_norm = run.normalize_reward.then(|| ReturnNormalizer { rms: RunningMeanStd::new(1), returns: vec![0.0; run.num_envs], gamma });
+        Ok(Collector {
+            rng: Rng::derive(run.seed, 0x4143_54),
+            ep_return: vec![0.0; run.num_envs],
+            ep_len: vec![0; run.num_envs],
+            recent: VecDeque::new(),
+            episodes: 0,
+            steps: 0,
+            env,
+            run,
+            obs_norm,
+            reward_norm,
+            raw_obs,
+            device: devvfs_nets::inference_device(),
+        })
+    }
+
+    pub fn observation_space(&self) -> SpaceSpec {
+        space_spec(self.env.observation_space())
+    }
+    pub fn action_space(&self) -> SpaceSpec {
+        space_spec(self.env.action_space())
+    }
+    pub fn obs_norm(&self) -> Option<&RunningMeanStd> {
+        self.obs_norm.as_ref()
+    }
+    /// Mean return of the last (up to) 100 finished episodes.
+    pub fn mean_recent_return(&self) -> Option<f64> {
+        (!self.recent.is_empty()).then(|| self.recent.iter().sum::<f64>() / self.recent.len() as f64)
+    }
+    pub fn episodes(&self) -> u64 {
+        self.episodes
+    }
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    fn normalized(&self, raw: &[f32]) -> Vec<f32> {
+        let mut x = raw.to_vec();
+        if let Some(n) = &self.obs_norm {
+            n.normalize(&mut x);
+        }
+        x
+    }
+
+    /// `num_steps` steps of every environment under `policy` (version `version`).
+    pub fn collect(&mut self, policy: &ActorCritic, num_steps: usize, version: u64) -> Result<Rollout> {
+        let n = self.env.num_envs();
+        let d = self.env.obs_dim();
+        let discrete = matches!(self.env.action_space(), Space::Discrete { .. });
+        let total = n * num_steps;
+        let mut r = Rollout {
+            num_envs: n,
+            num_steps,
+            obs_dim: d,
+            obs: Vec::with_capacity(total * d),
+            actions: if discrete { Actions::Discrete(Vec::with_capacity(total)) } else { Actions::Continuous(Vec::new()) },
+            log_probs: Vec::with_capacity(total),
+            values: Vec::with_capacity(total),
+            rewards: vec![0.0; total],
+            terminated: Vec::with_capacity(total),
+            truncated: Vec::with_capacity(total),
+            truncation_values: vec![0.0; total],
+            last_values: Vec::new(),
+            policy_version: version,
+        };
+        let mut obs = self.normalized(&self.raw_obs);
+        let mut clipped = Vec::new();
+        for t in 0..num_steps {
+            let out = policy.act(&obs, &mut self.rng, false, true, &self.device)?;
+            r.obs.extend_from_slice(&obs);
+            r.log_probs.extend_from_slice(&out.log_probs);
+            r.values.extend_from_slice(&out.values);
+            match (&out.actions, &mut r.actions) {
+                (Actions::Discrete(a), Actions::Discrete(all)) => {
+                    all.extend_from_slice(a);
+                    self.env.step(BatchActions::Discrete(a))?;
+                }
+                (Actions::Continuous(a), Actions::Continuous(all)) => {
+                    all.extend_from_slice(a);
+                    clip_to(self.env.action_space(), a, &mut clipped);
+                    self.env.step(BatchActions::Continuous(&clipped))?;
+                }
+                _ => return Err(LearnerError::Rollout("the policy's action kind does not match the environment".into())),
+            }
+            self.steps += n as u64;
+            let (rew, term, trunc) = (self.env.rewards(), self.env.terminated(), self.env.truncated());
+            let dones: Vec<bool> = (0..n).map(|i| term[i] || trunc[i]).collect();
+            let row = &mut r.rewards[t * n..(t + 1) * n];
+            match self.reward_norm.as_mut() {
+                Some(rn) => rn.scale(rew, &dones, self.run.reward_clip, row)?,
+                None => row.iter_mut().zip(rew).for_each(|(o, &x)| *o = x as f32),
+            }
+            r.terminated.extend_from_slice(term);
+            r.truncated.extend_from_slice(trunc);
+            for i in 0..n {
+                self.ep_return[i] += rew[i];
+                self.ep_len[i] += 1;
+                if dones[i] {
+                    self.episodes += 1;
+                    self.recent.push_back(self.ep_return[i]);
+                    if self.recent.len() > 100 {
+                        self.recent.pop_front();
+                    }
+                    self.ep_return[i] = 0.0;
+                    self.ep_len[i] = 0;
+                }
+            }
+            // Bootstrap truncated episodes from their final observation, under the statistics
+            // the policy acted with.
+            let truncated_envs: Vec<usize> = (0..n).filter(|&i| trunc[i] && !term[i]).collect();
+            if !truncated_envs.is_empty() {
+                let mut fin = Vec::with_capacity(truncated_envs.len() * d);
+                for &i in &truncated_envs {
+                    fin.extend_from_slice(&self.env.final_obs()[i * d..(i + 1) * d]);
+                }
+                let fin = self.normalized(&fin);
+                let v = policy.values(&fin, &self.device)?;
+                for (j, &i) in truncated_envs.iter().enumerate() {
+                    r.truncation_values[t * n + i] = v[j];
+                }
+            }
+            self.raw_obs.copy_from_slice(self.env.obs());
+            if let Some(nm) = self.obs_norm.as_mut() {
+                nm.update(&self.raw_obs)?;
+            }
+            obs = self.normalized(&self.raw_obs);
+        }
+        r.last_values = policy.values(&obs, &self.device)?;
+        Ok(r)
+    }
+
+    pub fn state(&self) -> CollectorState {
+        CollectorState {
+            env_states: (0..self.env.num_envs()).map(|i| EnvStateJson::from(&self.env.env(i).state())).collect(),
+            raw_obs: self.raw_obs.clone(),
+            obs_norm: self.obs_norm.clone(),
+            reward_norm: self.reward_norm.clone(),
+            rng: self.rng.state(),
+            episode_returns: self.ep_return.clone(),
+            episode_lengths: self.ep_len.clone(),
+            recent_returns: self.recent.iter().cloned().collect(),
+            episodes: self.episodes,
+            steps: self.steps,
+        }
+    }
+
+    pub fn restore(&mut self, s: &CollectorState) -> Result<()> {
+        let n = self.env.num_envs();
+        if s.env_states.len() != n || s.raw_obs.len() != self.raw_obs.len() || s.episode_returns.len() != n || s.episode_lengths.len() != n {
+            return Err(LearnerError::Checkpoint(format!("collector state is for another number of environments (this run has {n})")));
+        }
+        let d = self.env.obs_dim();
+        let mut scratch = vec![0.0f32; d];
+        for (i, st) in s.env_states.iter().enumerate() {
+            self.env.env_mut(i).set_state(&st.to_sim()?, &mut scratch)?;
+        }
+        self.raw_obs = s.raw_obs.clone();
+        if s.obs_norm.as_ref().map(|n| n.dim()) != self.obs_norm.as_ref().map(|n| n.dim()) {
+            return Err(LearnerError::Checkpoint("observation normalisation setting differs from the checkpoint".into()));
+        }
+        self.obs_norm = s.obs_norm.clone();
+        self.reward_norm = s.reward_norm.clone();
+        self.rng = Rng::from_state(s.rng);
+        self.ep_return = s.episode_returns.clone();
+        self.ep_len = s.episode_lengths.clone();
+        self.recent = s.recent_returns.iter().cloned().collect();
+        self.episodes = s.episodes;
+        self.steps = s.steps;
+        Ok(())
+    }
+}
+
+/// One line of progress.
+#[derive(Clone, Debug, Serialize)]
+pub struct Progress {
+    pub update: u64,
+    pub steps: u64,
+    pub episodes: u64,
+    pub mean_return: Option<f64>,
+    pub stats: UpdateStats,
+}
+
+/// PPO over a collector, in one process.
+pub struct Trainer {
+    pub ppo: Ppo,
+    pub collector: Collector,
+    pub run: RunConfig,
+}
+
+impl Trainer {
+    pub fn new(make: impl FnMut() -> std::result::Result<Box<dyn Env>, EnvError>, ppo: PpoConfig, run: RunConfig) -> Result<Self> {
+        ppo.validate()?;
+        let collector = Collector::new(make, run.clone(), ppo.gamma)?;
+        let ppo = Ppo::new(ppo, collector.observation_space(), collector.action_space(), run.seed)?;
+        Ok(Trainer { ppo, collector, run })
+    }
+
+    fn steps_per_update(&self) -> u64 {
+        (self.ppo.config.rollout_length * self.run.num_envs) as u64
+    }
+
+    pub fn total_updates(&self) -> u64 {
+        self.run.total_timesteps.div_ceil(self.steps_per_update())
+    }
+
+    pub fn done(&self) -> bool {
+        self.ppo.state().updates >= self.total_updates()
+    }
+
+    /// Collects one rollout and updates on it.
+    pub fn step(&mut self) -> Result<Progress> {
+        if self.ppo.config.anneal_lr {
+            let frac = 1.0 - self.ppo.state().updates as f64 / self.total_updates() as f64;
+            self.ppo.set_lr_scale(frac);
+        }
+        let policy = self.ppo.policy();
+        let rollout = self.collector.collect(&policy, self.ppo.config.rollout_length, self.ppo.state().policy_version)?;
+        let stats = self.ppo.update(&rollout)?;
+        Ok(Progress {
+            update: self.ppo.state().updates,
+            steps: self.collector.steps(),
+            episodes: self.collector.episodes(),
+            mean_return: self.collector.mean_recent_return(),
+            stats,
+        })
+    }
+
+    /// Trains until `total_timesteps`, reporting progress every `report_every` updates.
+    pub fn run(&mut self, report_every: u64, mut report: impl FnMut(&Progress)) -> Result<()> {
+        while !self.done() {
+            let p = self.step()?;
+            if report_every > 0 && (p.update % report_every == 0 || self.done()) {
+                tracing::info!(update = p.update, steps = p.steps, mean_return = ?p.mean_return, "ppo progress");
+                report(&p);
+            }
+        }
+        Ok(())
+    }
+
+    /// Learner and collector state, ready to save.
+    pub fn checkpoint(&self) -> Result<Checkpoint> {
+        let json = |v: &dyn erased::ToJson| v.to_json().map_err(|e| LearnerError::Checkpoint(format!("runner state: {e}")));
+        let mut runner = serde_json::Map::new();
+        runner.insert("run".into(), json(&self.run)?);
+        runner.insert("collector".into(), json(&self.collector.state())?);
+        let mut ck = self.ppo.checkpoint(serde_json::Value::Object(runner))?;
+        if let Some(n) = self.collector.obs_norm() {
+            ck.add_normalizer("obs_norm.", n);
+            ck.meta["obs_norm"] = serde_json::Value::Object(
+                [("clip".to_string(), serde_json::Value::from(n.clip)), ("eps".to_string(), serde_json::Value::from(n.eps))].into_iter().collect(),
+            );
+        }
+        Ok(ck)
+    }
+
+    /// A trainer continuing exactly where the checkpoint stopped.
+    pub fn resume(make: impl FnMut() -> std::result::Result<Box<dyn Env>, EnvError>, ck: &Checkpoint) -> Result<Self> {
+        let (ppo, runner) = Ppo::from_checkpoint(ck)?;
+        let run: RunConfig = serde_json::from_value(runner["run"].clone()).map_err(|e| LearnerError::Checkpoint(format!("runner.run: {e}")))?;
+        let state: CollectorState =
+            serde_json::from_value(runner["collector"].clone()).map_err(|e| LearnerError::Checkpoint(format!("runner.collector: {e}")))?;
+        let mut collector = Collector::new(make, run.clone(), ppo.config.gamma)?;
+        collector.restore(&state)?;
+        if let Some(n) = collector.obs_norm.as_mut() {
+            // The tensors are authoritative (exact); the JSON copy is for readers.
+            ck.load_normalizer("obs_norm.", n)?;
+        }
+        Ok(Trainer { ppo, collector, run })
+    }
+}
+
+/// Mean-action (deterministic) evaluation: returns of `episodes` episodes on fresh
+/// environments seeded `seed, seed + 1, ...`, observations normalised with frozen `obs_norm`.
+pub fn evaluate(
+    policy: &ActorCritic,
+    obs_norm: Option<&RunningMeanStd>,
+    mut make: impl FnMut() -> std::result::Result<Box<dyn Env>, EnvError>,
+    episodes: usize,
+    seed: u64,
+) -> Result<Vec<f64>> {
+    let device = devvfs_nets::inference_device();
+    let mut rng = Rng::new(seed);
+    let mut returns = Vec::with_capacity(episodes);
+    for e in 0..episodes {
+        let mut env = make()?;
+        let d = env.observation_space().flat_dim();
+        let space = env.action_space().clone();
+        let mut raw = vec![0.0f32; d];
+        env.reset(Some(seed + e as u64), &mut raw)?;
+        let mut total = 0.0;
+        let mut clipped = Vec::new();
+        loop {
+            let mut x = raw.clone();
+            if let Some(n) = obs_norm {
+                n.normalize(&mut x);
+            }
+            let out = policy.act(&x, &mut rng, true, false, &device)?;
+            let step = match &out.actions {
+                Actions::Discrete(a) => env.step(devvfs_actor::envs::Action::Discrete(a[0]), &mut raw)?,
+                Actions::Continuous(a) => {
+                    clip_to(&space, a, &mut clipped);
+                    env.step(devvfs_actor::envs::Action::Continuous(&clipped), &mut raw)?
+                }
+            };
+            total += step.reward;
+            if step.terminated || step.truncated {
+                break;
+            }
+        }
+        returns.push(total);
+    }
+    Ok(returns)
+}
+
+mod erased {
+    pub trait ToJson {
+        fn to_json(&self) -> serde_json::Result<serde_json::Value>;
+    }
+    impl<T: serde::Serialize> ToJson for T {
+        fn to_json(&self) -> serde_json::Result<serde_json::Value> {
+            serde_json::to_value(self)
+        }
+    }
+}
+
+/// Known-good settings for the classic-control proofs (from the RL Baselines3 Zoo's tuned
+/// PPO hyperparameters, `hyperparams/ppo.yml`), used by the CI tests.
+pub mod presets {
+    use super::RunConfig;
+    use crate::config::{NetworkConfig, PpoConfig};
+    use devvfs_nets::Activation;
+
+    /// CartPole-v1 (Zoo: 8 envs, n_steps 32, batch 256, 20 epochs, gamma 0.98, lambda 0.8,
+    /// lr 1e-3 annealed linearly, entropy 0, 1e5 steps; [64, 64] tanh).
+    pub fn cartpole(seed: u64) -> (PpoConfig, RunConfig) {
+        let ppo = PpoConfig {
+            network: NetworkConfig { hidden: vec![64, 64], critic_hidden: None, activation: Activation::Tanh, goal: None, log_std_init: 0.0 },
+            actor_learning_rate: 1e-3,
+            critic_learning_rate: 1e-3,
+            rollout_length: 32,
+            ppo_epochs: 20,
+            minibatch_size: 256,
+            clip_epsilon: 0.2,
+            gamma: 0.98,
+            gae_lambda: 0.8,
+            entropy_coef: 0.0,
+            anneal_lr: true,
+            ..PpoConfig::default()
+        };
+        let run = RunConfig { num_envs: 8, total_timesteps: 100_000, seed, ..RunConfig::default() };
+        (ppo, run)
+    }
+
+    /// Pendulum-v1 (Zoo: 4 envs, n_steps 1024, batch 64, 10 epochs, gamma 0.9, lambda 0.95,
+    /// entropy 0, observation and reward normalisation; [64, 64] tanh). The Zoo uses lr 1e-3
+    /// with gSDE and 1e5 steps; with a state-independent log-std that was unstable (KL up to
+    /// 1), so the actor lr is 3e-4 (critic 1e-3), annealed, over 4e5 steps.
+    pub fn pendulum(seed: u64) -> (PpoConfig, RunConfig) {
+        let ppo = PpoConfig {
+            network: NetworkConfig { hidden: vec![64, 64], critic_hidden: None, activation: Activation::Tanh, goal: None, log_std_init: 0.0 },
+            actor_learning_rate: 3e-4,
+            critic_learning_rate: 1e-3,
+            rollout_length: 1024,
+            ppo_epochs: 10,
+            minibatch_size: 64,
+            clip_epsilon: 0.2,
+            gamma: 0.9,
+            gae_lambda: 0.95,
+            entropy_coef: 0.0,
+            anneal_lr: true,
+            ..PpoConfig::default()
+        };
+        let run = RunConfig { num_envs: 4, total_timesteps: 400_000, seed, normalize_obs: true, normalize_reward: true, ..RunConfig::default() };
+        (ppo, run)
+    }
+}
