@@ -70,6 +70,7 @@
 //! sleep timers from zero; the state round-trip test measures how far that drifts.
 
 use super::rng::{NumpyRng, RngState};
+use crate::render::Canvas;
 use super::{check_action, check_obs_buffer, Action, Env, EnvError, SimState, Space, Step, TimeLimit};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -768,6 +769,30 @@ fn as_index(v: f64, what: &str) -> Result<i64, EnvError> {
 }
 
 impl Env for LunarLander {
+    /// Gymnasium's 600x400 picture: black sky over the white moon, the purple lander and legs,
+    /// yellow flags on white poles at the helipad.
+    fn render(&self) -> Option<Canvas> {
+        let g = self.geometry()?;
+        let px = |p: [f32; 2]| (p[0] as f64 * SCALE, VIEWPORT_H - p[1] as f64 * SCALE);
+        let mut c = Canvas::new(VIEWPORT_W as usize, VIEWPORT_H as usize, [255, 255, 255]);
+        for w in g.terrain.windows(2) {
+            let (a, b) = (px(w[0]), px(w[1]));
+            c.fill_polygon(&[a, b, (b.0, 0.0), (a.0, 0.0)], [0, 0, 0]);
+        }
+        let (fill, edge) = ([128, 102, 230], [77, 77, 128]);
+        for poly in g.legs.iter().map(|l| l.map(px).to_vec()).chain([g.lander.map(px).to_vec()]) {
+            c.fill_polygon(&poly, fill);
+            c.stroke_polygon(&poly, edge, 1.5);
+        }
+        for x in [g.helipad_x1, g.helipad_x2] {
+            let (x, y1) = (x as f64 * SCALE, VIEWPORT_H - g.helipad_y as f64 * SCALE);
+            let y2 = y1 - 50.0;
+            c.line((x, y1), (x, y2), [255, 255, 255], 1.0);
+            c.fill_polygon(&[(x, y2), (x, y2 + 10.0), (x + 25.0, y2 + 5.0)], [204, 204, 0]);
+        }
+        Some(c)
+    }
+
     fn id(&self) -> &str {
         if self.config.continuous {
             "LunarLanderContinuous-v3"
