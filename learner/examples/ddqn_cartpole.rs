@@ -28,12 +28,23 @@ fn main() -> anyhow::Result<()> {
     }
     let t0 = std::time::Instant::now();
     let mut trainer = DdqnTrainer::new(make, ddqn, run)?;
-    trainer.run(10, |p| {
+    let eval_every: u64 = std::env::var("EVAL_EVERY").ok().and_then(|s| s.parse().ok()).unwrap_or(0);
+    let mut last_eval = 0;
+    while !trainer.done() {
+        let p = trainer.step()?;
+        if eval_every > 0 && p.update >= last_eval + eval_every {
+            last_eval = p.update;
+            let r = evaluate_greedy(&trainer.ddqn.policy(), make, 5, 20_000 + p.update)?;
+            println!("  eval at update {} (steps {}): {:.1} {:?}", p.update, p.steps, r.iter().sum::<f64>() / r.len() as f64, r);
+        }
+        if p.update % 10 != 0 && !trainer.done() {
+            continue;
+        }
         println!(
             "{:7.2}s update {:4} steps {:7} eps {:.3} mean_return {:7.1} loss {:.4} q {:.2} y {:.2} gn {:.2} skipped {}",
             t0.elapsed().as_secs_f64(), p.update, p.steps, p.epsilon, p.mean_return.unwrap_or(f64::NAN), p.stats.loss, p.stats.q_mean, p.stats.target_mean, p.stats.grad_norm, p.stats.skipped_steps
-        )
-    })?;
+        );
+    }
     let train_s = t0.elapsed().as_secs_f64();
     let returns = evaluate_greedy(&trainer.ddqn.policy(), make, 20, 10_000)?;
     let mean = returns.iter().sum::<f64>() / returns.len() as f64;

@@ -6,6 +6,7 @@ use devvfs_nets::{Activation, GoalConfig};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{LearnerError, Result};
+use crate::rnd::RndConfig;
 
 /// The actor-critic's shape (observation and action sizes come from the environment).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -55,6 +56,10 @@ pub struct PpoConfig {
     pub adam_beta1: f64,
     pub adam_beta2: f64,
     pub adam_eps: f64,
+    /// Random Network Distillation (the thesis's RND baseline, appendix A; Tables C.5, D.5,
+    /// E.5): adds an intrinsic value head and the intrinsic advantage. `None`: plain PPO.
+    #[serde(default)]
+    pub rnd: Option<RndConfig>,
 }
 
 impl Default for PpoConfig {
@@ -91,6 +96,7 @@ impl PpoConfig {
             adam_beta1: 0.9,
             adam_beta2: 0.999,
             adam_eps: 1e-5,
+            rnd: None,
         }
     }
     /// Table C.2: LunarLander PPO selector.
@@ -193,6 +199,9 @@ impl PpoConfig {
         unit_open("adam_beta1", self.adam_beta1).or_else(|e| if self.adam_beta1 == 0.0 { Ok(()) } else { Err(e) })?;
         unit_open("adam_beta2", self.adam_beta2)?;
         pos("adam_eps", self.adam_eps, "a finite number > 0")?;
+        if let Some(r) = &self.rnd {
+            r.validate()?;
+        }
         Ok(())
     }
 }

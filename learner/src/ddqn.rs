@@ -79,6 +79,9 @@ pub enum QInit {
 pub struct DdqnConfig {
     pub network: QNetworkConfig,
     pub learning_rate: f64,
+    /// Anneal the learning rate linearly to 0 over the run's transition budget (as
+    /// [`crate::PpoConfig::anneal_lr`]; not in the tables, off).
+    pub anneal_lr: bool,
     pub batch_size: usize,
     pub replay_buffer_size: usize,
     /// Discount factor gamma; an SMDP transition of `tau` steps is discounted by gamma^tau.
@@ -126,6 +129,7 @@ impl DdqnConfig {
         DdqnConfig {
             network: qnet(&[16, 16]),
             learning_rate: 1e-3,
+            anneal_lr: false,
             batch_size: 256,
             replay_buffer_size: 2000,
             gamma: 0.999,
@@ -432,6 +436,15 @@ impl Ddqn {
         self.online.valid()
     }
 
+    /// The learning rate at the current position (annealed if `anneal_lr`).
+    pub fn learning_rate(&self) -> f64 {
+        if self.config.anneal_lr && self.state.total_steps > 0 {
+            self.config.learning_rate * (1.0 - self.state.steps as f64 / self.state.total_steps as f64).max(0.0)
+        } else {
+            self.config.learning_rate
+        }
+    }
+
     /// Epsilon on the schedule at the current position.
     pub fn epsilon(&self) -> f64 {
         self.config.epsilon_at(self.state.steps, self.state.total_steps)
@@ -554,7 +567,7 @@ impl Ddqn {
             return Ok(None);
         }
         self.state.consecutive_bad = 0;
-        let lrs = vec![self.config.learning_rate; self.params.len()];
+        let lrs = vec![self.learning_rate(); self.params.len()];
         self.adam.step(&mut self.params, &g, &lrs)?;
         self.online = set_param_values(self.online.clone(), &self.params, &self.device)?;
         self.state.grad_steps += 1;

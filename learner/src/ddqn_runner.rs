@@ -5,19 +5,20 @@
 
 use std::collections::VecDeque;
 
-use devvfs_actor::envs::{Action, BatchActions, Env, EnvError, SimState, Space, VecEnv};
+use devvfs_actor::envs::{Action, BatchActions, Env, EnvError, Space, VecEnv};
 use devvfs_nets::{Checkpoint, Net, Rng};
 use serde::{Deserialize, Serialize};
 
 use crate::ddqn::{argmax, epsilon_greedy, q_values, Ddqn, DdqnConfig, DdqnStats};
 use crate::error::{LearnerError, Result};
 use crate::replay::Transition;
-use crate::runner::{space_spec, RunConfig};
+use crate::runner::{space_spec, EnvStateJson, RunConfig};
 
 /// Environment-side state written into checkpoints so a resumed run continues exactly.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DdqnCollectorState {
-    pub env_states: Vec<SimState>,
+    /// Simulator states (128-bit random words as strings, see [`EnvStateJson`]).
+    pub env_states: Vec<EnvStateJson>,
     pub raw_obs: Vec<f32>,
     /// The exploration generator.
     pub rng: [u64; 4],
@@ -197,7 +198,7 @@ impl DdqnTrainer {
 
     pub fn collector_state(&self) -> DdqnCollectorState {
         DdqnCollectorState {
-            env_states: (0..self.env.num_envs()).map(|i| self.env.env(i).state()).collect(),
+            env_states: (0..self.env.num_envs()).map(|i| EnvStateJson::from(&self.env.env(i).state())).collect(),
             raw_obs: self.raw_obs.clone(),
             rng: self.rng.state(),
             episode_returns: self.ep_return.clone(),
@@ -211,8 +212,11 @@ impl DdqnTrainer {
     /// Learner and environment state, ready to save; with `include_replay` the buffer's
     /// contents too (needed for an exact resume).
     pub fn checkpoint(&self, include_replay: bool) -> Result<Checkpoint> {
-        let runner = serde_json::json!({ "run": self.run, "collector": self.collector_state() });
-        self.ddqn.checkpoint(include_replay, runner)
+        let json = |v: serde_json::Result<serde_json::Value>| v.map_err(|e| LearnerError::Checkpoint(format!("runner state: {e}")));
+        let mut runner = serde_json::Map::new();
+        runner.insert("run".into(), json(serde_json::to_value(&self.run))?);
+        runner.insert("collector".into(), json(serde_json::to_value(self.collector_state()))?);
+        self.ddqn.checkpoint(include_replay, serde_json::Value::Object(runner))
     }
 
     /// A trainer continuing where the checkpoint stopped (exactly, if it holds the buffer).
@@ -234,7 +238,7 @@ impl DdqnTrainer {
         env.reset(None)?;
         let mut scratch = vec![0.0f32; d];
         for (i, st) in s.env_states.iter().enumerate() {
-            env.env_mut(i).set_state(st, &mut scratch)?;
+            env.env_mut(i).set_state(&st.to_sim()?, &mut scratch)?;
         }
         let mut t = Self::assemble(ddqn, run, env, s.raw_obs.clone());
         t.rng = Rng::from_state(s.rng);
@@ -284,10 +288,21 @@ pub mod presets {
     /// every 10 steps, train_freq 256 with 128 gradient steps, exploration over 16% of the
     /// run to 0.04, [256, 256] ReLU, 5e4 steps; SB3's DQN defaults elsewhere (Huber loss,
     /// max_grad_norm 10, Adam eps 1e-8). Double-DQN targets instead of SB3's plain max.
+    ///
+    /// Two deliberate departures, both found by evaluating the greedy policy every few
+    /// updates: (1) PyTorch's default Linear init rather than our orthogonal / zero-bias one:
+    /// with the orthogonal init the greedy policy plateaued at ~100 steps for seeds 1 and 2
+    /// (zero biases make the net positively homogeneous at the start, and its first-layer
+    /// weights are 3x smaller than torch's on CartPole's small inputs); (2) the learning rate
+    /// annealed linearly to 0. At a constant 2.3e-3 every round of 128 Adam steps refits Q
+    /// with noise larger than CartPole's small action gaps, so the greedy policy swings
+    /// between ~20 and 500 from one update to the next right up to the end (seed 4 ended at
+    /// 36, seed 1 at 500 by luck); annealed, the late updates settle.
     pub fn cartpole(seed: u64) -> (DdqnConfig, RunConfig) {
         let ddqn = DdqnConfig {
             network: QNetworkConfig { hidden: vec![256, 256], activation: Activation::Relu, init: QInit::Torch },
             learning_rate: 2.3e-3,
+            anneal_lr: true,
             batch_size: 64,
             replay_buffer_size: 100_000,
             gamma: 0.99,

@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::PpoConfig;
 use crate::error::{LearnerError, Result};
+use crate::rnd::{IntrinsicStream, Rnd, RndState};
 use crate::rollout::Rollout;
 
 /// Statistics of one `update`.
@@ -31,6 +32,15 @@ pub struct UpdateStats {
     /// Gradient steps skipped in this update for a non-finite loss or gradient.
     pub skipped_steps: u64,
     pub epochs_run: usize,
+    /// RND only: mean normalised intrinsic reward of the rollout.
+    #[serde(default)]
+    pub intrinsic_reward: f64,
+    /// RND only: mean raw prediction error ||f_hat(s') - f(s')||^2 of the rollout.
+    #[serde(default)]
+    pub prediction_error: f64,
+    /// RND only: mean predictor loss over its steps in this update.
+    #[serde(default)]
+    pub predictor_loss: f64,
 }
 
 /// Counters and random state that make a resumed learner continue exactly.
@@ -63,6 +73,10 @@ pub struct PpoMeta {
     /// Whatever the runner keeps (normalisation settings, counters, environment states).
     #[serde(default)]
     pub runner: serde_json::Value,
+    /// RND counters and running intrinsic returns (when `ppo.rnd` is set; its networks and
+    /// normalisers are the `rnd.*` tensors).
+    #[serde(default)]
+    pub rnd: Option<RndState>,
 }
 
 pub struct Ppo {
@@ -79,6 +93,8 @@ pub struct Ppo {
     adam: Adam,
     rng: Rng,
     state: PpoState,
+    /// Random Network Distillation, when `config.rnd` is set.
+    rnd: Option<Rnd>,
 }
 
 /// Builds the actor-critic shape for a pair of spaces.
@@ -95,7 +111,8 @@ pub fn net_config(config: &PpoConfig, observation_space: &SpaceSpec, action_spac
         activation: config.network.activation,
         action,
         log_std_init: config.network.log_std_init,
-        value_heads: 1,
+        // RND adds the intrinsic value head.
+        value_heads: if config.rnd.is_some() { 2 } else { 1 },
     };
     net.validate()?;
     Ok(net)
@@ -140,7 +157,11 @@ impl Ppo {
             lr_scale: 1.0,
             policy_version: 0,
         };
-        Ok(Ppo { config, net_config: net, observation_space, action_space, device, model, infos, params, group, adam, rng, state })
+        let rnd = match &config.rnd {
+            Some(rc) => Some(Rnd::new(rc.clone(), observation_space.flat_dim(), seed)?),
+            None => None,
+        };
+        Ok(Ppo { config, net_config: net, observation_space, action_space, device, model, infos, params, group, adam, rng, state, rnd })
     }
 
     pub fn state(&self) -> &PpoState {
@@ -172,8 +193,12 @@ impl Ppo {
         self.group.iter().map(|&g| s * if g == 0 { self.config.actor_learning_rate } else { self.config.critic_learning_rate }).collect()
     }
 
-    /// One PPO update on a rollout: `ppo_epochs` passes of shuffled minibatches.
-    pub fn update(&mut self, rollout: &Rollout) -> Result<UpdateStats> {
+    /// The RND part, when `config.rnd` is set.
+    pub fn rnd(&self) -> Option<&Rnd> {
+        self.rnd.as_ref()
+    }
+
+    fn check_rollout(&self, rollout: &Rollout) -> Result<()> {
         let (discrete, width) = match self.net_config.action {
             ActionSpec::Discrete { .. } => (true, 1),
             ActionSpec::Gaussian { dim } => (false, dim),
@@ -181,15 +206,84 @@ impl Ppo {
         if rollout.obs_dim != self.net_config.obs_dim {
             return Err(LearnerError::Rollout(format!("obs_dim {} but the network takes {}", rollout.obs_dim, self.net_config.obs_dim)));
         }
-        rollout.validate(width, discrete)?;
+        rollout.validate(width, discrete)
+    }
+
+    /// One PPO update on a rollout: `ppo_epochs` passes of shuffled minibatches. A learner
+    /// with RND needs [`Ppo::update_with_intrinsic`] instead.
+    pub fn update(&mut self, rollout: &Rollout) -> Result<UpdateStats> {
+        if self.rnd.is_some() {
+            return Err(LearnerError::Rollout("this learner uses RND: update it with `update_with_intrinsic` and the rollout's intrinsic stream".into()));
+        }
+        self.check_rollout(rollout)?;
+        let (adv, ret) = rollout.gae(self.config.gamma, self.config.gae_lambda);
+        self.update_on(rollout, &adv, &[&ret], &[&rollout.values], None)
+    }
+
+    /// As [`Ppo::update`], with advantages and returns (`rollout.len()` each) computed by the
+    /// caller, e.g. the VFS selector's SMDP GAE (`crate::selector::smdp_gae`).
+    pub fn update_with_advantages(&mut self, rollout: &Rollout, adv: &[f32], ret: &[f32]) -> Result<UpdateStats> {
+        if self.rnd.is_some() {
+            return Err(LearnerError::Rollout("this learner uses RND: update it with `update_with_intrinsic` and the rollout's intrinsic stream".into()));
+        }
+        self.check_rollout(rollout)?;
+        if adv.len() != rollout.len() || ret.len() != rollout.len() {
+            return Err(LearnerError::Rollout(format!("{} advantages and {} returns for {} transitions", adv.len(), ret.len(), rollout.len())));
+        }
+        self.update_on(rollout, adv, &[ret], &[&rollout.values], None)
+    }
+
+    /// One PPO update with RND (thesis appendix A): intrinsic rewards from the stream's next
+    /// observations, extrinsic GAE (episodic) and intrinsic GAE (non-episodic, discount
+    /// `rnd.intrinsic_gamma`), advantage `extrinsic_coef * A_ext + intrinsic_coef * A_int`,
+    /// each value head regressed on its own return, and the predictor trained on
+    /// `predictor_update_fraction` of every minibatch.
+    pub fn update_with_intrinsic(&mut self, rollout: &Rollout, intrinsic: &IntrinsicStream) -> Result<UpdateStats> {
+        self.check_rollout(rollout)?;
+        intrinsic.validate(rollout)?;
+        let Some(mut rnd) = self.rnd.take() else {
+            return Err(LearnerError::Rollout("an intrinsic stream was given to a learner without RND (set `rnd` in the PPO config)".into()));
+        };
+        let out = self.update_rnd(rollout, intrinsic, &mut rnd);
+        self.rnd = Some(rnd);
+        out
+    }
+
+    fn update_rnd(&mut self, rollout: &Rollout, intrinsic: &IntrinsicStream, rnd: &mut Rnd) -> Result<UpdateStats> {
+        let ir = rnd.intrinsic_rewards(&intrinsic.next_obs, rollout.num_envs)?;
+        let (c, rc) = (&self.config, &rnd.config);
+        let (adv_e, ret_e) = rollout.gae(c.gamma, c.gae_lambda);
+        let (adv_i, ret_i) = intrinsic.gae(&ir.rewards, rollout.num_envs, rollout.num_steps, rc.intrinsic_gamma, c.gae_lambda);
+        let (ce, ci) = (rc.extrinsic_coef as f32, rc.intrinsic_coef as f32);
+        let adv: Vec<f32> = adv_e.iter().zip(&adv_i).map(|(e, i)| ce * e + ci * i).collect();
+        let mut stats = self.update_on(rollout, &adv, &[&ret_e, &ret_i], &[&rollout.values, &intrinsic.values], Some((rnd, &ir.normalized_obs)))?;
+        let m = |xs: &[f32]| xs.iter().map(|&x| x as f64).sum::<f64>() / xs.len().max(1) as f64;
+        stats.intrinsic_reward = m(&ir.rewards);
+        stats.prediction_error = m(&ir.errors);
+        Ok(stats)
+    }
+
+    /// The PPO epochs over given advantages and, per value head, returns and old values;
+    /// with `rnd`, a predictor step on the first `predictor_update_fraction` of each
+    /// (shuffled) minibatch of its normalised next observations.
+    fn update_on(&mut self, rollout: &Rollout, adv: &[f32], rets: &[&[f32]], old_values: &[&[f32]], mut rnd: Option<(&mut Rnd, &[f32])>) -> Result<UpdateStats> {
         let c = self.config.clone();
-        let (adv, ret) = rollout.gae(c.gamma, c.gae_lambda);
+        let heads = rets.len();
+        if heads != self.net_config.value_heads || old_values.len() != heads {
+            return Err(LearnerError::Rollout(format!("{heads} return streams for a critic with {} value heads", self.net_config.value_heads)));
+        }
+        let ret = rets[0];
+        let width = match self.net_config.action {
+            ActionSpec::Discrete { .. } => 1,
+            ActionSpec::Gaussian { dim } => dim,
+        };
         let n = rollout.len();
         let od = rollout.obs_dim;
         let mb = c.minibatch_size.min(n);
         let mut order: Vec<usize> = (0..n).collect();
         let mut stats = UpdateStats::default();
         let (mut pl, mut vl, mut en, mut kl, mut cf, mut gn) = (vec![], vec![], vec![], vec![], vec![], vec![]);
+        let mut pred_loss = vec![];
         let lrs = self.lrs();
         'epochs: for _epoch in 0..c.ppo_epochs {
             stats.epochs_run += 1;
@@ -201,14 +295,29 @@ impl Ppo {
                     continue;
                 }
                 let b = chunk.len();
+                if let Some((rnd, nobs)) = rnd.as_mut() {
+                    let d = rnd.obs_dim();
+                    let m = ((b as f64 * rnd.config.predictor_update_fraction).ceil() as usize).clamp(1, b);
+                    let mut rows = Vec::with_capacity(m * d);
+                    for &k in &chunk[..m] {
+                        rows.extend_from_slice(&nobs[k * d..(k + 1) * d]);
+                    }
+                    if let Some(l) = rnd.train_step(&rows, c.max_grad_norm)? {
+                        pred_loss.push(l);
+                    }
+                }
                 let mut obs = Vec::with_capacity(b * od);
-                let (mut old_lp, mut a_mb, mut r_mb, mut v_mb) = (Vec::with_capacity(b), Vec::with_capacity(b), Vec::with_capacity(b), Vec::with_capacity(b));
+                let (mut old_lp, mut a_mb) = (Vec::with_capacity(b), Vec::with_capacity(b));
+                let mut r_mb: Vec<Vec<f32>> = (0..heads).map(|_| Vec::with_capacity(b)).collect();
+                let mut v_mb: Vec<Vec<f32>> = (0..heads).map(|_| Vec::with_capacity(b)).collect();
                 for &k in chunk {
                     obs.extend_from_slice(&rollout.obs[k * od..(k + 1) * od]);
                     old_lp.push(rollout.log_probs[k]);
                     a_mb.push(adv[k]);
-                    r_mb.push(ret[k]);
-                    v_mb.push(rollout.values[k]);
+                    for h in 0..heads {
+                        r_mb[h].push(rets[h][k]);
+                        v_mb[h].push(old_values[h][k]);
+                    }
                 }
                 if c.normalize_advantages {
                     let m = a_mb.iter().map(|&x| x as f64).sum::<f64>() / b as f64;
@@ -239,15 +348,26 @@ impl Ppo {
                 let surr1 = ratio.clone() * adv_t.clone();
                 let surr2 = ratio.clone().clamp(1.0 - c.clip_epsilon, 1.0 + c.clip_epsilon) * adv_t;
                 let pg_loss = surr1.min_pair(surr2).mean().neg();
-                let v = ev.values.narrow(1, 0, 1).squeeze_dim::<1>(1);
-                let ret_t = t1(r_mb);
-                let v_loss = match c.clip_value_loss {
-                    None => (v - ret_t).square().mean().mul_scalar(0.5),
-                    Some(cv) => {
-                        let old_v = t1(v_mb);
-                        let clipped = old_v.clone() + (v.clone() - old_v).clamp(-cv, cv);
-                        (v - ret_t.clone()).square().max_pair((clipped - ret_t).square()).mean().mul_scalar(0.5)
-                    }
+                // One value loss per head (extrinsic; RND's intrinsic), summed (CleanRL RND).
+                let mut v_loss: Option<Tensor<1>> = None;
+                for (h, (r_h, v_h)) in r_mb.into_iter().zip(v_mb).enumerate() {
+                    let v = ev.values.clone().narrow(1, h, 1).squeeze_dim::<1>(1);
+                    let ret_t = t1(r_h);
+                    let l = match c.clip_value_loss {
+                        None => (v - ret_t).square().mean().mul_scalar(0.5),
+                        Some(cv) => {
+                            let old_v = t1(v_h);
+                            let clipped = old_v.clone() + (v.clone() - old_v).clamp(-cv, cv);
+                            (v - ret_t.clone()).square().max_pair((clipped - ret_t).square()).mean().mul_scalar(0.5)
+                        }
+                    };
+                    v_loss = Some(match v_loss {
+                        None => l,
+                        Some(acc) => acc + l,
+                    });
+                }
+                let Some(v_loss) = v_loss else {
+                    return Err(LearnerError::Rollout("no value head to train".into()));
                 };
                 let entropy = ev.entropy.mean();
                 let loss = pg_loss.clone() + v_loss.clone().mul_scalar(c.value_coef) - entropy.clone().mul_scalar(c.entropy_coef);
@@ -293,7 +413,7 @@ impl Ppo {
         self.state.policy_version += 1;
         self.state.adam_step = self.adam.t;
         self.state.rng = self.rng.state();
-        let var_y = variance(&ret);
+        let var_y = variance(ret);
         let resid: Vec<f32> = ret.iter().zip(&rollout.values).map(|(r, v)| r - v).collect();
         stats.explained_variance = if var_y == 0.0 { f64::NAN } else { 1.0 - variance(&resid) / var_y };
         stats.policy_loss = mean(&pl);
@@ -302,6 +422,7 @@ impl Ppo {
         stats.approx_kl = mean(&kl);
         stats.clip_fraction = mean(&cf);
         stats.grad_norm = mean(&gn);
+        stats.predictor_loss = mean(&pred_loss);
         Ok(stats)
     }
 
@@ -310,6 +431,9 @@ impl Ppo {
     pub fn checkpoint(&self, runner: serde_json::Value) -> Result<Checkpoint> {
         let mut ck = Checkpoint { tensors: export_params("", &self.infos, &self.params), meta: serde_json::Value::Null };
         ck.add_adam("optim.", &self.infos, &self.adam);
+        if let Some(rnd) = &self.rnd {
+            rnd.add_to_checkpoint(&mut ck, RND_PREFIX);
+        }
         let meta = PpoMeta {
             format: "devvfs".into(),
             format_version: devvfs_nets::checkpoint::FORMAT_VERSION,
@@ -321,6 +445,7 @@ impl Ppo {
             adam: self.adam.config.clone(),
             state: PpoState { adam_step: self.adam.t, rng: self.rng.state(), ..self.state.clone() },
             runner,
+            rnd: self.rnd.as_ref().map(|r| r.state()),
         };
         ck.meta = serde_json::to_value(meta).map_err(|e| LearnerError::Checkpoint(e.to_string()))?;
         Ok(ck)
@@ -347,9 +472,18 @@ impl Ppo {
         ppo.rng = Rng::from_state(meta.state.rng);
         ppo.state = meta.state.clone();
         ppo.model = set_param_values(ppo.model, &ppo.params, &ppo.device)?;
+        if let Some(rc) = &meta.ppo.rnd {
+            let Some(state) = &meta.rnd else {
+                return Err(LearnerError::Checkpoint("the PPO config has `rnd` but meta.json has no RND state".into()));
+            };
+            ppo.rnd = Some(Rnd::from_checkpoint(rc.clone(), meta.observation_space.flat_dim(), ck, RND_PREFIX, state)?);
+        }
         Ok((ppo, meta.runner))
     }
 }
+
+/// Prefix of the RND tensors in a PPO checkpoint.
+pub const RND_PREFIX: &str = "rnd.";
 
 fn variance(xs: &[f32]) -> f64 {
     let n = xs.len() as f64;

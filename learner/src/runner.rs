@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::PpoConfig;
 use crate::error::{LearnerError, Result};
 use crate::ppo::{Ppo, UpdateStats};
+use crate::rnd::IntrinsicStream;
 use crate::rollout::Rollout;
 
 pub fn space_spec(space: &Space) -> SpaceSpec {
@@ -106,7 +107,7 @@ impl From<&SimState> for EnvStateJson {
 }
 
 impl EnvStateJson {
-    fn to_sim(&self) -> Result<SimState> {
+    pub fn to_sim(&self) -> Result<SimState> {
         let word = |s: &str| s.parse::<u128>().map_err(|e| LearnerError::Checkpoint(format!("environment rng word {s:?}: {e}")));
         Ok(SimState {
             env_id: self.env_id.clone(),
@@ -150,7 +151,7 @@ pub struct Collector {
 
 use devvfs_nets::burn;
 
-fn clip_to(space: &Space, actions: &[f32], out: &mut Vec<f32>) {
+pub(crate) fn clip_to(space: &Space, actions: &[f32], out: &mut Vec<f32>) {
     out.clear();
     out.extend_from_slice(actions);
     if let Space::Box { low, high } = space {
@@ -219,6 +220,13 @@ impl Collector {
 
     /// `num_steps` steps of every environment under `policy` (version `version`).
     pub fn collect(&mut self, policy: &ActorCritic, num_steps: usize, version: u64) -> Result<Rollout> {
+        Ok(self.collect_with_intrinsic(policy, num_steps, version)?.0)
+    }
+
+    /// As [`Collector::collect`]; a policy whose critic has a second (intrinsic, RND) value
+    /// head also yields that head's values and the raw next observations, for
+    /// [`Ppo::update_with_intrinsic`].
+    pub fn collect_with_intrinsic(&mut self, policy: &ActorCritic, num_steps: usize, version: u64) -> Result<(Rollout, Option<IntrinsicStream>)> {
         let n = self.env.num_envs();
         let d = self.env.obs_dim();
         let discrete = matches!(self.env.action_space(), Space::Discrete { .. });
@@ -240,11 +248,20 @@ impl Collector {
         };
         let mut obs = self.normalized(&self.raw_obs);
         let mut clipped = Vec::new();
+        let mut intrinsic: Option<IntrinsicStream> = None;
+        let mut heads = 1;
         for t in 0..num_steps {
             let out = policy.act(&obs, &mut self.rng, false, true, &self.device)?;
             r.obs.extend_from_slice(&obs);
             r.log_probs.extend_from_slice(&out.log_probs);
-            r.values.extend_from_slice(&out.values);
+            heads = (out.values.len() / n).max(1);
+            if heads == 1 {
+                r.values.extend_from_slice(&out.values);
+            } else {
+                let s = intrinsic.get_or_insert_with(|| IntrinsicStream { values: Vec::with_capacity(total), last_values: Vec::new(), next_obs: Vec::with_capacity(total * d) });
+                r.values.extend(out.values.chunks_exact(heads).map(|v| v[0]));
+                s.values.extend(out.values.chunks_exact(heads).map(|v| v[1]));
+            }
             match (&out.actions, &mut r.actions) {
                 (Actions::Discrete(a), Actions::Discrete(all)) => {
                     all.extend_from_slice(a);
@@ -291,7 +308,13 @@ impl Collector {
                 let fin = self.normalized(&fin);
                 let v = policy.values(&fin, &self.device)?;
                 for (j, &i) in truncated_envs.iter().enumerate() {
-                    r.truncation_values[t * n + i] = v[j];
+                    r.truncation_values[t * n + i] = v[j * heads];
+                }
+            }
+            if let Some(s) = intrinsic.as_mut() {
+                for i in 0..n {
+                    let src = if dones[i] { self.env.final_obs() } else { self.env.obs() };
+                    s.next_obs.extend_from_slice(&src[i * d..(i + 1) * d]);
                 }
             }
             self.raw_obs.copy_from_slice(self.env.obs());
@@ -300,8 +323,14 @@ impl Collector {
             }
             obs = self.normalized(&self.raw_obs);
         }
-        r.last_values = policy.values(&obs, &self.device)?;
-        Ok(r)
+        let last = policy.values(&obs, &self.device)?;
+        if let Some(s) = intrinsic.as_mut() {
+            r.last_values = last.chunks_exact(heads).map(|v| v[0]).collect();
+            s.last_values = last.chunks_exact(heads).map(|v| v[1]).collect();
+        } else {
+            r.last_values = last;
+        }
+        Ok((r, intrinsic))
     }
 
     pub fn state(&self) -> CollectorState {
@@ -389,8 +418,11 @@ impl Trainer {
             self.ppo.set_lr_scale(frac);
         }
         let policy = self.ppo.policy();
-        let rollout = self.collector.collect(&policy, self.ppo.config.rollout_length, self.ppo.state().policy_version)?;
-        let stats = self.ppo.update(&rollout)?;
+        let (rollout, intrinsic) = self.collector.collect_with_intrinsic(&policy, self.ppo.config.rollout_length, self.ppo.state().policy_version)?;
+        let stats = match &intrinsic {
+            Some(s) => self.ppo.update_with_intrinsic(&rollout, s)?,
+            None => self.ppo.update(&rollout)?,
+        };
         Ok(Progress {
             update: self.ppo.state().updates,
             steps: self.collector.steps(),
@@ -499,7 +531,10 @@ mod erased {
 }
 
 /// Known-good settings for the classic-control proofs (from the RL Baselines3 Zoo's tuned
-/// PPO hyperparameters, `hyperparams/ppo.yml`), used by the CI tests.
+/// PPO hyperparameters, `hyperparams/ppo.yml`), used by the CI tests, and for the standard
+/// Box2D tasks (Zoo settings, and the thesis's flat-baseline tables for comparison), used by
+/// `devvfs-train-ppo` and `scripts/results/ppo_standard.sh`. [`named`](presets::named) looks
+/// them up by environment id and name.
 pub mod presets {
     use super::RunConfig;
     use crate::config::{NetworkConfig, PpoConfig};
@@ -547,5 +582,119 @@ pub mod presets {
         };
         let run = RunConfig { num_envs: 4, total_timesteps: 400_000, seed, normalize_obs: true, normalize_reward: true, ..RunConfig::default() };
         (ppo, run)
+    }
+
+    /// SB3's `MlpPolicy` for PPO: [64, 64] tanh for actor and critic, one Adam rate for both,
+    /// value coefficient 0.5, gradient-norm clip 0.5, clip 0.2, state-independent log-std from 0.
+    /// SB3's value loss is `mse` (no 1/2) times `vf_coef`; ours is `0.5 * mse` times
+    /// `value_coef`, so SB3's 0.5 is our 1.0.
+    fn sb3_ppo(lr: f64) -> PpoConfig {
+        PpoConfig {
+            network: NetworkConfig { hidden: vec![64, 64], critic_hidden: None, activation: Activation::Tanh, goal: None, log_std_init: 0.0 },
+            actor_learning_rate: lr,
+            critic_learning_rate: lr,
+            clip_epsilon: 0.2,
+            value_coef: 1.0,
+            max_grad_norm: 0.5,
+            clip_value_loss: None,
+            normalize_advantages: true,
+            anneal_lr: false,
+            target_kl: None,
+            adam_eps: 1e-5,
+            ..PpoConfig::default()
+        }
+    }
+
+    /// LunarLander-v3, standard reward (Zoo `LunarLander-v2`, unchanged in v3: 16 envs,
+    /// n_steps 1024, batch 64, 4 epochs, gamma 0.999, lambda 0.98, entropy 0.01, lr 3e-4
+    /// constant, 1e6 steps; SB3 `MlpPolicy` [64, 64] tanh).
+    pub fn lunar_lander(seed: u64) -> (PpoConfig, RunConfig) {
+        let ppo = PpoConfig { rollout_length: 1024, ppo_epochs: 4, minibatch_size: 64, gamma: 0.999, gae_lambda: 0.98, entropy_coef: 0.01, ..sb3_ppo(3e-4) };
+        let run = RunConfig { num_envs: 16, total_timesteps: 1_000_000, seed, ..RunConfig::default() };
+        (ppo, run)
+    }
+
+    /// BipedalWalker-v3, standard reward (Zoo `BipedalWalker-v3`: 32 envs, n_steps 2048,
+    /// batch 64, 10 epochs, gamma 0.999, lambda 0.95, entropy 0, lr 2.5e-4 constant, clip
+    /// 0.18, `VecNormalize` of observations and rewards (reward gamma = gamma), 5e6 steps;
+    /// SB3 `MlpPolicy` [64, 64] tanh).
+    pub fn bipedal_walker(seed: u64) -> (PpoConfig, RunConfig) {
+        let ppo = PpoConfig {
+            rollout_length: 2048,
+            ppo_epochs: 10,
+            minibatch_size: 64,
+            gamma: 0.999,
+            gae_lambda: 0.95,
+            entropy_coef: 0.0,
+            clip_epsilon: 0.18,
+            ..sb3_ppo(2.5e-4)
+        };
+        let run = RunConfig { num_envs: 32, total_timesteps: 5_000_000, seed, normalize_obs: true, normalize_reward: true, ..RunConfig::default() };
+        (ppo, run)
+    }
+
+    /// The thesis's flat-PPO baseline settings for LunarLander (Table C.4: [16, 16] tanh,
+    /// actor 3e-4, critic 1e-3, rollout 1024, 5 epochs, gamma 0.999, lambda 0.98, entropy
+    /// 1e-3, grad norm 1.0). The thesis trains them on its modified (sparse, goal or
+    /// distance) rewards for 3M steps; the number of environments and the minibatch are not
+    /// given (1 environment and SB3's 64 here), nor any normalisation (none here).
+    pub fn lunar_lander_thesis(seed: u64) -> (PpoConfig, RunConfig) {
+        let run = RunConfig { num_envs: 1, total_timesteps: 1_000_000, seed, ..RunConfig::default() };
+        (PpoConfig::lunar_lander_baseline(), run)
+    }
+
+    /// The thesis's flat-PPO baseline settings for BipedalWalker (Table D.4: [64, 64] tanh,
+    /// actor 3e-4, critic 3e-3, rollout 256, 5 epochs, gamma 0.99, lambda 0.95, entropy 0.01,
+    /// grad norm 1.0), for its modified obstacle course; 1 environment, minibatch 64 and no
+    /// normalisation assumed as for [`lunar_lander_thesis`].
+    pub fn bipedal_walker_thesis(seed: u64) -> (PpoConfig, RunConfig) {
+        let run = RunConfig { num_envs: 1, total_timesteps: 5_000_000, seed, ..RunConfig::default() };
+        (PpoConfig::bipedal_walker_skill(), run)
+    }
+
+    /// Preset names per environment id, the first being each one's default.
+    pub const NAMES: [(&str, &[&str]); 4] = [
+        ("CartPole-v1", &["zoo"]),
+        ("Pendulum-v1", &["zoo"]),
+        ("LunarLander-v3", &["zoo", "thesis"]),
+        ("BipedalWalker-v3", &["zoo", "thesis"]),
+    ];
+
+    /// The preset `name` (`zoo`: RL Zoo's tuned PPO; `thesis`: the thesis's baseline table)
+    /// for environment `env_id`, or a config error naming what exists.
+    pub fn named(env_id: &str, name: &str, seed: u64) -> crate::error::Result<(PpoConfig, RunConfig)> {
+        Ok(match (env_id, name) {
+            ("CartPole-v1", "zoo") => cartpole(seed),
+            ("Pendulum-v1", "zoo") => pendulum(seed),
+            ("LunarLander-v3", "zoo") => lunar_lander(seed),
+            ("LunarLander-v3", "thesis") => lunar_lander_thesis(seed),
+            ("BipedalWalker-v3", "zoo") => bipedal_walker(seed),
+            ("BipedalWalker-v3", "thesis") => bipedal_walker_thesis(seed),
+            _ => {
+                return Err(crate::error::LearnerError::Config {
+                    field: "preset",
+                    value: format!("{name:?} for {env_id:?}"),
+                    allowed: "zoo for CartPole-v1 and Pendulum-v1; zoo or thesis for LunarLander-v3 and BipedalWalker-v3",
+                })
+            }
+        })
+    }
+
+    #[cfg(test)]
+    mod tests {
+        #[test]
+        fn every_named_preset_is_valid_and_unknown_ones_are_refused() {
+            for (env, names) in super::NAMES {
+                for name in names {
+                    let (ppo, run) = super::named(env, name, 3).unwrap();
+                    ppo.validate().unwrap();
+                    run.validate().unwrap();
+                    assert_eq!(run.seed, 3);
+                }
+            }
+            let e = super::named("LunarLander-v3", "fast", 0).unwrap_err().to_string();
+            assert!(e.contains("preset") && e.contains("thesis"), "{e}");
+            assert!(super::named("Humanoid-v4", "zoo", 0).is_err());
+        }
     }
 }

@@ -1,32 +1,39 @@
-//! Gymnasium 1.4.0's BipedalWalker-v3 and BipedalWalkerHardcore-v3 (`hardcore=True`) on Box2D
-//! 2.3.1 (wrapped2d): a 4-joint walker with 10 lidar rays, the locomotion task of the thesis's
-//! hierarchical agents.
+//! Gymnasium 1.4.0's BipedalWalker-v3 and BipedalWalkerHardcore-v3 (`hardcore=True`): a 4-joint
+//! walker with 10 lidar rays on Box2D, the locomotion task of the thesis's hierarchical agents.
 //!
 //! # Fidelity
 //!
-//! Step for step the same episode Gymnasium makes (see `actor/tests/fidelity_bipedal_walker.rs`):
+//! Step for step, bit for bit, the episode Gymnasium makes (`actor/tests/fidelity_bipedal_walker.rs`
+//! compares every observation value, reward and flag with Gymnasium's; the largest difference
+//! seen is 0):
+//! * The engine is the Box2D pybox2d 2.3.10 compiles (Gymnasium's `box2d` package): wrapped2d's
+//!   bundled Box2D 2.3.1 with the two pieces where that differs from pybox2d's 2.3.0 and
+//!   changes numbers here put back (`b2Sweep::Advance`, used by every time-of-impact sub-step,
+//!   and `b2CollidePolygons`, hardcore's obstacles), in `third_party/wrapped2d`
+//!   (see PYBOX2D.md there). With stock 2.3.1 the walker drifts past 1e-4 within ~60 steps.
 //! * `reset(seed)` makes Gymnasium's very terrain: the same `np_random` draws in the same order
 //!   (terrain, then the 110 cosmetic cloud draws, then the hull's initial push), then Gymnasium's
 //!   internal `step([0, 0, 0, 0])`.
 //! * Python floats are float64 and pybox2d rounds them to float32 where they enter Box2D; this
-//!   module computes the same float64 values and rounds them at the same places. Observations
-//!   are computed in float64 from Box2D's float32 values, then cast to float32; the reward
-//!   follows numpy 2's promotion (the shaping difference is float64, subtracting the float32
-//!   action cost makes it float32, as `reward -= 0.00035 * MOTORS_TORQUE * np.clip(...)` does).
-//! * Box2D's results depend on the order of its internal lists, and that order depends on the
-//!   broad-phase proxy ids, which depend on the world's whole history. So, like Gymnasium, one
-//!   `b2World` lives as long as the environment; `reset` destroys the bodies in Gymnasium's
-//!   order (terrain in `self.terrain` order, which is reversed, then hull, then legs) and
-//!   creates them in its order (terrain obstacles, terrain edges, hull, leg, hip joint, lower
-//!   leg, knee joint, for the left then the right leg).
+//!   module computes the same float64 values and rounds them at the same places, including
+//!   pybox2d's `revoluteJointDef(bodyA=..., bodyB=...)` setting `referenceAngle =
+//!   bodyB.angle - bodyA.angle`. Observations are computed in float64 from Box2D's float32
+//!   values, then cast to float32; the reward follows numpy 2's promotion (the shaping
+//!   difference is float64; subtracting the float32 action cost makes it float32).
+//! * Box2D's results depend on the order of its contact list, which follows broad-phase proxy
+//!   ids, which depend on the world's whole history (in Gymnasium itself a fresh world and a
+//!   reused one differ by up to 0.3 rad within one step). So, like Gymnasium, one `b2World`
+//!   lives as long as the environment; `reset` destroys the bodies in Gymnasium's order
+//!   (`self.terrain`, which is reversed, then hull, then legs) and creates them in its order
+//!   (obstacles, terrain edges, hull, then per leg: leg, hip joint, lower leg, knee joint).
 //! * Lidar: `world.RayCast` with Gymnasium's callback (skip fixtures without category bit 1,
 //!   record and clip to every other hit), so the result is the closest hit.
 //! * `step` clips as Gymnasium does: `motorSpeed = SPEED * sign(a)`, `maxMotorTorque =
-//!   80 * clip(|a|, 0, 1)` (computed in float32, as numpy does with a float32 action).
+//!   80 * clip(|a|, 0, 1)` in float32, as numpy computes it for a float32 action.
 //!
 //! Not reproduced: the unseeded first reset (Gymnasium seeds from the OS; here the stream
 //! starts as `default_rng(0)`), and rendering (see [`BipedalWalker::geometry`] for what a
-//! renderer needs).
+//! renderer needs). `info()` is empty, as Gymnasium's is.
 //!
 //! # State
 //!
@@ -43,22 +50,29 @@
 //! [12..16]   maxMotorTorque of joints 0..4
 //! [16..26]   lidar fractions
 //! [26..56]   bodies hull, legs[0], legs[1], legs[2], legs[3]: x, y, angle, vx, vy, omega each
+//!            (x, y: Box2D's body origin; angle: its sweep angle)
 //! [56..61]   awake flags of those bodies
 //! [61..261]  terrain_y (200 points; terrain_x[i] = i * TERRAIN_STEP)
 //! [261..361] clouds: 10 polygons of 5 (x, y) points
 //! [361]      number of terrain obstacles n (hardcore: stumps, stairs, pits)
 //! [362..]    n obstacles of 4 (x, y) points, in creation order
+//! then       number of lower-leg contacts m, then m triples (lower leg 0 or 1, terrain index:
+//!            obstacles 0..n in creation order, then the edges; touching), in Box2D's
+//!            contact-list order (see `Restore`)
 //! ```
-//! Restoring rebuilds a fresh Box2D world from these values: positions, angles, velocities,
-//! joint motors and contact flags are exact, so the restored observation is exact. Box2D's
-//! warm-start impulses (contact and joint) and its contact cache are not part of the state and
-//! cannot be set through wrapped2d, and the rebuilt world's broad-phase ids differ from the
-//! original's; the trajectories after a restore therefore agree only approximately with the
-//! original's (see the round-trip test), though restoring the same state twice gives the same
-//! trajectory bit for bit.
+//! The rng goes in `SimState::rng`. Restoring builds a fresh Box2D world from these values in
+//! Gymnasium's creation order: positions, angles, velocities, motors, flags and lidar are
+//! exact, so the restored observation is the original's bit for bit, and restoring one state
+//! in two environments gives the same trajectory bit for bit. Continuing from a restore agrees
+//! with the original only approximately: Box2D's contact cache (which body pairs have contacts,
+//! from fat AABBs with their own history; it decides time-of-impact sub-steps and the contact
+//! order), its warm-start impulses and the broad-phase ids are not restorable through
+//! wrapped2d. The round-trip test prints how close: typically 1e-7 to 1e-3 after one step,
+//! now and then 1e-2 or more, diverging chaotically after that; the ground-contact flags can
+//! disagree for a step or a few (about 1 restore in 10 while a leg is landing or lifting).
 
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
+use std::sync::{Arc, Mutex};
 
 use wrapped2d::b2;
 use wrapped2d::dynamics::world::callbacks::ContactAccess;
@@ -66,6 +80,7 @@ use wrapped2d::user_data::{UserData, UserDataTypes};
 
 use super::box2d_util::{vec2, ClosestRayCast};
 use super::rng::NumpyRng;
+use crate::render::Canvas;
 use super::{check_action, check_obs_buffer, Action, Env, EnvError, SimState, Space, Step, TimeLimit};
 
 const FPS: f64 = 50.0;
@@ -98,13 +113,16 @@ const ACT_DIM: usize = 4;
 const N_LIDAR: usize = 10;
 const N_CLOUDS: usize = TERRAIN_LENGTH / 20;
 
-const TAG_TERRAIN: u8 = 0;
-const TAG_HULL: u8 = 1;
-const TAG_UPPER: u8 = 2;
-const TAG_LOWER_LEFT: u8 = 3;
-const TAG_LOWER_RIGHT: u8 = 4;
+/// Body user data: terrain bodies carry their creation index (obstacles, then edges), the
+/// walker's parts values above any terrain index.
+const PART_HULL: u32 = 1 << 20;
+const PART_UPPER: u32 = PART_HULL + 1;
+/// legs[1] and legs[3], the lower legs whose ground contact the observation reports.
+const PART_LOWER: [u32; 2] = [PART_HULL + 2, PART_HULL + 3];
 
 const STATE_VERSION: f64 = 1.0;
+/// Largest magnitude `set_state` accepts for any value (world units, m/s, rad...).
+const MAX_STATE_VALUE: f64 = 1e6;
 const S_BODIES: usize = 26;
 const S_AWAKE: usize = 56;
 const S_TERRAIN: usize = 61;
@@ -115,7 +133,7 @@ const S_OBSTACLES: usize = S_N_OBSTACLES + 1;
 /// Body user data: which part of the scene a body is (for the contact listener).
 struct Tags;
 impl UserDataTypes for Tags {
-    type BodyData = u8;
+    type BodyData = u32;
     type JointData = ();
     type FixtureData = ();
 }
@@ -128,6 +146,32 @@ struct ContactFlags {
     game_over: AtomicBool,
     /// ground_contact of legs[1] and legs[3].
     ground: [AtomicBool; 2],
+    /// The phase of a restore (`set_state`): RESTORE_NONE, RESTORE_FIRST_STEP (until the rebuilt
+    /// world's first step is over), RESTORE_SECOND_STEP (until the second begins).
+    restore_phase: AtomicU8,
+    restore: Mutex<Restore>,
+}
+
+const RESTORE_NONE: u8 = 0;
+const RESTORE_FIRST_STEP: u8 = 1;
+const RESTORE_SECOND_STEP: u8 = 2;
+
+/// Gymnasium's ground_contact flags follow Box2D's contact events, and those depend on Box2D's
+/// contact cache, which a rebuilt world does not have. To read the rebuilt world's first events
+/// as Gymnasium's world would have produced them, the state lists the original's lower-leg
+/// contacts in its contact-list order (the order Box2D updates them in) with their touching
+/// flags; the first step's events for those contacts are collected and then replayed in that
+/// order as the changes of touching they amount to. Contacts the rebuilt world has and the
+/// original did not yet have (Box2D creates contacts at the end of a step and first updates
+/// them in the next one, newest first) begin at the start of the second step.
+#[derive(Default)]
+struct Restore {
+    /// (lower leg, terrain index, touching) of the original's contacts, in its list order.
+    contacts: Vec<(usize, u32, bool)>,
+    /// (lower leg, terrain index, touching after the last event) seen in the first step.
+    events: Vec<(usize, u32, bool)>,
+    /// Lower legs whose new contacts begin at the start of the second step.
+    delayed: Vec<usize>,
 }
 
 impl ContactFlags {
@@ -135,6 +179,64 @@ impl ContactFlags {
         self.game_over.store(false, Ordering::Relaxed);
         self.ground[0].store(false, Ordering::Relaxed);
         self.ground[1].store(false, Ordering::Relaxed);
+        self.restore_phase.store(RESTORE_NONE, Ordering::Relaxed);
+        if let Ok(mut r) = self.restore.lock() {
+            *r = Restore::default();
+        }
+    }
+
+    /// A lower leg's contact began (`touching`) or ended.
+    fn leg_event(&self, leg: usize, terrain: u32, touching: bool) {
+        if self.restore_phase.load(Ordering::Relaxed) == RESTORE_FIRST_STEP {
+            if let Ok(mut r) = self.restore.lock() {
+                match r.events.iter_mut().find(|(l, t, _)| *l == leg && *t == terrain) {
+                    Some(e) => e.2 = touching,
+                    None => r.events.push((leg, terrain, touching)),
+                }
+                return;
+            }
+        }
+        self.ground[leg].store(touching, Ordering::Relaxed);
+    }
+
+    /// Before a world step.
+    fn before_step(&self) {
+        if self.restore_phase.load(Ordering::Relaxed) != RESTORE_SECOND_STEP {
+            return;
+        }
+        self.restore_phase.store(RESTORE_NONE, Ordering::Relaxed);
+        if let Ok(mut r) = self.restore.lock() {
+            for &leg in &r.delayed {
+                self.ground[leg].store(true, Ordering::Relaxed);
+            }
+            *r = Restore::default();
+        }
+    }
+
+    /// After a world step: at the end of a restore's first step, replays its events.
+    fn after_step(&self) {
+        if self.restore_phase.load(Ordering::Relaxed) != RESTORE_FIRST_STEP {
+            return;
+        }
+        let Ok(mut r) = self.restore.lock() else {
+            self.restore_phase.store(RESTORE_NONE, Ordering::Relaxed);
+            return;
+        };
+        for &(leg, terrain, was) in &r.contacts {
+            let now = r.events.iter().find(|(l, t, _)| *l == leg && *t == terrain).is_some_and(|e| e.2);
+            if now != was {
+                self.ground[leg].store(now, Ordering::Relaxed);
+            }
+        }
+        let mut delayed: Vec<usize> = Vec::new();
+        for &(leg, terrain, now) in &r.events {
+            if now && !r.contacts.iter().any(|(l, t, _)| *l == leg && *t == terrain) && !delayed.contains(&leg) {
+                delayed.push(leg);
+            }
+        }
+        let phase = if delayed.is_empty() { RESTORE_NONE } else { RESTORE_SECOND_STEP };
+        *r = Restore { delayed, ..Restore::default() };
+        self.restore_phase.store(phase, Ordering::Relaxed);
     }
 }
 
@@ -144,28 +246,28 @@ struct ContactDetector {
     flags: Arc<ContactFlags>,
 }
 
+impl ContactDetector {
+    fn leg_contact(&self, a: u32, b: u32, touching: bool) {
+        for (leg, &part) in PART_LOWER.iter().enumerate() {
+            if a == part || b == part {
+                self.flags.leg_event(leg, if a == part { b } else { a }, touching);
+            }
+        }
+    }
+}
+
 impl b2::ContactListener<Tags> for ContactDetector {
     fn begin_contact(&mut self, c: ContactAccess<Tags>) {
         let (a, b) = (*c.body_a.user_data(), *c.body_b.user_data());
-        if a == TAG_HULL || b == TAG_HULL {
+        if a == PART_HULL || b == PART_HULL {
             self.flags.game_over.store(true, Ordering::Relaxed);
         }
-        if a == TAG_LOWER_LEFT || b == TAG_LOWER_LEFT {
-            self.flags.ground[0].store(true, Ordering::Relaxed);
-        }
-        if a == TAG_LOWER_RIGHT || b == TAG_LOWER_RIGHT {
-            self.flags.ground[1].store(true, Ordering::Relaxed);
-        }
+        self.leg_contact(a, b, true);
     }
 
     fn end_contact(&mut self, c: ContactAccess<Tags>) {
         let (a, b) = (*c.body_a.user_data(), *c.body_b.user_data());
-        if a == TAG_LOWER_LEFT || b == TAG_LOWER_LEFT {
-            self.flags.ground[0].store(false, Ordering::Relaxed);
-        }
-        if a == TAG_LOWER_RIGHT || b == TAG_LOWER_RIGHT {
-            self.flags.ground[1].store(false, Ordering::Relaxed);
-        }
+        self.leg_contact(a, b, false);
     }
 }
 
@@ -254,8 +356,9 @@ pub struct BipedalWalker {
 }
 
 // SAFETY: the Box2D world, its bodies, the ray-cast shim and the listener (which holds only an
-// `Arc` of atomics) are owned by this struct alone and only reached through `&self`/`&mut self`;
-// Box2D keeps no thread-local state. Moving the whole environment to another thread is sound.
+// `Arc` of atomics and a mutex) are owned by this struct alone and only reached through
+// `&self`/`&mut self`; Box2D keeps no thread-local state. Moving the whole environment to
+// another thread is sound.
 unsafe impl Send for BipedalWalker {}
 
 fn np_sign(x: f64) -> f64 {
@@ -304,8 +407,9 @@ impl BipedalWalker {
         })
     }
 
-    /// `gym.make("BipedalWalker-v3", hardcore=...)`: truncated after 1600 steps (2000 in
-    /// hardcore).
+    /// `gym.make("BipedalWalker-v3")` or, hardcore, `gym.make("BipedalWalkerHardcore-v3")`:
+    /// truncated after 1600 steps, 2000 in hardcore (as registered; note that
+    /// `gym.make("BipedalWalker-v3", hardcore=True)` keeps v3's 1600).
     pub fn make(config: BipedalWalkerConfig) -> Result<TimeLimit<BipedalWalker>, EnvError> {
         let steps = if config.hardcore { 2000 } else { 1600 };
         Ok(TimeLimit::new(BipedalWalker::new(config)?, steps))
@@ -319,7 +423,9 @@ impl BipedalWalker {
     /// keeping the current motor commands and computing no lidar, observation or reward: the
     /// engine alone, for benchmarks.
     pub fn step_physics_only(&mut self) {
+        self.flags.before_step();
         self.world.step((1.0 / FPS) as f32, 6 * 30, 2 * 30);
+        self.flags.after_step();
     }
 
     /// Gymnasium's `_destroy`.
@@ -337,8 +443,8 @@ impl BipedalWalker {
         self.flags.clear();
     }
 
-    fn create_polygon(world: &mut World, poly: &[[f64; 2]; 4]) -> b2::BodyHandle {
-        let h = world.create_body_with(&b2::BodyDef::new(), TAG_TERRAIN);
+    fn create_polygon(world: &mut World, poly: &[[f64; 2]; 4], index: u32) -> b2::BodyHandle {
+        let h = world.create_body_with(&b2::BodyDef::new(), index);
         let verts: Vec<b2::Vec2> = poly.iter().map(|p| vec2(p[0], p[1])).collect();
         let shape = b2::PolygonShape::new_with(&verts);
         let mut fd = b2::FixtureDef { friction: FRICTION, ..b2::FixtureDef::new() };
@@ -346,8 +452,8 @@ impl BipedalWalker {
         h
     }
 
-    fn create_edge(world: &mut World, a: [f64; 2], b: [f64; 2]) -> b2::BodyHandle {
-        let h = world.create_body_with(&b2::BodyDef::new(), TAG_TERRAIN);
+    fn create_edge(world: &mut World, a: [f64; 2], b: [f64; 2], index: u32) -> b2::BodyHandle {
+        let h = world.create_body_with(&b2::BodyDef::new(), index);
         let shape = b2::EdgeShape::new_with(&vec2(a[0], a[1]), &vec2(b[0], b[1]));
         let mut fd = b2::FixtureDef { friction: FRICTION, ..b2::FixtureDef::new() };
         fd.filter.category_bits = 0x0001;
@@ -421,7 +527,8 @@ impl BipedalWalker {
             // Bodies for the obstacles pushed this iteration, in order.
             while bodies.len() < obstacles.len() {
                 let poly = obstacles[bodies.len()];
-                bodies.push(Self::create_polygon(&mut self.world, &poly));
+                let index = bodies.len() as u32;
+                bodies.push(Self::create_polygon(&mut self.world, &poly, index));
             }
             oneshot = false;
             terrain_y.push(y);
@@ -444,7 +551,8 @@ impl BipedalWalker {
         for i in 0..TERRAIN_LENGTH - 1 {
             let a = [i as f64 * TERRAIN_STEP, terrain_y[i]];
             let b = [(i + 1) as f64 * TERRAIN_STEP, terrain_y[i + 1]];
-            bodies.push(Self::create_edge(world, a, b));
+            let index = bodies.len() as u32;
+            bodies.push(Self::create_edge(world, a, b, index));
         }
         bodies.reverse();
         bodies
@@ -458,6 +566,8 @@ impl BipedalWalker {
             let y = VIEWPORT_H / SCALE * 3.0 / 4.0;
             let mut poly = [[0.0; 2]; 5];
             for (a, p) in poly.iter_mut().enumerate() {
+                // Gymnasium's literal 3.14, not pi.
+                #[allow(clippy::approx_constant)]
                 let t = 3.14 * 2.0 * a as f64 / 5.0;
                 p[0] = x + 15.0 * TERRAIN_STEP * t.sin() + self.rng.uniform(0.0, 5.0 * TERRAIN_STEP);
                 p[1] = y + 5.0 * TERRAIN_STEP * t.cos() + self.rng.uniform(0.0, 5.0 * TERRAIN_STEP);
@@ -487,17 +597,26 @@ impl BipedalWalker {
                 ..b2::BodyDef::new()
             };
             if let Some(bs) = bodies {
-                let s = bs[which];
-                d.position = b2::Vec2 { x: s.x, y: s.y };
-                d.angle = s.angle;
-                d.linear_velocity = b2::Vec2 { x: s.vx, y: s.vy };
-                d.angular_velocity = s.omega;
-                d.awake = s.awake;
+                d.position = b2::Vec2 { x: bs[which].x, y: bs[which].y };
+                d.angle = bs[which].angle;
             }
             d
         };
+        // Velocities go in after the fixture: creating it moves the centre of mass, and Box2D
+        // then adjusts the linear velocity by omega x (new centre - old).
+        let set_motion = |world: &mut World, h: b2::BodyHandle, which: usize| {
+            if let Some(bs) = bodies {
+                let s = bs[which];
+                let mut b = world.body_mut(h);
+                b.set_linear_velocity(&b2::Vec2 { x: s.vx, y: s.vy });
+                b.set_angular_velocity(s.omega);
+                if !s.awake {
+                    b.set_awake(false);
+                }
+            }
+        };
 
-        let hull = world.create_body_with(&def(init_x, init_y, 0.0, 0), TAG_HULL);
+        let hull = world.create_body_with(&def(init_x, init_y, 0.0, 0), PART_HULL);
         {
             let verts: Vec<b2::Vec2> = HULL_POLY.iter().map(|&(x, y)| vec2(x / SCALE, y / SCALE)).collect();
             let shape = b2::PolygonShape::new_with(&verts);
@@ -515,6 +634,7 @@ impl BipedalWalker {
                 body.apply_force_to_center(&vec2(f, 0.0), true);
             }
         }
+        set_motion(world, hull, 0);
 
         let leg_shape = b2::PolygonShape::new_box((LEG_W / 2.0) as f32, (LEG_H / 2.0) as f32);
         let lower_shape = b2::PolygonShape::new_box((0.8 * LEG_W / 2.0) as f32, (LEG_H / 2.0) as f32);
@@ -529,14 +649,16 @@ impl BipedalWalker {
         for (side, i) in [-1.0f64, 1.0].into_iter().enumerate() {
             // pybox2d's revoluteJointDef(bodyA=..., bodyB=...) sets referenceAngle =
             // bodyB.angle - bodyA.angle (Python floats from the float32 angles at creation).
-            let leg_angle = (i * 0.05) as f32 as f64;
-            let hip_reference = (leg_angle - 0.0) as f32;
-            let knee_reference = (leg_angle - leg_angle) as f32;
+            let (hull_angle, leg_angle) = (0.0f32 as f64, (i * 0.05) as f32 as f64);
+            let lower_angle = leg_angle;
+            let hip_reference = (leg_angle - hull_angle) as f32;
+            let knee_reference = (lower_angle - leg_angle) as f32;
             let leg = world.create_body_with(
                 &def(init_x, init_y - LEG_H / 2.0 - LEG_DOWN, i * 0.05, 1 + 2 * side),
-                TAG_UPPER,
+                PART_UPPER,
             );
             world.body_mut(leg).create_fixture(&leg_shape, &mut leg_fd());
+            set_motion(world, leg, 1 + 2 * side);
             let mut rjd = b2::RevoluteJointDef::new(hull, leg);
             rjd.local_anchor_a = vec2(0.0, LEG_DOWN);
             rjd.local_anchor_b = vec2(0.0, LEG_H / 2.0);
@@ -556,9 +678,10 @@ impl BipedalWalker {
 
             let lower = world.create_body_with(
                 &def(init_x, init_y - LEG_H * 3.0 / 2.0 - LEG_DOWN, i * 0.05, 2 + 2 * side),
-                if side == 0 { TAG_LOWER_LEFT } else { TAG_LOWER_RIGHT },
+                PART_LOWER[side],
             );
             world.body_mut(lower).create_fixture(&lower_shape, &mut leg_fd());
+            set_motion(world, lower, 2 + 2 * side);
             let mut rjd = b2::RevoluteJointDef::new(leg, lower);
             rjd.local_anchor_a = vec2(0.0, -LEG_H / 2.0);
             rjd.local_anchor_b = vec2(0.0, LEG_H / 2.0);
@@ -653,7 +776,9 @@ impl BipedalWalker {
             }
         }
 
+        self.flags.before_step();
         self.world.step((1.0 / FPS) as f32, 6 * 30, 2 * 30);
+        self.flags.after_step();
         self.cast_lidar();
 
         let Some(ep) = self.episode.as_ref() else {
@@ -692,6 +817,28 @@ impl BipedalWalker {
             ep.scroll = scroll;
         }
         Step { reward, terminated, truncated: false }
+    }
+
+    /// (lower leg, terrain index, touching) of every lower-leg contact, in Box2D's contact-list
+    /// order; right after `set_state`, before the rebuilt world has stepped, the restored ones.
+    fn lower_leg_contacts(&self) -> Vec<(usize, u32, bool)> {
+        if self.flags.restore_phase.load(Ordering::Relaxed) == RESTORE_FIRST_STEP {
+            if let Ok(r) = self.flags.restore.lock() {
+                return r.contacts.clone();
+            }
+        }
+        let mut out = Vec::new();
+        for c in self.world.contacts() {
+            let (a, b) = (*self.world.body(c.fixture_a().0).user_data(), *self.world.body(c.fixture_b().0).user_data());
+            for (leg, &part) in PART_LOWER.iter().enumerate() {
+                if a == part && b < PART_HULL {
+                    out.push((leg, b, c.is_touching()));
+                } else if b == part && a < PART_HULL {
+                    out.push((leg, a, c.is_touching()));
+                }
+            }
+        }
+        out
     }
 
     fn body_state(&self, h: b2::BodyHandle) -> BodyState {
@@ -769,6 +916,44 @@ impl BipedalWalker {
 }
 
 impl Env for BipedalWalker {
+    /// Gymnasium's 600x400 picture, scrolled with the walker: lilac sky, white clouds (half
+    /// parallax), green terrain, the purple hull and legs, the lidar rays in red, the start flag.
+    fn render(&self) -> Option<Canvas> {
+        if self.episode.is_none() {
+            return None;
+        }
+        let g = self.geometry();
+        let (w, h) = (VIEWPORT_W, VIEWPORT_H);
+        let px = |p: [f64; 2]| ((p[0] - g.scroll) * SCALE, h - p[1] * SCALE);
+        let mut c = Canvas::new(w as usize, h as usize, [215, 215, 255]);
+        for cloud in &g.clouds {
+            let poly: Vec<_> = cloud.iter().map(|p| ((p[0] - g.scroll / 2.0) * SCALE, h - p[1] * SCALE)).collect();
+            c.fill_polygon(&poly, [255, 255, 255]);
+        }
+        for (poly, color) in &g.terrain_fill {
+            c.fill_polygon(&poly.map(px), *color);
+        }
+        for (a, b) in &g.lidar {
+            c.line(px(*a), px(*b), [255, 0, 0], 1.0);
+        }
+        for shape in &g.bodies {
+            let poly: Vec<_> = shape.points.iter().map(|p| px(*p)).collect();
+            if poly.len() > 2 {
+                c.fill_polygon(&poly, shape.fill);
+                c.stroke_polygon(&poly, shape.outline, 1.0);
+            } else if poly.len() == 2 {
+                c.line(poly[0], poly[1], shape.fill, 1.0);
+            }
+        }
+        let (x, y1, y2) = (g.flag.0, g.flag.1, g.flag.2);
+        let (top, bottom) = (px([x, y2]), px([x, y1]));
+        c.line(bottom, top, [0, 0, 0], 1.0);
+        let flag = [top, (top.0, top.1 + 10.0), (top.0 + 25.0, top.1 + 5.0)];
+        c.fill_polygon(&flag, [230, 51, 0]);
+        c.stroke_polygon(&flag, [0, 0, 0], 1.0);
+        Some(c)
+    }
+
     fn id(&self) -> &str {
         if self.config.hardcore {
             "BipedalWalkerHardcore-v3"
@@ -870,6 +1055,11 @@ impl Env for BipedalWalker {
                     data.extend_from_slice(p);
                 }
             }
+            let contacts = self.lower_leg_contacts();
+            data.push(contacts.len() as f64);
+            for (leg, terrain, touching) in contacts {
+                data.extend([leg as f64, terrain as f64, touching as u8 as f64]);
+            }
         } else {
             data.push(0.0);
         }
@@ -922,12 +1112,38 @@ impl Env for BipedalWalker {
             return bad("bad obstacle count".into());
         }
         let n_obstacles = n_obstacles as usize;
-        if d.len() != S_OBSTACLES + 8 * n_obstacles {
-            return bad(format!("{} values, {} expected", d.len(), S_OBSTACLES + 8 * n_obstacles));
+        let s_touching = S_OBSTACLES + 8 * n_obstacles;
+        if d.len() <= s_touching {
+            return bad(format!("{} values, more than {s_touching} expected", d.len()));
         }
-        // Everything but prev_shaping (NaN = None) must be finite.
-        if let Some(i) = (0..d.len()).find(|&i| i != 6 && !d[i].is_finite()) {
-            return bad(format!("value {i} is not finite"));
+        let n_contacts = d[s_touching];
+        if !(n_contacts >= 0.0 && n_contacts.fract() == 0.0 && n_contacts <= 1000.0) {
+            return bad("bad lower-leg contact count".into());
+        }
+        let n_contacts = n_contacts as usize;
+        if d.len() != s_touching + 1 + 3 * n_contacts {
+            return bad(format!("{} values, {} expected", d.len(), s_touching + 1 + 3 * n_contacts));
+        }
+        let n_terrain = n_obstacles + TERRAIN_LENGTH - 1;
+        let mut leg_contacts = Vec::with_capacity(n_contacts);
+        for i in 0..n_contacts {
+            let at = s_touching + 1 + 3 * i;
+            let (leg, terrain, touching) = (d[at], d[at + 1], flag(d[at + 2]));
+            let Some(touching) = touching else {
+                return bad(format!("lower-leg contact {i}: touching is not 0 or 1"));
+            };
+            if !(leg == 0.0 || leg == 1.0) || !(terrain >= 0.0 && terrain.fract() == 0.0 && terrain < n_terrain as f64) {
+                return bad(format!("lower-leg contact {i} is not (0 or 1, terrain index, touching)"));
+            }
+            leg_contacts.push((leg as usize, terrain as u32, touching));
+        }
+        // Everything but prev_shaping (NaN = None) must be finite, and of a size Box2D's float32
+        // geometry can take.
+        if let Some(i) = (0..d.len()).find(|&i| i != 6 && !(d[i].is_finite() && d[i].abs() <= MAX_STATE_VALUE)) {
+            return bad(format!("value {i} is {}, not a finite number within +-{MAX_STATE_VALUE:e}", d[i]));
+        }
+        if !(d[6].is_nan() || d[6].abs() <= MAX_STATE_VALUE) {
+            return bad("prev_shaping is neither NaN (None) nor a finite number".into());
         }
         let (Some(game_over), Some(g0), Some(g1)) = (flag(d[3]), flag(d[4]), flag(d[5])) else {
             return bad("contact flags are not 0 or 1".into());
@@ -976,17 +1192,20 @@ impl Env for BipedalWalker {
                 *point = [d[at], d[at + 1]];
             }
         }
-        // Box2D asserts (aborts) on degenerate polygons: require each obstacle to be a proper
-        // quadrilateral, as the terrain generator makes them.
-        for poly in &obstacles {
+        // Box2D's polygon hull code assumes proper polygons: require each obstacle to be a
+        // non-degenerate quadrilateral with distinct corners, as the terrain generator makes them.
+        for (o, poly) in obstacles.iter().enumerate() {
             let area2: f64 = (0..4)
                 .map(|i| {
                     let (a, b) = (poly[i], poly[(i + 1) % 4]);
                     a[0] * b[1] - b[0] * a[1]
                 })
                 .sum();
-            if area2.abs() < 1e-3 {
-                return bad("degenerate obstacle polygon".into());
+            let distinct = (0..4).all(|i| {
+                (i + 1..4).all(|j| (poly[i][0] - poly[j][0]).hypot(poly[i][1] - poly[j][1]) > 0.01)
+            });
+            if area2.abs() < 1e-3 || !distinct {
+                return bad(format!("obstacle {o} is a degenerate polygon"));
             }
         }
 
@@ -994,14 +1213,18 @@ impl Env for BipedalWalker {
         let flags = Arc::new(ContactFlags::default());
         let mut world = new_world(&flags);
         let mut terrain_bodies = Vec::with_capacity(n_obstacles + TERRAIN_LENGTH);
-        for poly in &obstacles {
-            terrain_bodies.push(Self::create_polygon(&mut world, poly));
+        for (i, poly) in obstacles.iter().enumerate() {
+            terrain_bodies.push(Self::create_polygon(&mut world, poly, i as u32));
         }
         let terrain = Self::create_edges(&mut world, &terrain_y, terrain_bodies);
         let (hull, legs, joints) = Self::create_walker(&mut world, Some(&bodies), motor_speed, max_motor_torque, None);
         flags.game_over.store(game_over, Ordering::Relaxed);
         flags.ground[0].store(g0, Ordering::Relaxed);
         flags.ground[1].store(g1, Ordering::Relaxed);
+        if let Ok(mut r) = flags.restore.lock() {
+            r.contacts = leg_contacts;
+        }
+        flags.restore_phase.store(RESTORE_FIRST_STEP, Ordering::Relaxed);
         self.world = world;
         self.flags = flags;
         self.rng = NumpyRng::from_state(state.rng);
@@ -1034,26 +1257,5 @@ impl Env for BipedalWalker {
             }
         }
         Ok(())
-    }
-}
-
-impl BipedalWalker {
-    #[doc(hidden)]
-    pub fn debug_dump(&self) -> String {
-        let mut out = String::new();
-        let Some(ep) = self.episode.as_ref() else { return out };
-        for &h in [ep.hull].iter().chain(ep.legs.iter()) {
-            let b = self.world.body(h);
-            let lc = *b.local_center();
-            out += &format!("mass {:?} {:?} ({:?}, {:?})\n", b.mass() as f64, b.inertia() as f64, lc.x as f64, lc.y as f64);
-            let p = *b.position();
-            let v = *b.linear_velocity();
-            out += &format!("  state ({:?}, {:?}) {:?} ({:?}, {:?}) {:?}\n", p.x as f64, p.y as f64, b.angle() as f64, v.x as f64, v.y as f64, b.angular_velocity() as f64);
-        }
-        for &j in &ep.joints {
-            let (a, s) = Self::revolute(&self.world, j, |r| (r.joint_angle(), r.joint_speed())).unwrap();
-            out += &format!("joint {:?} {:?}\n", a as f64, s as f64);
-        }
-        out
     }
 }
