@@ -1,5 +1,6 @@
 //! Benchmark (not a test): environment steps per second on one core, single and batched, and
-//! the physics engine alone with the same settings. Prints one JSON line per measurement; run
+//! the physics engine alone with the same settings (timed at the engine call on the same
+//! random-policy trajectory). Prints one JSON line per measurement; run
 //! through scripts/bench/envs.sh, which pins it to one core beside Gymnasium and EnvPool.
 //!
 //! usage: devvfs-bench-envs [--seconds S] [--batch N] [ENV_ID ...]
@@ -57,9 +58,17 @@ fn report(env_id: &str, mode: &str, steps: u64, seconds: f64, extra: &str) {
     );
 }
 
-/// One environment, random actions; returns the mean episode length.
-fn single(env_id: &str, seconds: f64) -> Result<f64> {
+/// One environment, random actions, auto-reset. With `time_physics`, the engine call inside
+/// each step is timed as well, and the engine-alone rate is steps / time inside the engine:
+/// the same trajectory, the same world, Gymnasium's iteration counts.
+fn single(env_id: &str, seconds: f64, time_physics: bool) -> Result<()> {
     let mut env = registry::make(env_id)?;
+    if time_physics {
+        match env.physics_clock() {
+            Some(clock) => clock.enable(),
+            None => return Ok(()),
+        }
+    }
     let pool = ActionPool::new(env.action_space(), 4096, 0);
     let mut obs = vec![0f32; env.observation_space().flat_dim()];
     env.reset(Some(0), &mut obs)?;
@@ -78,9 +87,15 @@ fn single(env_id: &str, seconds: f64) -> Result<f64> {
             break;
         }
     }
-    let mean_len = steps as f64 / episodes.max(1) as f64;
-    report(env_id, "single", steps, t0.elapsed().as_secs_f64(), &format!(", \"mean_episode_len\": {mean_len:.1}"));
-    Ok(mean_len)
+    let elapsed = t0.elapsed().as_secs_f64();
+    if time_physics {
+        let inside = env.physics_clock().map(|c| c.total().as_secs_f64()).unwrap_or(elapsed);
+        report(env_id, "engine alone", steps, inside, &format!(", \"engine_share\": {:.3}", inside / elapsed));
+    } else {
+        let mean_len = steps as f64 / episodes.max(1) as f64;
+        report(env_id, "single", steps, elapsed, &format!(", \"mean_episode_len\": {mean_len:.1}"));
+    }
+    Ok(())
 }
 
 fn batched(env_id: &str, n: usize, seconds: f64) -> Result<()> {
@@ -99,27 +114,6 @@ fn batched(env_id: &str, n: usize, seconds: f64) -> Result<()> {
         }
     }
     report(env_id, &format!("{n} envs"), steps, t0.elapsed().as_secs_f64(), "");
-    Ok(())
-}
-
-/// The engine alone: the same world/model stepped exactly as one env step does, with no
-/// actions, observations or rewards; reset every `episode_len` steps (the random policy's mean
-/// episode length) so it sees the same mix of flight and contact as the env benchmark.
-fn engine_alone(env_id: &str, episode_len: f64, seconds: f64) -> Result<()> {
-    let episode_len = episode_len.round().max(1.0) as u64;
-    let Some(mut physics) = registry::physics_only(env_id)? else { return Ok(()) };
-    let mut steps = 0u64;
-    let mut seed = 0u64;
-    let t0 = Instant::now();
-    while t0.elapsed().as_secs_f64() < seconds {
-        physics.reset(seed)?;
-        seed += 1;
-        for _ in 0..episode_len {
-            physics.step();
-        }
-        steps += episode_len;
-    }
-    report(env_id, "engine alone", steps, t0.elapsed().as_secs_f64(), "");
     Ok(())
 }
 
@@ -142,9 +136,9 @@ fn main() -> Result<()> {
         ids = ENV_IDS.iter().map(|s| s.to_string()).collect();
     }
     for id in &ids {
-        let mean_len = single(id, seconds)?;
+        single(id, seconds, false)?;
         batched(id, batch, seconds)?;
-        engine_alone(id, mean_len, seconds)?;
+        single(id, seconds, true)?;
     }
     Ok(())
 }

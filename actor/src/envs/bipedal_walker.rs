@@ -344,6 +344,7 @@ pub struct Geometry {
 /// BipedalWalker-v3 (normal or hardcore).
 pub struct BipedalWalker {
     config: BipedalWalkerConfig,
+    physics_clock: super::PhysicsClock,
     world: World,
     flags: Arc<ContactFlags>,
     rng: NumpyRng,
@@ -394,6 +395,7 @@ impl BipedalWalker {
         }
         let flags = Arc::new(ContactFlags::default());
         Ok(BipedalWalker {
+            physics_clock: super::PhysicsClock::default(),
             config,
             world: new_world(&flags),
             flags,
@@ -777,7 +779,8 @@ impl BipedalWalker {
         }
 
         self.flags.before_step();
-        self.world.step((1.0 / FPS) as f32, 6 * 30, 2 * 30);
+        let world = &mut self.world;
+        self.physics_clock.time(|| world.step((1.0 / FPS) as f32, 6 * 30, 2 * 30));
         self.flags.after_step();
         self.cast_lidar();
 
@@ -916,6 +919,10 @@ impl BipedalWalker {
 }
 
 impl Env for BipedalWalker {
+    fn physics_clock(&mut self) -> Option<&mut super::PhysicsClock> {
+        Some(&mut self.physics_clock)
+    }
+
     /// Gymnasium's 600x400 picture, scrolled with the walker: lilac sky, white clouds (half
     /// parallax), green terrain, the purple hull and legs, the lidar rays in red, the start flag.
     fn render(&self) -> Option<Canvas> {

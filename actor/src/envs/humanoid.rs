@@ -243,6 +243,7 @@ enum Last {
 /// Gymnasium's `Humanoid-v4` / `Humanoid-v5` (unwrapped; [`make`] adds the 1000-step limit).
 pub struct Humanoid {
     config: HumanoidConfig,
+    physics_clock: super::PhysicsClock,
     data: MjData<Box<MjModel>>,
     observation_space: Space,
     action_space: Space,
@@ -341,6 +342,7 @@ impl Humanoid {
         let init_qpos = data.qpos().to_vec();
         let init_qvel = data.qvel().to_vec();
         let mut env = Humanoid {
+            physics_clock: super::PhysicsClock::default(),
             config,
             data,
             observation_space: Space::uniform_box(0, 0.0, 0.0),
@@ -396,10 +398,13 @@ impl Humanoid {
     /// then `mj_rnePostConstraint` (Gymnasium's `_step_mujoco_simulation`). No observation,
     /// reward or bookkeeping; for the engine-alone benchmark.
     pub fn step_physics_only(&mut self) {
-        for _ in 0..self.config.frame_skip {
-            self.data.step();
-        }
-        self.data.rne_post_constraint();
+        let (data, frame_skip) = (&mut self.data, self.config.frame_skip);
+        self.physics_clock.time(|| {
+            for _ in 0..frame_skip {
+                data.step();
+            }
+            data.rne_post_constraint();
+        });
     }
 
     /// Writes `data.ctrl` as `step` does (the f32 values widened, not clipped), for
@@ -684,6 +689,10 @@ const LAST_RESET: f64 = 1.0;
 const LAST_STEP: f64 = 2.0;
 
 impl Env for Humanoid {
+    fn physics_clock(&mut self) -> Option<&mut super::PhysicsClock> {
+        Some(&mut self.physics_clock)
+    }
+
     fn id(&self) -> &str {
         self.config.version.id()
     }

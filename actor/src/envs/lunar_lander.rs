@@ -278,6 +278,7 @@ pub struct LunarLanderGeometry {
 /// Gymnasium's `LunarLander` (see the module documentation).
 pub struct LunarLander {
     config: LunarLanderConfig,
+    physics_clock: super::PhysicsClock,
     observation_space: Space,
     action_space: Space,
     rng: NumpyRng,
@@ -311,6 +312,7 @@ impl LunarLander {
         let high = vec![2.5, 2.5, 10.0, 10.0, (2.0 * std::f64::consts::PI) as f32, 10.0, 1.0, 1.0];
         let action_space = if config.continuous { Space::uniform_box(2, -1.0, 1.0) } else { Space::Discrete { n: 4 } };
         Ok(LunarLander {
+            physics_clock: super::PhysicsClock::default(),
             config,
             observation_space: Space::Box { low, high },
             action_space,
@@ -567,7 +569,7 @@ impl LunarLander {
         }
         drop(lander);
 
-        sim.world.step((1.0 / FPS) as f32, 6 * 30, 2 * 30);
+        self.physics_clock.time(|| sim.world.step((1.0 / FPS) as f32, 6 * 30, 2 * 30));
 
         let state = sim.observe(obs);
 
@@ -769,6 +771,10 @@ fn as_index(v: f64, what: &str) -> Result<i64, EnvError> {
 }
 
 impl Env for LunarLander {
+    fn physics_clock(&mut self) -> Option<&mut super::PhysicsClock> {
+        Some(&mut self.physics_clock)
+    }
+
     /// Gymnasium's 600x400 picture: black sky over the white moon, the purple lander and legs,
     /// yellow flags on white poles at the helipad.
     fn render(&self) -> Option<Canvas> {

@@ -92,6 +92,35 @@ pub struct SimState {
     pub elapsed_steps: u64,
 }
 
+/// Time spent inside the physics engine (Box2D's world step, MuJoCo's `mj_step`s), for the
+/// engine-alone benchmark: the same trajectory, timed at the engine call. Off by default, when
+/// it costs one branch per step.
+#[derive(Clone, Debug, Default)]
+pub struct PhysicsClock {
+    enabled: bool,
+    total: std::time::Duration,
+}
+
+impl PhysicsClock {
+    pub fn enable(&mut self) {
+        self.enabled = true;
+    }
+    pub fn total(&self) -> std::time::Duration {
+        self.total
+    }
+    /// Runs `f` (the engine call), timing it when enabled.
+    #[inline]
+    pub fn time<R>(&mut self, f: impl FnOnce() -> R) -> R {
+        if !self.enabled {
+            return f();
+        }
+        let t0 = std::time::Instant::now();
+        let r = f();
+        self.total += t0.elapsed();
+        r
+    }
+}
+
 /// A Gymnasium-style environment. Observations are written into a caller-owned buffer, so a
 /// step allocates nothing.
 pub trait Env: Send {
@@ -111,6 +140,10 @@ pub trait Env: Send {
     /// A picture of the current state, drawn like Gymnasium's `render()` (None where an
     /// environment has no drawing).
     fn render(&self) -> Option<crate::render::Canvas> {
+        None
+    }
+    /// The clock around the physics engine call, for environments that have an engine.
+    fn physics_clock(&mut self) -> Option<&mut PhysicsClock> {
         None
     }
     /// The full simulator state.

@@ -55,6 +55,9 @@ impl<E: Env> Env for TimeLimit<E> {
     fn render(&self) -> Option<crate::render::Canvas> {
         self.inner.render()
     }
+    fn physics_clock(&mut self) -> Option<&mut super::PhysicsClock> {
+        self.inner.physics_clock()
+    }
     fn state(&self) -> SimState {
         SimState { elapsed_steps: self.elapsed_steps, ..self.inner.state() }
     }
