@@ -324,7 +324,7 @@ pub fn argmax(row: &[f32]) -> usize {
 /// Q-values of a batch of `obs.len() / input_dim` rows: `rows * n_actions`.
 pub fn q_values(net: &Net, obs: &[f32], device: &Device) -> Result<Vec<f32>> {
     let d = net.input_dim();
-    if obs.is_empty() || obs.len() % d != 0 {
+    if obs.is_empty() || !obs.len().is_multiple_of(d) {
         return Err(devvfs_nets::NetsError::Shape { what: "observation batch".into(), expected: format!("a non-zero multiple of {d}"), got: obs.len().to_string() }.into());
     }
     to_vec(net.forward(Tensor::from_data(TensorData::new(obs.to_vec(), [obs.len() / d, d]), device)))
@@ -356,7 +356,7 @@ impl Ddqn {
         let net_config = NetConfig::mlp(obs_dim, &config.network.hidden, config.network.activation, n_actions, 1.0);
         let device = devvfs_nets::training_device();
         let infer_device = devvfs_nets::inference_device();
-        let mut rng = Rng::derive(seed, 0x5144_4e);
+        let mut rng = Rng::derive(seed, 0x0051_444e);
         let mut online = Net::new(&net_config, &mut rng, &device)?;
         if config.network.init == QInit::Torch {
             let values = devvfs_nets::torch_init::torch_default_values(&param_infos(&online), &mut rng)?;
@@ -469,7 +469,7 @@ impl Ddqn {
         self.replay.push(t)?;
         self.state.steps += 1;
         self.state.since_update += 1;
-        if self.state.steps % self.config.target_sync_period == 0 {
+        if self.state.steps.is_multiple_of(self.config.target_sync_period) {
             self.sync_target()?;
         }
         if self.state.since_update >= self.config.train_frequency as u64 {

@@ -89,7 +89,7 @@ impl DdqnTrainer {
             policy: ddqn.policy(),
             policy_version: ddqn.state().policy_version,
             ddqn,
-            rng: Rng::derive(run.seed, 0x4551_4e),
+            rng: Rng::derive(run.seed, 0x0045_514e),
             ep_return: vec![0.0; n],
             ep_len: vec![0; n],
             recent: VecDeque::new(),
@@ -284,7 +284,7 @@ pub mod presets {
     use devvfs_nets::Activation;
 
     /// CartPole-v1 with the RL Baselines3 Zoo's tuned DQN settings (`hyperparams/dqn.yml`):
-    /// lr 2.3e-3, batch 64, buffer 1e5, learning_starts 1000, gamma 0.99, target update
+    /// lr 2.3e-3, buffer 1e5, learning_starts 1000, gamma 0.99, target update
     /// every 10 steps, train_freq 256 with 128 gradient steps, exploration over 16% of the
     /// run to 0.04, [256, 256] ReLU, 5e4 steps; SB3's DQN defaults elsewhere (Huber loss,
     /// max_grad_norm 10, Adam eps 1e-8). Double-DQN targets instead of SB3's plain max.
@@ -297,13 +297,15 @@ pub mod presets {
     /// annealed linearly to 0. At a constant 2.3e-3 every round of 128 Adam steps refits Q
     /// with noise larger than CartPole's small action gaps, so the greedy policy swings
     /// between ~20 and 500 from one update to the next right up to the end (seed 4 ended at
-    /// 36, seed 1 at 500 by luck); annealed, the late updates settle.
+    /// 36, seed 1 at 500 by luck); annealed, the late updates settle. (3) Batch 128 instead
+    /// of the Zoo's 64 (CleanRL's size): at 64 with annealing seed 3 still fell from 500 to
+    /// 191 in its last ten updates; at 128 (half the gradient noise) seeds 3 and 5 end at 500.
     pub fn cartpole(seed: u64) -> (DdqnConfig, RunConfig) {
         let ddqn = DdqnConfig {
             network: QNetworkConfig { hidden: vec![256, 256], activation: Activation::Relu, init: QInit::Torch },
             learning_rate: 2.3e-3,
             anneal_lr: true,
-            batch_size: 64,
+            batch_size: 128,
             replay_buffer_size: 100_000,
             gamma: 0.99,
             updates_per_option: 128,

@@ -248,8 +248,8 @@ impl HiroPpo {
         let goal_space = Space::Box { low: config.goal_low.clone(), high: config.goal_high.clone() };
         let Space::Box { low: ol, high: oh } = &obs_space else { unreachable!("checked above") };
         let (mut ll, mut lh) = (ol.clone(), oh.clone());
-        ll.extend(std::iter::repeat(f32::NEG_INFINITY).take(config.goal_dim));
-        lh.extend(std::iter::repeat(f32::INFINITY).take(config.goal_dim));
+        ll.extend(std::iter::repeat_n(f32::NEG_INFINITY, config.goal_dim));
+        lh.extend(std::iter::repeat_n(f32::INFINITY, config.goal_dim));
         let low = Ppo::new(config.low.clone(), SpaceSpec::Box { low: ll, high: lh }, space_spec(env.action_space()), run.seed)?;
         let high = Ppo::new(config.high.clone(), space_spec(&obs_space), space_spec(&goal_space), run.seed.wrapping_add(0x4849_524f))?;
         let mut obs_norm = run.normalize_obs.then(|| RunningMeanStd::new(d));
@@ -412,7 +412,8 @@ impl HiroPpo {
             let (rew, term, trunc) = (self.env.rewards().to_vec(), self.env.terminated().to_vec(), self.env.truncated().to_vec());
             let last = t + 1 == t_len;
             // Inputs whose values bootstrap a cut: (env, low-level input) and (env, high-level input).
-            let (mut lo_boot, mut hi_boot): (Vec<(usize, Vec<f32>)>, Vec<(usize, Vec<f32>)>) = (Vec::new(), Vec::new());
+            let mut lo_boot: Vec<(usize, Vec<f32>)> = Vec::new();
+            let mut hi_boot: Vec<(usize, Vec<f32>)> = Vec::new();
             for i in 0..n {
                 let done = term[i] || trunc[i];
                 let next_raw = if done { &self.env.final_obs()[i * d..(i + 1) * d] } else { &self.env.obs()[i * d..(i + 1) * d] };

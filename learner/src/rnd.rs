@@ -238,7 +238,7 @@ impl Rnd {
         }
         let infer = devvfs_nets::inference_device();
         let device = devvfs_nets::training_device();
-        let mut rng = Rng::derive(seed, 0x524e_44);
+        let mut rng = Rng::derive(seed, 0x0052_4e44);
         let tc = NetConfig::mlp(obs_dim, &config.target_hidden, config.activation, config.embedding_dim, 1.0);
         let pc = NetConfig::mlp(obs_dim, &config.predictor_hidden, config.activation, config.embedding_dim, 1.0);
         let target = Net::new(&tc, &mut rng, &infer)?;
@@ -269,7 +269,7 @@ impl Rnd {
 
     fn check_rows(&self, what: &str, rows: &[f32]) -> Result<usize> {
         let d = self.obs_dim;
-        if rows.is_empty() || rows.len() % d != 0 {
+        if rows.is_empty() || !rows.len().is_multiple_of(d) {
             return Err(LearnerError::Rollout(format!("{what}: {} values is not a non-zero multiple of the observation width {d}", rows.len())));
         }
         if rows.iter().any(|x| !x.is_finite()) {
@@ -317,7 +317,7 @@ impl Rnd {
     /// those returns into their statistics and divides the errors by their std.
     pub fn intrinsic_rewards(&mut self, next_obs: &[f32], num_envs: usize) -> Result<IntrinsicRewards> {
         let rows = self.check_rows("RND next observations", next_obs)?;
-        if num_envs == 0 || rows % num_envs != 0 {
+        if num_envs == 0 || !rows.is_multiple_of(num_envs) {
             return Err(LearnerError::Rollout(format!("{rows} RND observations do not split into {num_envs} environments")));
         }
         if self.state.int_returns.len() != num_envs {
