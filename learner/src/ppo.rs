@@ -7,6 +7,7 @@ use burn::module::Module;
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use devvfs_nets::checkpoint::export_params;
 use devvfs_nets::optim::clip_global_norm;
+use devvfs_nets::policy::{categorical_backward, categorical_logp_entropy, gaussian_backward, gaussian_entropy, gaussian_logp};
 use devvfs_nets::{
     burn, param_grads, param_infos, param_values, set_param_values, ActionSpec, ActionTensor, Actions, ActorCritic, ActorCriticConfig,
     Adam, AdamConfig, Checkpoint, ParamInfo, Rng, SpaceSpec,
@@ -95,6 +96,8 @@ pub struct Ppo {
     state: PpoState,
     /// Random Network Distillation, when `config.rnd` is set.
     rnd: Option<Rnd>,
+    /// Position of `log_std` among the parameters (Gaussian policies).
+    log_std_index: Option<usize>,
 }
 
 /// Builds the actor-critic shape for a pair of spaces.
@@ -131,6 +134,143 @@ fn scalar(t: Tensor<1>) -> Result<Vec<f64>> {
     Ok(d.convert::<f64>().try_into_vec::<f64>().map_err(|e| LearnerError::Checkpoint(format!("tensor read: {e:?}")))?)
 }
 
+fn to_f32<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>> {
+    let d = t.try_into_data().map_err(|e| LearnerError::Checkpoint(format!("tensor read: {e:?}")))?;
+    d.convert::<f32>().try_into_vec::<f32>().map_err(|e| LearnerError::Checkpoint(format!("tensor read: {e:?}")))
+}
+
+/// A minibatch's actions: indices or `batch * dim` values.
+enum MbActions {
+    Discrete(Vec<usize>),
+    Continuous(Vec<f32>),
+}
+
+/// One minibatch's loss, its parts, diagnostics, and the loss's gradient with respect to the
+/// actor outputs (`[batch, param_dim]`), critic outputs (`[batch, value_heads]`) and log_std.
+struct MbLoss {
+    loss: f64,
+    policy_loss: f64,
+    value_loss: f64,
+    entropy: f64,
+    approx_kl: f64,
+    clip_fraction: f64,
+    g_out: Vec<f32>,
+    g_values: Vec<f32>,
+    g_log_std: Option<Vec<f32>>,
+}
+
+/// The PPO loss of a minibatch (clipped surrogate, optionally clipped value loss per head
+/// summed, entropy bonus) from the networks' outputs, in f64, with its gradient with respect to
+/// those outputs. Tie-breaking follows the tensor formulation (burn's `min_pair`, `max_pair`,
+/// `clamp`): the clipped surrogate is taken only where strictly smaller, the clipped value
+/// error only where strictly larger, and a clamp passes gradient on its closed interval.
+#[allow(clippy::too_many_arguments)]
+fn minibatch_loss(c: &PpoConfig, action: &ActionSpec, out: &[f32], values: &[f32], log_std: Option<&[f32]>, actions: &MbActions, old_lp: &[f32], adv: &[f32], rets: &[Vec<f32>], old_values: &[Vec<f32>]) -> Result<MbLoss> {
+    let b = old_lp.len();
+    let bf = b as f64;
+    let heads = rets.len();
+    if heads == 0 {
+        return Err(LearnerError::Rollout("no value head to train".into()));
+    }
+    let pd = action.param_dim();
+    let mut logp = vec![0.0f64; b];
+    let mut ent = vec![0.0f64; b];
+    let mut z = vec![];
+    match (action, actions) {
+        (ActionSpec::Discrete { .. }, MbActions::Discrete(a)) => {
+            for i in 0..b {
+                (logp[i], ent[i]) = categorical_logp_entropy(&out[i * pd..(i + 1) * pd], a[i]);
+            }
+        }
+        (ActionSpec::Gaussian { dim }, MbActions::Continuous(a)) => {
+            let ls = log_std.ok_or_else(|| LearnerError::Checkpoint("Gaussian policy without log_std".into()))?;
+            let h = gaussian_entropy(ls);
+            z = vec![0.0f64; b * dim];
+            for i in 0..b {
+                let r = i * dim..(i + 1) * dim;
+                logp[i] = gaussian_logp(&out[r.clone()], ls, &a[r.clone()], &mut z[r]);
+                ent[i] = h;
+            }
+        }
+        _ => return Err(LearnerError::Rollout("the action batch does not match the policy's action space".into())),
+    }
+    // Clipped surrogate: pg = -mean(min(r A, clip(r) A)); d pg / d log p_i.
+    let (lo, hi) = (1.0 - c.clip_epsilon, 1.0 + c.clip_epsilon);
+    let (mut pg, mut kl, mut cf) = (0.0f64, 0.0f64, 0.0f64);
+    let mut dlogp = vec![0.0f64; b];
+    for i in 0..b {
+        let lr = logp[i] - old_lp[i] as f64;
+        let r = lr.exp();
+        let a = adv[i] as f64;
+        let (s1, s2) = (r * a, r.clamp(lo, hi) * a);
+        if s2 < s1 {
+            pg += s2;
+            dlogp[i] = if (lo..=hi).contains(&r) { -a * r / bf } else { 0.0 };
+        } else {
+            pg += s1;
+            dlogp[i] = -a * r / bf;
+        }
+        kl += (r - 1.0) - lr;
+        cf += f64::from(u8::from((r - 1.0).abs() > c.clip_epsilon));
+    }
+    let pg = -pg / bf;
+    // Value loss per head: 0.5 mean((v - R)^2), or with clipping 0.5 mean(max((v - R)^2, (v_clip - R)^2)).
+    let mut vl = 0.0f64;
+    let mut g_values = vec![0.0f32; b * heads];
+    for h in 0..heads {
+        let mut lh = 0.0f64;
+        for i in 0..b {
+            let v = values[i * heads + h] as f64;
+            let ret = rets[h][i] as f64;
+            let d = v - ret;
+            let g = match c.clip_value_loss {
+                None => {
+                    lh += d * d;
+                    d
+                }
+                Some(cv) => {
+                    let ov = old_values[h][i] as f64;
+                    let diff = v - ov;
+                    let dc = ov + diff.clamp(-cv, cv) - ret;
+                    if d * d < dc * dc {
+                        lh += dc * dc;
+                        if (-cv..=cv).contains(&diff) { dc } else { 0.0 }
+                    } else {
+                        lh += d * d;
+                        d
+                    }
+                }
+            };
+            g_values[i * heads + h] = (c.value_coef * g / bf) as f32;
+        }
+        vl += 0.5 * lh / bf;
+    }
+    let entropy = ent.iter().sum::<f64>() / bf;
+    let loss = pg + c.value_coef * vl - c.entropy_coef * entropy;
+    // Back through the distribution to its parameters.
+    let de = -c.entropy_coef / bf;
+    let mut g_out = vec![0.0f32; b * pd];
+    let mut g_log_std = None;
+    match actions {
+        MbActions::Discrete(a) => {
+            for i in 0..b {
+                categorical_backward(&out[i * pd..(i + 1) * pd], a[i], dlogp[i], de, &mut g_out[i * pd..(i + 1) * pd]);
+            }
+        }
+        MbActions::Continuous(_) => {
+            let ls = log_std.unwrap_or_default();
+            // The entropy term: d H_i / d log_std_j = 1 for every sample.
+            let mut gl = vec![de * bf; pd];
+            for i in 0..b {
+                let r = i * pd..(i + 1) * pd;
+                gaussian_backward(ls, &z[r.clone()], dlogp[i], &mut g_out[r], &mut gl);
+            }
+            g_log_std = Some(gl.into_iter().map(|x| x as f32).collect());
+        }
+    }
+    Ok(MbLoss { loss, policy_loss: pg, value_loss: vl, entropy, approx_kl: kl / bf, clip_fraction: cf / bf, g_out, g_values, g_log_std })
+}
+
 impl Ppo {
     /// A fresh learner for an environment with these spaces (`observation_space` is the
     /// network's input: observation and goal).
@@ -161,7 +301,8 @@ impl Ppo {
             Some(rc) => Some(Rnd::new(rc.clone(), observation_space.flat_dim(), seed)?),
             None => None,
         };
-        Ok(Ppo { config, net_config: net, observation_space, action_space, device, model, infos, params, group, adam, rng, state, rnd })
+        let log_std_index = infos.iter().position(|i| i.name == "log_std");
+        Ok(Ppo { config, net_config: net, observation_space, action_space, device, model, infos, params, group, adam, rng, state, rnd, log_std_index })
     }
 
     pub fn state(&self) -> &PpoState {
@@ -325,60 +466,18 @@ impl Ppo {
                     let s = var.sqrt() + 1e-8;
                     a_mb.iter_mut().for_each(|x| *x = ((*x as f64 - m) / s) as f32);
                 }
-                let dev = &self.device;
-                let actions = match &rollout.actions {
-                    Actions::Discrete(a) => ActionTensor::Discrete(Tensor::<2, Int>::from_data(
-                        TensorData::new(chunk.iter().map(|&k| a[k] as i64).collect::<Vec<_>>(), [b, 1]),
-                        dev,
-                    )),
+                let mb_actions = match &rollout.actions {
+                    Actions::Discrete(a) => MbActions::Discrete(chunk.iter().map(|&k| a[k] as usize).collect()),
                     Actions::Continuous(a) => {
                         let mut v = Vec::with_capacity(b * width);
                         for &k in chunk {
                             v.extend_from_slice(&a[k * width..(k + 1) * width]);
                         }
-                        ActionTensor::Continuous(Tensor::from_data(TensorData::new(v, [b, width]), dev))
+                        MbActions::Continuous(v)
                     }
                 };
-                let t1 = |v: Vec<f32>| Tensor::<1>::from_data(TensorData::new(v, [b]), dev);
-                let obs_t = Tensor::<2>::from_data(TensorData::new(obs, [b, od]), dev);
-                let ev = self.model.evaluate(obs_t, &actions)?;
-                let logratio = ev.log_prob - t1(old_lp);
-                let ratio = logratio.clone().exp();
-                let adv_t = t1(a_mb);
-                let surr1 = ratio.clone() * adv_t.clone();
-                let surr2 = ratio.clone().clamp(1.0 - c.clip_epsilon, 1.0 + c.clip_epsilon) * adv_t;
-                let pg_loss = surr1.min_pair(surr2).mean().neg();
-                // One value loss per head (extrinsic; RND's intrinsic), summed (CleanRL RND).
-                let mut v_loss: Option<Tensor<1>> = None;
-                for (h, (r_h, v_h)) in r_mb.into_iter().zip(v_mb).enumerate() {
-                    let v = ev.values.clone().narrow(1, h, 1).squeeze_dim::<1>(1);
-                    let ret_t = t1(r_h);
-                    let l = match c.clip_value_loss {
-                        None => (v - ret_t).square().mean().mul_scalar(0.5),
-                        Some(cv) => {
-                            let old_v = t1(v_h);
-                            let clipped = old_v.clone() + (v.clone() - old_v).clamp(-cv, cv);
-                            (v - ret_t.clone()).square().max_pair((clipped - ret_t).square()).mean().mul_scalar(0.5)
-                        }
-                    };
-                    v_loss = Some(match v_loss {
-                        None => l,
-                        Some(acc) => acc + l,
-                    });
-                }
-                let Some(v_loss) = v_loss else {
-                    return Err(LearnerError::Rollout("no value head to train".into()));
-                };
-                let entropy = ev.entropy.mean();
-                let loss = pg_loss.clone() + v_loss.clone().mul_scalar(c.value_coef) - entropy.clone().mul_scalar(c.entropy_coef);
-                // Diagnostics, read once: losses, entropy, KL estimate ((r - 1) - log r), clip fraction.
-                let lr_d = logratio.detach();
-                let kl_t = (lr_d.clone().exp().sub_scalar(1.0) - lr_d.clone()).mean();
-                let cf_t = lr_d.exp().sub_scalar(1.0).abs().greater_elem(c.clip_epsilon).float().mean();
-                let diag = scalar(Tensor::cat(vec![loss.clone().detach(), pg_loss.detach(), v_loss.detach(), entropy.detach(), kl_t, cf_t], 0))?;
-                let grads = loss.backward();
-                let g = param_grads(&self.model, &grads)?;
-                let mut g: Vec<Vec<f32>> = g.into_iter().zip(&self.infos).map(|(g, i)| g.unwrap_or_else(|| vec![0.0; i.numel()])).collect();
+                let (l, mut g) = self.minibatch_grads(obs, &mb_actions, &old_lp, &a_mb, &r_mb, &v_mb)?;
+                let diag = [l.loss, l.policy_loss, l.value_loss, l.entropy, l.approx_kl, l.clip_fraction];
                 let norm = clip_global_norm(&mut g, c.max_grad_norm);
                 if !diag[0].is_finite() || !norm.is_finite() {
                     self.state.skipped_steps += 1;
@@ -424,6 +523,39 @@ impl Ppo {
         stats.grad_norm = mean(&gn);
         stats.predictor_loss = mean(&pred_loss);
         Ok(stats)
+    }
+
+    /// The loss of one minibatch and its gradient with respect to every parameter (unclipped).
+    ///
+    /// The networks run forward once as tensors (actor and critic outputs); the PPO loss and its
+    /// derivatives with respect to those outputs are computed row by row on plain memory, in
+    /// f64 ([`minibatch_loss`]); one backward pass of `sum(out * dL/dout) + sum(values *
+    /// dL/dvalues)` through both networks then yields exactly the loss's parameter gradients
+    /// (the chain rule), and log_std's gradient (a leaf) is the host's. The loss is the same
+    /// as when written in tensor ops (`tests::tensor_loss`, compared in
+    /// `host_loss_gradients_match_the_tensor_formulation`), at a fraction of the operations.
+    fn minibatch_grads(&self, obs: Vec<f32>, actions: &MbActions, old_lp: &[f32], adv: &[f32], rets: &[Vec<f32>], old_values: &[Vec<f32>]) -> Result<(MbLoss, Vec<Vec<f32>>)> {
+        let dev = &self.device;
+        let b = old_lp.len();
+        let od = self.net_config.obs_dim;
+        let heads = rets.len();
+        let pd = self.net_config.action.param_dim();
+        let obs_t = Tensor::<2>::from_data(TensorData::new(obs, [b, od]), dev);
+        let (out_t, values_t) = self.model.forward_heads(obs_t);
+        let out = to_f32(out_t.clone())?;
+        let values = to_f32(values_t.clone())?;
+        let log_std = self.log_std_index.map(|i| &self.params[i][..]);
+        let l = minibatch_loss(&self.config, &self.net_config.action, &out, &values, log_std, actions, old_lp, adv, rets, old_values)?;
+        let g_out = Tensor::<2>::from_data(TensorData::new(l.g_out.clone(), [b, pd]), dev);
+        let g_values = Tensor::<2>::from_data(TensorData::new(l.g_values.clone(), [b, heads]), dev);
+        let surrogate = (out_t * g_out).sum() + (values_t * g_values).sum();
+        let grads = surrogate.backward();
+        let g = param_grads(&self.model, &grads)?;
+        let mut g: Vec<Vec<f32>> = g.into_iter().zip(&self.infos).map(|(g, i)| g.unwrap_or_else(|| vec![0.0; i.numel()])).collect();
+        if let (Some(i), Some(gl)) = (self.log_std_index, &l.g_log_std) {
+            g[i] = gl.clone();
+        }
+        Ok((l, g))
     }
 
     /// Everything needed to continue: weights, Adam moments (tensors) and config, spaces,

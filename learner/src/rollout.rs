@@ -69,6 +69,66 @@ impl Rollout {
         Ok(())
     }
 
+    /// One rollout of all the environments of `parts` (same `num_steps`, `obs_dim`, policy
+    /// version and action kind), environments in the order given: what a synchronous
+    /// distributed round hands to [`crate::Ppo::update`]. Each part should be valid.
+    pub fn concat_envs(parts: &[Rollout]) -> Result<Rollout> {
+        let Some(first) = parts.first() else {
+            return Err(LearnerError::Rollout("no rollouts to concatenate".into()));
+        };
+        let (t_len, d) = (first.num_steps, first.obs_dim);
+        for p in parts {
+            if p.num_steps != t_len || p.obs_dim != d || p.policy_version != first.policy_version {
+                return Err(LearnerError::Rollout(format!(
+                    "cannot concatenate a rollout of {} steps, obs_dim {}, version {} with one of {t_len} steps, obs_dim {d}, version {}",
+                    p.num_steps, p.obs_dim, p.policy_version, first.policy_version
+                )));
+            }
+        }
+        let n: usize = parts.iter().map(|p| p.num_envs).sum();
+        let width = match &first.actions {
+            Actions::Discrete(_) => 1,
+            Actions::Continuous(a) => a.len() / first.len().max(1),
+        };
+        let mut out = Rollout {
+            num_envs: n,
+            num_steps: t_len,
+            obs_dim: d,
+            obs: Vec::with_capacity(t_len * n * d),
+            actions: match &first.actions {
+                Actions::Discrete(_) => Actions::Discrete(Vec::with_capacity(t_len * n)),
+                Actions::Continuous(_) => Actions::Continuous(Vec::with_capacity(t_len * n * width)),
+            },
+            log_probs: Vec::with_capacity(t_len * n),
+            values: Vec::with_capacity(t_len * n),
+            rewards: Vec::with_capacity(t_len * n),
+            terminated: Vec::with_capacity(t_len * n),
+            truncated: Vec::with_capacity(t_len * n),
+            truncation_values: Vec::with_capacity(t_len * n),
+            last_values: parts.iter().flat_map(|p| p.last_values.iter().copied()).collect(),
+            policy_version: first.policy_version,
+        };
+        for t in 0..t_len {
+            for p in parts {
+                let (a, b) = (t * p.num_envs, (t + 1) * p.num_envs);
+                out.obs.extend_from_slice(&p.obs[a * d..b * d]);
+                match (&mut out.actions, &p.actions) {
+                    (Actions::Discrete(o), Actions::Discrete(x)) => o.extend_from_slice(&x[a..b]),
+                    (Actions::Continuous(o), Actions::Continuous(x)) if x.len() == p.len() * width => o.extend_from_slice(&x[a * width..b * width]),
+                    _ => return Err(LearnerError::Rollout("cannot concatenate rollouts of different action kinds or widths".into())),
+                }
+                out.log_probs.extend_from_slice(&p.log_probs[a..b]);
+                out.values.extend_from_slice(&p.values[a..b]);
+                out.rewards.extend_from_slice(&p.rewards[a..b]);
+                out.terminated.extend_from_slice(&p.terminated[a..b]);
+                out.truncated.extend_from_slice(&p.truncated[a..b]);
+                out.truncation_values.extend_from_slice(&p.truncation_values[a..b]);
+            }
+        }
+        out.validate(width, matches!(first.actions, Actions::Discrete(_)))?;
+        Ok(out)
+    }
+
     /// Generalised advantage estimates and returns (A + V), `T * N` each:
     /// delta_t = r_t + gamma * V(s_{t+1}) - V(s_t), with V(s_{t+1}) = 0 on termination and
     /// V(final observation) on truncation; A_t = delta_t + gamma * lambda * A_{t+1}, the sum
@@ -123,6 +183,27 @@ mod tests {
             last_values: vec![last],
             policy_version: 0,
         }
+    }
+
+    #[test]
+    fn concat_envs_interleaves_time_major_and_keeps_gae() {
+        let a = one_env(&[1.0, 2.0, 3.0], &[0.5, 0.6, 0.7], &[false, true, false], &[false; 3], &[0.0; 3], 10.0);
+        let b = one_env(&[4.0, 5.0, 6.0], &[0.1, 0.2, 0.3], &[false; 3], &[false, true, false], &[0.0, 4.0, 0.0], -1.0);
+        let c = Rollout::concat_envs(&[a.clone(), b.clone()]).unwrap();
+        assert_eq!((c.num_envs, c.num_steps), (2, 3));
+        assert_eq!(c.rewards, vec![1.0, 4.0, 2.0, 5.0, 3.0, 6.0]);
+        assert_eq!(c.last_values, vec![10.0, -1.0]);
+        let (adv, _) = c.gae(0.9, 0.8);
+        let (adv_a, _) = a.gae(0.9, 0.8);
+        let (adv_b, _) = b.gae(0.9, 0.8);
+        for t in 0..3 {
+            assert_eq!(adv[2 * t], adv_a[t]);
+            assert_eq!(adv[2 * t + 1], adv_b[t]);
+        }
+        let mut other = b;
+        other.policy_version = 1;
+        assert!(Rollout::concat_envs(&[a, other]).is_err());
+        assert!(Rollout::concat_envs(&[]).is_err());
     }
 
     #[test]

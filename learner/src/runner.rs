@@ -605,7 +605,7 @@ pub mod presets {
         }
     }
 
-    /// LunarLander-v3, standard reward (Zoo `LunarLander-v2`, unchanged in v3: 16 envs,
+    /// LunarLander-v3, standard reward (Zoo `LunarLander-v2`; v3 changed only the wind: 16 envs,
     /// n_steps 1024, batch 64, 4 epochs, gamma 0.999, lambda 0.98, entropy 0.01, lr 3e-4
     /// constant, 1e6 steps; SB3 `MlpPolicy` [64, 64] tanh).
     pub fn lunar_lander(seed: u64) -> (PpoConfig, RunConfig) {

@@ -10,7 +10,8 @@
 #   TASKS="LunarLander-v3 BipedalWalker-v3"     tasks, in order
 #   PRESET=zoo                                  runner preset (zoo | thesis)
 #   EVAL_EPISODES=20                            deterministic evaluation episodes at the end
-# Each run writes out/results/ppo_standard/<task>-<preset>-seed<S>/{train.log,curve.csv,summary.json,checkpoint/}.
+# Each run writes out/results/ppo_standard/<task>-<preset>-seed<S>/{command.txt,train.log,curve.csv,summary.json,checkpoint/}
+# and copies curve.csv and summary.json to docs/results/ppo_standard/<task>-<preset>-seed<S>/.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 seeds="${SEEDS:-0}"
@@ -31,6 +32,9 @@ for task in $tasks; do
          --seed "$seed" --out "$dir" --eval-episodes "$eval_episodes")
     echo "${cmd[*]}" > "$dir/command.txt"
     "${cmd[@]}" 2>&1 | tee "$dir/train.log"
+    # The small records go beside the pictures (out/ is not committed).
+    mkdir -p "docs/results/ppo_standard/$(basename "$dir")"
+    cp "$dir/curve.csv" "$dir/summary.json" "docs/results/ppo_standard/$(basename "$dir")/"
   done
   # Every seed run so far for this task and preset (sorted: seed0, seed1, ...), one line each.
   target/release/devvfs-plot-curve --out "docs/results/ppo_${task}_${preset}.png" --target "${target[$task]:-0}" \

@@ -44,6 +44,7 @@
 pub mod activation;
 pub mod checkpoint;
 pub mod error;
+pub mod fused;
 pub mod init;
 pub mod mlp;
 pub mod normalize;

@@ -108,6 +108,20 @@ fn linear(d_in: usize, d_out: usize, gain: f64, rng: &mut Rng, device: &Device) 
     }
 }
 
+/// `act(x @ W + b)`: one fused operation on the flex backend (see [`crate::fused`]).
+fn layer(l: &Linear, x: Tensor<2>, act: Option<Activation>) -> Tensor<2> {
+    match &l.bias {
+        Some(b) => crate::fused::dense(x, l.weight.val(), b.val(), act),
+        None => {
+            let z = l.forward(x);
+            match act {
+                Some(a) => a.forward(z),
+                None => z,
+            }
+        }
+    }
+}
+
 fn stack(d_in: usize, hidden: &[usize], gain: f64, rng: &mut Rng, device: &Device) -> (Vec<Linear>, usize) {
     let mut layers = Vec::with_capacity(hidden.len());
     let mut d = d_in;
@@ -151,12 +165,12 @@ impl Net {
             let goal = x.narrow(1, self.obs_dim, self.goal_dim);
             Tensor::cat(vec![self.run(&self.base, obs), self.run(&self.goal, goal)], 1)
         };
-        self.head.forward(h)
+        layer(&self.head, h, None)
     }
 
     fn run(&self, layers: &[Linear], mut x: Tensor<2>) -> Tensor<2> {
-        for layer in layers {
-            x = self.activation.forward(layer.forward(x));
+        for l in layers {
+            x = layer(l, x, Some(self.activation));
         }
         x
     }

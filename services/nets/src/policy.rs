@@ -200,6 +200,12 @@ impl ActorCritic {
         Ok(Evaluated { log_prob, entropy, values })
     }
 
+    /// Actor outputs (logits or means, `[batch, param_dim]`) and critic outputs
+    /// (`[batch, value_heads]`), differentiable: the training loss takes these two tensors.
+    pub fn forward_heads(&self, obs: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
+        (self.actor.forward(obs.clone()), self.critic.forward(obs))
+    }
+
     /// Critic outputs for a batch of `obs.len() / obs_dim` rows: `batch * value_heads`.
     pub fn values(&self, obs: &[f32], device: &Device) -> Result<Vec<f32>> {
         let x = self.input(obs, device)?;
@@ -254,6 +260,61 @@ impl ActorCritic {
             }
         };
         Ok(ActOutput { actions, log_probs, values })
+    }
+}
+
+/// Log-probability of `action` and entropy of a categorical over `logits`, in f64. With
+/// [`categorical_backward`], [`gaussian_logp`] and friends, this is the loss side of the action
+/// distributions on plain memory: PPO's update computes its loss and the loss's gradient with
+/// respect to the network outputs row by row with these, instead of as tensor operations
+/// (what [`ActorCritic::evaluate`] builds), which at these sizes cost mostly per-operation
+/// overhead.
+pub fn categorical_logp_entropy(logits: &[f32], action: usize) -> (f64, f64) {
+    let max = logits.iter().cloned().fold(f32::NEG_INFINITY, f32::max) as f64;
+    let sum: f64 = logits.iter().map(|&l| (l as f64 - max).exp()).sum();
+    let lse = max + sum.ln();
+    let ent = -logits.iter().map(|&l| { let lp = l as f64 - lse; lp.exp() * lp }).sum::<f64>();
+    (logits[action] as f64 - lse, ent)
+}
+
+/// Adds `dl * d log p(a)/d logits + de * d H/d logits` to `g_out` for a categorical over
+/// `logits` (d log p(a)/d l_j = [j = a] - p_j; d H/d l_j = -p_j (log p_j + H)).
+pub fn categorical_backward(logits: &[f32], action: usize, dl: f64, de: f64, g_out: &mut [f32]) {
+    let max = logits.iter().cloned().fold(f32::NEG_INFINITY, f32::max) as f64;
+    let sum: f64 = logits.iter().map(|&l| (l as f64 - max).exp()).sum();
+    let lse = max + sum.ln();
+    let ent = -logits.iter().map(|&l| { let lp = l as f64 - lse; lp.exp() * lp }).sum::<f64>();
+    for (j, (&l, g)) in logits.iter().zip(g_out.iter_mut()).enumerate() {
+        let lp = l as f64 - lse;
+        let p = lp.exp();
+        let dlogp = if j == action { 1.0 - p } else { -p };
+        *g += (dl * dlogp - de * p * (lp + ent)) as f32;
+    }
+}
+
+/// Log-probability of one sample under a diagonal Gaussian (`mean`, `log_std`), with the
+/// standardised residuals `z` written out (for [`gaussian_backward`]).
+pub fn gaussian_logp(mean: &[f32], log_std: &[f32], action: &[f32], z: &mut [f64]) -> f64 {
+    let mut lp = -0.5 * LN_2PI * mean.len() as f64;
+    for j in 0..mean.len() {
+        let zj = (action[j] as f64 - mean[j] as f64) * (-(log_std[j] as f64)).exp();
+        z[j] = zj;
+        lp += -0.5 * zj * zj - log_std[j] as f64;
+    }
+    lp
+}
+
+/// Entropy of a diagonal Gaussian (the same for every sample; d H / d log_std_j = 1).
+pub fn gaussian_entropy(log_std: &[f32]) -> f64 {
+    log_std.iter().map(|&s| s as f64).sum::<f64>() + 0.5 * (1.0 + LN_2PI) * log_std.len() as f64
+}
+
+/// Adds `dl * d log p(a)/d mean` to `g_mean` and `dl * d log p(a)/d log_std` to `g_log_std`
+/// (d/d mean_j = z_j / std_j, d/d log_std_j = z_j² - 1).
+pub fn gaussian_backward(log_std: &[f32], z: &[f64], dl: f64, g_mean: &mut [f32], g_log_std: &mut [f64]) {
+    for j in 0..z.len() {
+        g_mean[j] += (dl * z[j] * (-(log_std[j] as f64)).exp()) as f32;
+        g_log_std[j] += dl * (z[j] * z[j] - 1.0);
     }
 }
 
