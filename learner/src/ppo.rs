@@ -4,12 +4,12 @@
 //! implementation for every runtime: `Ppo::update(&Rollout)` never knows who collected it.
 
 use burn::module::Module;
-use burn::tensor::{Device, Int, Tensor, TensorData};
+use burn::tensor::{Device, Tensor, TensorData};
 use devvfs_nets::checkpoint::export_params;
 use devvfs_nets::optim::clip_global_norm;
 use devvfs_nets::policy::{categorical_backward, categorical_logp_entropy, gaussian_backward, gaussian_entropy, gaussian_logp};
 use devvfs_nets::{
-    burn, param_grads, param_infos, param_values, set_param_values, ActionSpec, ActionTensor, Actions, ActorCritic, ActorCriticConfig,
+    burn, param_grads, param_infos, param_values, set_param_values, ActionSpec, Actions, ActorCritic, ActorCriticConfig,
     Adam, AdamConfig, Checkpoint, ParamInfo, Rng, SpaceSpec,
 };
 use serde::{Deserialize, Serialize};
@@ -127,11 +127,6 @@ fn mean(xs: &[f64]) -> f64 {
     } else {
         xs.iter().sum::<f64>() / xs.len() as f64
     }
-}
-
-fn scalar(t: Tensor<1>) -> Result<Vec<f64>> {
-    let d = t.try_into_data().map_err(|e| LearnerError::Checkpoint(format!("tensor read: {e:?}")))?;
-    Ok(d.convert::<f64>().try_into_vec::<f64>().map_err(|e| LearnerError::Checkpoint(format!("tensor read: {e:?}")))?)
 }
 
 fn to_f32<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>> {
@@ -624,4 +619,119 @@ fn variance(xs: &[f32]) -> f64 {
     }
     let m = xs.iter().map(|&x| x as f64).sum::<f64>() / n;
     xs.iter().map(|&x| (x as f64 - m).powi(2)).sum::<f64>() / n
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::Int;
+    use devvfs_nets::ActionTensor;
+
+    /// The minibatch loss written in tensor operations (the formulation before the host loss;
+    /// CleanRL's), differentiated by burn.
+    #[allow(clippy::too_many_arguments)]
+    fn tensor_loss(ppo: &Ppo, obs: &[f32], actions: &MbActions, old_lp: &[f32], adv: &[f32], rets: &[Vec<f32>], old_values: &[Vec<f32>]) -> (f64, Vec<Vec<f32>>) {
+        let c = &ppo.config;
+        let dev = &ppo.device;
+        let b = old_lp.len();
+        let t1 = |v: &[f32]| Tensor::<1>::from_data(TensorData::new(v.to_vec(), [b]), dev);
+        let at = match actions {
+            MbActions::Discrete(a) => ActionTensor::Discrete(Tensor::<2, Int>::from_data(TensorData::new(a.iter().map(|&x| x as i64).collect::<Vec<_>>(), [b, 1]), dev)),
+            MbActions::Continuous(a) => ActionTensor::Continuous(Tensor::from_data(TensorData::new(a.clone(), [b, a.len() / b]), dev)),
+        };
+        let obs_t = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [b, ppo.net_config.obs_dim]), dev);
+        let ev = ppo.model.evaluate(obs_t, &at).unwrap();
+        let ratio = (ev.log_prob - t1(old_lp)).exp();
+        let adv_t = t1(adv);
+        let surr1 = ratio.clone() * adv_t.clone();
+        let surr2 = ratio.clamp(1.0 - c.clip_epsilon, 1.0 + c.clip_epsilon) * adv_t;
+        let pg_loss = surr1.min_pair(surr2).mean().neg();
+        let mut v_loss: Option<Tensor<1>> = None;
+        for h in 0..rets.len() {
+            let v = ev.values.clone().narrow(1, h, 1).squeeze_dim::<1>(1);
+            let ret_t = t1(&rets[h]);
+            let l = match c.clip_value_loss {
+                None => (v - ret_t).square().mean().mul_scalar(0.5),
+                Some(cv) => {
+                    let old_v = t1(&old_values[h]);
+                    let clipped = old_v.clone() + (v.clone() - old_v).clamp(-cv, cv);
+                    (v - ret_t.clone()).square().max_pair((clipped - ret_t).square()).mean().mul_scalar(0.5)
+                }
+            };
+            v_loss = Some(match v_loss {
+                None => l,
+                Some(acc) => acc + l,
+            });
+        }
+        let loss = pg_loss + v_loss.unwrap().mul_scalar(c.value_coef) - ev.entropy.mean().mul_scalar(c.entropy_coef);
+        let value = to_f32(loss.clone().detach()).unwrap()[0] as f64;
+        let grads = loss.backward();
+        let g = param_grads(&ppo.model, &grads).unwrap();
+        (value, g.into_iter().zip(&ppo.infos).map(|(g, i)| g.unwrap_or_else(|| vec![0.0; i.numel()])).collect())
+    }
+
+    #[test]
+    fn host_loss_gradients_match_the_tensor_formulation() {
+        let b = 48;
+        let obs_dim = 5;
+        let boxed = |d: usize, lim: f32| SpaceSpec::Box { low: vec![-lim; d], high: vec![lim; d] };
+        let cases: Vec<(SpaceSpec, Option<f64>, bool)> = vec![
+            (SpaceSpec::Discrete { n: 4 }, None, false),
+            (SpaceSpec::Discrete { n: 3 }, Some(0.2), false),
+            (boxed(2, 1.0), None, false),
+            (boxed(3, 1.0), Some(0.1), false),
+            (SpaceSpec::Discrete { n: 4 }, Some(0.2), true),
+        ];
+        for (action_space, clip_v, with_rnd) in cases {
+            let mut cfg = PpoConfig::lunar_lander_skill();
+            cfg.network.hidden = vec![16, 8];
+            cfg.clip_value_loss = clip_v;
+            cfg.entropy_coef = 0.05; // large enough to matter in the comparison
+            if with_rnd {
+                cfg.rnd = Some(Default::default());
+            }
+            let mut ppo = Ppo::new(cfg, boxed(obs_dim, f32::INFINITY), action_space.clone(), 3).unwrap();
+            // Move log_std off zero so its gradient is not trivially symmetric.
+            if let Some(i) = ppo.log_std_index {
+                ppo.params[i].iter_mut().enumerate().for_each(|(j, v)| *v = -0.3 + 0.2 * j as f32);
+                ppo.model = set_param_values(ppo.model.clone(), &ppo.params, &ppo.device).unwrap();
+            }
+            let mut rng = Rng::new(11);
+            let obs: Vec<f32> = (0..b * obs_dim).map(|_| rng.normal() as f32).collect();
+            let actions = match &action_space {
+                SpaceSpec::Discrete { n } => MbActions::Discrete((0..b).map(|_| rng.below(*n as usize)).collect()),
+                SpaceSpec::Box { low, .. } => MbActions::Continuous((0..b * low.len()).map(|_| rng.normal() as f32).collect()),
+            };
+            // Old log-probs spread so that ratios fall on both sides of the clip range.
+            let policy = ppo.policy();
+            let heads = ppo.net_config.value_heads;
+            let values = policy.values(&obs, &devvfs_nets::inference_device()).unwrap();
+            let (lp_now, _) = tensor_logp(&ppo, &obs, &actions);
+            let old_lp: Vec<f32> = lp_now.iter().map(|&l| l + 0.4 * rng.normal() as f32).collect();
+            let adv: Vec<f32> = (0..b).map(|_| rng.normal() as f32).collect();
+            let rets: Vec<Vec<f32>> = (0..heads).map(|_| (0..b).map(|_| rng.normal() as f32).collect()).collect();
+            let old_values: Vec<Vec<f32>> = (0..heads).map(|h| (0..b).map(|i| values[i * heads + h] + 0.3 * rng.normal() as f32).collect()).collect();
+            let (want_loss, want) = tensor_loss(&ppo, &obs, &actions, &old_lp, &adv, &rets, &old_values);
+            let (l, got) = ppo.minibatch_grads(obs.clone(), &actions, &old_lp, &adv, &rets, &old_values).unwrap();
+            assert!(l.clip_fraction > 0.0 && l.clip_fraction < 1.0, "test data should clip some ratios: {}", l.clip_fraction);
+            assert!((l.loss - want_loss).abs() < 1e-5 * (1.0 + want_loss.abs()), "{action_space:?}: loss {} vs {}", l.loss, want_loss);
+            for ((g, w), info) in got.iter().zip(&want).zip(&ppo.infos) {
+                let scale = w.iter().fold(1e-3f32, |m, x| m.max(x.abs()));
+                for (a, b) in g.iter().zip(w) {
+                    assert!((a - b).abs() <= 1e-4 * scale, "{action_space:?} clip_v {clip_v:?}: {} {a} vs {b}", info.name);
+                }
+            }
+        }
+    }
+
+    fn tensor_logp(ppo: &Ppo, obs: &[f32], actions: &MbActions) -> (Vec<f32>, Vec<f32>) {
+        let dev = &ppo.device;
+        let b = obs.len() / ppo.net_config.obs_dim;
+        let at = match actions {
+            MbActions::Discrete(a) => ActionTensor::Discrete(Tensor::<2, Int>::from_data(TensorData::new(a.iter().map(|&x| x as i64).collect::<Vec<_>>(), [b, 1]), dev)),
+            MbActions::Continuous(a) => ActionTensor::Continuous(Tensor::from_data(TensorData::new(a.clone(), [b, a.len() / b]), dev)),
+        };
+        let ev = ppo.model.evaluate(Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [b, ppo.net_config.obs_dim]), dev), &at).unwrap();
+        (to_f32(ev.log_prob).unwrap(), to_f32(ev.entropy).unwrap())
+    }
 }

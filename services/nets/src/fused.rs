@@ -109,7 +109,11 @@ fn bias_act(z: &mut [f32], b: &[f32], act: u8) {
     for row in z.chunks_exact_mut(d) {
         match act {
             ACT_TANH => row.iter_mut().zip(b).for_each(|(v, &bb)| *v = tanh_f32(*v + bb)),
-            ACT_RELU => row.iter_mut().zip(b).for_each(|(v, &bb)| *v = (*v + bb).max(0.0)),
+            ACT_RELU => row.iter_mut().zip(b).for_each(|(v, &bb)| {
+                // NaN propagates (as flex's relu; `max` would map it to 0).
+                let z = *v + bb;
+                *v = if z.is_nan() || z > 0.0 { z } else { 0.0 };
+            }),
             _ => row.iter_mut().zip(b).for_each(|(v, &bb)| *v += bb),
         }
     }
@@ -181,7 +185,7 @@ impl Backward<Flex, 3> for DenseBackward {
                 }
                 ACT_RELU => {
                     let ys = f32s(&y);
-                    from_vec(gs.iter().zip(ys.iter()).map(|(&g, &y)| if y > 0.0 { g } else { 0.0 }).collect(), [n, d_out])
+                    from_vec(gs.iter().zip(ys.iter()).map(|(&g, &y)| if y.is_nan() || y > 0.0 { g } else { 0.0 }).collect(), [n, d_out])
                 }
                 _ => from_vec(gs.into_owned(), [n, d_out]),
             }
@@ -297,6 +301,15 @@ mod tests {
             close(vals(x1.grad(&g1).unwrap()), vals(x2.grad(&g2).unwrap()), "dx");
             close(vals(w1.grad(&g1).unwrap()), vals(w2.grad(&g2).unwrap()), "dw");
             close(vals(b1.grad(&g1).unwrap()), vals(b2.grad(&g2).unwrap()), "db");
+        }
+        // NaN propagates through every activation (the learners' divergence checks rely on it).
+        for act in [None, Some(Activation::Tanh), Some(Activation::Relu)] {
+            let mut xv = f(n * di, 0.1);
+            xv[0] = f32::NAN;
+            let x = Tensor::<2>::from_data(TensorData::new(xv, [n, di]), &device);
+            let w = Tensor::<2>::from_data(TensorData::new(f(di * dout, 0.7), [di, dout]), &device);
+            let b = Tensor::<1>::from_data(TensorData::new(f(dout, 1.3), [dout]), &device);
+            assert!(vals(dense(x, w, b, act))[..dout].iter().all(|v| v.is_nan()), "{act:?}");
         }
         // Without autodiff, and with an untracked input (the observation batch).
         let dev = Device::flex();

@@ -4,7 +4,9 @@
 //! # Backend
 //! CPU through burn's `flex` backend: [`inference_device`] for acting, [`training_device`]
 //! (flex with autodiff) for learning. burn 0.22 tensors carry their backend in their device,
-//! so nothing here has a backend type parameter; a GPU backend is a feature away.
+//! so nothing here has a backend type parameter; a GPU backend is a feature away. On flex, each
+//! layer (`act(x @ W + b)`) is one fused operation with a hand-written backward and a
+//! vectorised tanh ([`fused`]); other backends get the same layer from plain tensor ops.
 //!
 //! # Networks
 //! [`Net`] is one function approximator: a base MLP over the observation, an optional goal MLP

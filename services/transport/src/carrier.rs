@@ -118,7 +118,10 @@ impl ActorCarrier for InProcCarrier {
             return Err(TransportError::UnknownActor);
         }
         Ok(match self.hub.wait_policy(min_version, LONG_POLL) {
-            Err(()) => WeightsReply::Finished,
+            Err(()) => {
+                self.hub.mark_told(id);
+                WeightsReply::Finished
+            }
             Ok(None) => WeightsReply::NotYet,
             Ok(Some(p)) => WeightsReply::Policy(p),
         })

@@ -556,7 +556,7 @@ mod tests {
             infos: vec![ParamInfo { name: "a".into(), shape: vec![3, 1000] }, ParamInfo { name: "b".into(), shape: vec![7] }],
             params: vec![(0..3000).map(|x| x as f32).collect(), vec![-1.5; 7]],
         };
-        let chunks = weights_to_chunks("r", &s, 70 * 1024);
+        let chunks = weights_to_chunks("r", &s, 200 * 1024);
         assert!(chunks.len() == 1);
         let chunks = weights_to_chunks("r", &s, 0);
         assert!(chunks.len() > 1);

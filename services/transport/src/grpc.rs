@@ -11,8 +11,9 @@ use std::time::Duration;
 use devvfs_learner::Rollout;
 use devvfs_proto::v1::learner_client::LearnerClient;
 use devvfs_proto::v1::learner_server::{Learner, LearnerServer};
+pub use devvfs_proto::v1::LearnerStatus;
 use devvfs_proto::v1::{
-    HeartbeatRequest, HeartbeatResponse, LearnerStatus, PushAck, RegisterRequest, RejectReason, RunAssignment, StatusRequest, TrajectoryChunk, WeightsChunk,
+    HeartbeatRequest, HeartbeatResponse, PushAck, RegisterRequest, RejectReason, RunAssignment, StatusRequest, TrajectoryChunk, WeightsChunk,
     WeightsRequest,
 };
 use tokio_stream::Stream;
@@ -73,6 +74,7 @@ impl Learner for Service {
         loop {
             let (version, finished) = *rx.borrow_and_update();
             if finished {
+                self.hub.mark_told(r.actor_id);
                 let done = WeightsChunk { run_id: r.run_id.clone(), policy_version: version, num_chunks: 1, finished: true, ..Default::default() };
                 return Ok(Response::new(Box::pin(tokio_stream::iter([Ok(done)]))));
             }

@@ -62,6 +62,8 @@ struct ActorEntry {
     name: String,
     last_seen: Instant,
     delivered: Option<u64>,
+    /// Told that the run is over.
+    told: bool,
 }
 
 struct State {
@@ -184,7 +186,7 @@ impl LearnerHub {
         }
         let id = s.next_actor_id;
         s.next_actor_id += 1;
-        s.actors.insert(id, ActorEntry { name: name.chars().take(128).collect(), last_seen: Instant::now(), delivered: None });
+        s.actors.insert(id, ActorEntry { name: name.chars().take(128).collect(), last_seen: Instant::now(), delivered: None, told: false });
         tracing::info!(actor = id, name, live = s.actors.len(), "actor registered");
         let c = &self.config;
         let a = Assignment {
@@ -374,6 +376,20 @@ impl LearnerHub {
     /// Wakes `wait_round` and `wait_policy` (after setting a stop flag).
     pub fn wake(&self) {
         self.changed.notify_all();
+    }
+
+    /// Notes that an actor heard the run is over.
+    pub fn mark_told(&self, actor_id: u64) {
+        if let Some(a) = self.lock().actors.get_mut(&actor_id) {
+            a.told = true;
+        }
+    }
+
+    /// Live actors not yet told that the run is over.
+    pub fn untold_actors(&self) -> usize {
+        let mut s = self.lock();
+        self.reap(&mut s);
+        s.actors.values().filter(|a| !a.told).count()
     }
 
     pub fn live_actors(&self) -> usize {

@@ -4,9 +4,9 @@
 //! actor --learner URL [--name NAME] [--give-up-after-s S] [--max-backoff-s S]
 //! ```
 //!
-//! Exit status: 0 when the learner ended the run (or on SIGTERM/SIGINT... by default the
-//! process is simply terminated), 1 on an error (learner unreachable for `--give-up-after-s`,
-//! refused), 2 on a bad command line.
+//! Exit status: 0 when the learner ended the run, 1 on an error (learner unreachable for
+//! `--give-up-after-s`, default 120; refused), 2 on a bad command line. SIGTERM simply ends the
+//! process: the learner drops the actor after its timeout.
 
 use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;

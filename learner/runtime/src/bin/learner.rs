@@ -174,7 +174,7 @@ fn run(a: Args) -> anyhow::Result<()> {
         // Tell the actors; give them a moment to hear it.
         hub.finish();
         let t = Instant::now();
-        while t.elapsed() < Duration::from_secs(2) && hub.live_actors() > 0 {
+        while t.elapsed() < Duration::from_secs(3) && hub.untold_actors() > 0 {
             std::thread::sleep(Duration::from_millis(50));
         }
     }

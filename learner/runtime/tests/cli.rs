@@ -1,0 +1,20 @@
+//! The `learner` binary's command line (this test also makes `cargo test` build the binary
+//! that tests/ runs end to end).
+
+use std::process::Command;
+
+#[test]
+fn bad_command_lines_exit_2_without_panicking() {
+    let exe = env!("CARGO_BIN_EXE_learner");
+    for args in [&["--bogus"][..], &["--env", "CartPole-v1"], &["--out", "/tmp/x"], &["--env", "CartPole-v1", "--out", "/tmp/x", "--listen", "nowhere"]] {
+        let out = Command::new(exe).args(args).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    let dir = std::env::temp_dir().join(format!("devvfs-learner-cli-{}", std::process::id()));
+    let out = Command::new(exe).args(["--resume", "--out"]).arg(&dir).output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no checkpoint"));
+    let out = Command::new(exe).args(["--env", "Pendulum-v1", "--out"]).arg(&dir).output().unwrap();
+    assert_eq!(out.status.code(), Some(1), "normalising presets are refused: {}", String::from_utf8_lossy(&out.stderr));
+    let _ = std::fs::remove_dir_all(&dir);
+}
