@@ -15,7 +15,9 @@
 //!   update runs `updates_per_option` gradient steps on minibatches sampled uniformly with
 //!   replacement.
 //! - The target network is a hard copy of the online one, taken every `target_sync_period`
-//!   transitions (SB3 `target_update_interval`, tau = 1).
+//!   transitions (SB3 `target_update_interval`, tau = 1). Options, off by default: count the
+//!   period in gradient steps instead ([`TargetSyncUnit::GradientSteps`]), and blend instead
+//!   of copy (Polyak, `target_update_tau` < 1).
 //! - Loss: Huber (smooth L1, delta 1) by default, as SB3 and the original DQN's error clipping;
 //!   the thesis writes the squared error, which is [`DdqnLoss::Mse`] (CleanRL's choice). Both
 //!   average over the batch.
@@ -71,6 +73,20 @@ pub enum QInit {
     Orthogonal,
 }
 
+/// What [`DdqnConfig::target_sync_period`] counts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetSyncUnit {
+    /// Transitions observed (SB3's `target_update_interval`, the thesis's tables). When
+    /// `train_frequency` transitions pass between updates, a period shorter than that syncs
+    /// at most once per update: the target only moves between updates.
+    #[default]
+    Transitions,
+    /// Gradient steps taken (skipped steps not counted): the target also moves within an
+    /// update of many gradient steps.
+    GradientSteps,
+}
+
 /// DDQN hyperparameters, named as in the thesis's Tables C.3 / D.3 / E.3 and defaulting to
 /// Table C.3 (LunarLander selector). Settings the tables do not list take SB3's DQN
 /// defaults, noted per field.
@@ -98,9 +114,14 @@ pub struct DdqnConfig {
     pub epsilon_end: f64,
     /// Fraction of the run's transition budget over which epsilon decays linearly.
     pub epsilon_decay_fraction: f64,
-    /// Transitions between hard copies of the online network into the target network
-    /// (Tables D.3 / E.3: 1000; Table C.3 lists none, 1000 taken).
+    /// Transitions (or gradient steps, see `target_sync_unit`) between syncs of the target
+    /// network to the online one (Tables D.3 / E.3: 1000; Table C.3 lists none, 1000 taken).
     pub target_sync_period: u64,
+    /// What `target_sync_period` counts (default transitions, as SB3 and the tables).
+    pub target_sync_unit: TargetSyncUnit,
+    /// Each sync sets `target <- tau * online + (1 - tau) * target`: 1 is the hard copy (the
+    /// tables, SB3's default); below 1 Polyak averaging (SB3 `tau`).
+    pub target_update_tau: f64,
     pub loss: DdqnLoss,
     /// Global gradient-norm clip (SB3's default 10); `None`: unclipped.
     pub max_grad_norm: Option<f64>,
@@ -140,6 +161,8 @@ impl DdqnConfig {
             epsilon_end: 0.0,
             epsilon_decay_fraction: 0.5,
             target_sync_period: 1000,
+            target_sync_unit: TargetSyncUnit::Transitions,
+            target_update_tau: 1.0,
             loss: DdqnLoss::Huber,
             max_grad_norm: Some(10.0),
             max_consecutive_bad_updates: 10,
@@ -189,6 +212,9 @@ impl DdqnConfig {
         unit("epsilon_decay_fraction", self.epsilon_decay_fraction)?;
         if self.target_sync_period == 0 {
             return Err(bad("target_sync_period", 0, "at least 1"));
+        }
+        if !(self.target_update_tau > 0.0 && self.target_update_tau <= 1.0) {
+            return Err(bad("target_update_tau", self.target_update_tau, "0 < value <= 1"));
         }
         if let Some(c) = self.max_grad_norm {
             if !(c.is_finite() && c > 0.0) {
@@ -308,6 +334,24 @@ pub struct Ddqn {
 fn to_vec<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>> {
     let d = t.try_into_data().map_err(|e| devvfs_nets::NetsError::Backend(format!("{e:?}")))?;
     Ok(d.convert::<f32>().try_into_vec::<f32>().map_err(|e| devvfs_nets::NetsError::Backend(format!("{e:?}")))?)
+}
+
+/// Sets subnormal values (|x| < 2^-126, about 1.2e-38) to zero.
+///
+/// Adam's first moment of a parameter whose gradient is zero (a dead ReLU unit's weights)
+/// decays by beta1 every step into the subnormal range and then stays there: round-to-nearest
+/// maps `0.9 * k * 2^-149` back to `k * 2^-149` for small k, so it never reaches 0. On x86
+/// every arithmetic operation on a subnormal takes a microcode assist (~100x slower); on
+/// CartPole's [256, 256] Q-network about 45% of the moments ended up so, and Adam took 45% of
+/// the whole training's time. Values this small move no weight (the step is `lr * m / (sqrt(v)
+/// + eps)` with eps >= 1e-8), so flushing them changes nothing but the speed.
+fn flush_subnormals(vs: &mut [Vec<f32>]) {
+    for v in vs {
+        for x in v.iter_mut() {
+            // Branch-free (vectorises): keep x where |x| >= MIN_POSITIVE or x is 0.
+            *x = if x.abs() < f32::MIN_POSITIVE { 0.0 } else { *x };
+        }
+    }
 }
 
 /// Index of the largest value (the first of ties; NaN never wins).
@@ -469,7 +513,7 @@ impl Ddqn {
         self.replay.push(t)?;
         self.state.steps += 1;
         self.state.since_update += 1;
-        if self.state.steps.is_multiple_of(self.config.target_sync_period) {
+        if self.config.target_sync_unit == TargetSyncUnit::Transitions && self.state.steps.is_multiple_of(self.config.target_sync_period) {
             self.sync_target()?;
         }
         if self.state.since_update >= self.config.train_frequency as u64 {
@@ -479,9 +523,20 @@ impl Ddqn {
         Ok(false)
     }
 
-    /// Copies the online weights into the target network.
+    /// Copies the online weights into the target network (or with `target_update_tau` < 1
+    /// blends them in).
     pub fn sync_target(&mut self) -> Result<()> {
-        self.target_params.clone_from(&self.params);
+        let tau = self.config.target_update_tau;
+        if tau >= 1.0 {
+            self.target_params.clone_from(&self.params);
+        } else {
+            let tau = tau as f32;
+            for (t, p) in self.target_params.iter_mut().zip(&self.params) {
+                for (t, &p) in t.iter_mut().zip(p) {
+                    *t += tau * (p - *t);
+                }
+            }
+        }
         self.target = set_param_values(self.target.clone(), &self.target_params, &self.infer_device)?;
         self.state.target_syncs += 1;
         Ok(())
@@ -569,8 +624,13 @@ impl Ddqn {
         self.state.consecutive_bad = 0;
         let lrs = vec![self.learning_rate(); self.params.len()];
         self.adam.step(&mut self.params, &g, &lrs)?;
+        flush_subnormals(&mut self.adam.m);
+        flush_subnormals(&mut self.adam.v);
         self.online = set_param_values(self.online.clone(), &self.params, &self.device)?;
         self.state.grad_steps += 1;
+        if self.config.target_sync_unit == TargetSyncUnit::GradientSteps && self.state.grad_steps.is_multiple_of(self.config.target_sync_period) {
+            self.sync_target()?;
+        }
         Ok(Some([loss_v, diag[1] as f64, y_sum / bs as f64, norm]))
     }
 
@@ -661,6 +721,7 @@ mod tests {
             (DdqnConfig { batch_size: 0, ..Default::default() }, "`batch_size`", "1..="),
             (DdqnConfig { learning_rate: f64::NAN, ..Default::default() }, "`learning_rate`", "0 < value <= 1"),
             (DdqnConfig { target_sync_period: 0, ..Default::default() }, "`target_sync_period`", "at least 1"),
+            (DdqnConfig { target_update_tau: 0.0, ..Default::default() }, "`target_update_tau`", "0 < value <= 1"),
             (DdqnConfig { max_grad_norm: Some(-1.0), ..Default::default() }, "`max_grad_norm`", "> 0"),
         ] {
             let e = c.validate().unwrap_err().to_string();
@@ -738,6 +799,45 @@ mod tests {
     }
 
     #[test]
+    fn target_sync_counts_gradient_steps_and_blends_with_tau() {
+        let o = [0.5f32, -0.5];
+        let t = Transition { obs: &o, action: 1, reward: 1.0, next_obs: &o, terminated: false, tau: 1 };
+        // Transitions (the default): a period of 1 syncs on every observe, never inside an update.
+        let cfg = DdqnConfig { network: qnet(&[8]), batch_size: 4, learning_starts: 0, train_frequency: 1, updates_per_option: 4, target_sync_period: 1, ..Default::default() };
+        let mut q = Ddqn::new(cfg.clone(), boxed(2), SpaceSpec::Discrete { n: 2 }, 100, 0).unwrap();
+        assert!(q.observe(&t).unwrap());
+        assert_eq!(q.state().target_syncs, 1);
+        q.update().unwrap();
+        assert_eq!(q.state().target_syncs, 1);
+        assert_ne!(q.target_params(), q.params(), "the target does not move during an update");
+        // Gradient steps, period 2: two syncs in an update of four steps, the last after it.
+        let cfg = DdqnConfig { target_sync_unit: TargetSyncUnit::GradientSteps, target_sync_period: 2, ..cfg };
+        let mut q = Ddqn::new(cfg.clone(), boxed(2), SpaceSpec::Discrete { n: 2 }, 100, 0).unwrap();
+        assert!(q.observe(&t).unwrap());
+        assert_eq!(q.state().target_syncs, 0);
+        q.update().unwrap();
+        assert_eq!(q.state().target_syncs, 2);
+        assert_eq!(q.target_params(), q.params());
+        // Polyak: tau 0.25 moves the target a quarter of the way.
+        let mut q = Ddqn::new(DdqnConfig { target_update_tau: 0.25, target_sync_period: 1000, ..cfg }, boxed(2), SpaceSpec::Discrete { n: 2 }, 100, 0).unwrap();
+        assert!(q.observe(&t).unwrap());
+        q.update().unwrap();
+        let (before, online) = (q.target_params().to_vec(), q.params().to_vec());
+        q.sync_target().unwrap();
+        for ((a, b), c) in before.iter().flatten().zip(online.iter().flatten()).zip(q.target_params().iter().flatten()) {
+            assert!((c - (a + 0.25 * (b - a))).abs() <= 1e-6, "{a} {b} {c}");
+        }
+        assert!(before != online);
+    }
+
+    #[test]
+    fn flush_subnormals_zeroes_only_subnormals() {
+        let mut v = vec![vec![1e-39f32, -1e-40, f32::MIN_POSITIVE, -2e-38, 0.0, 1.0, -3.5, 1e-45]];
+        flush_subnormals(&mut v);
+        assert_eq!(v[0], vec![0.0, 0.0, f32::MIN_POSITIVE, -2e-38, 0.0, 1.0, -3.5, 0.0]);
+    }
+
+    #[test]
     fn non_finite_steps_are_skipped_then_fail_the_run() {
         let cfg = DdqnConfig { network: qnet(&[8]), batch_size: 8, learning_starts: 0, max_consecutive_bad_updates: 3, updates_per_option: 2, ..Default::default() };
         let mut q = Ddqn::new(cfg, boxed(2), SpaceSpec::Discrete { n: 2 }, 100, 0).unwrap();
@@ -745,8 +845,11 @@ mod tests {
         assert!(q.observe(&Transition { obs: &o, action: 0, reward: 1.0, next_obs: &o, terminated: true, tau: 1 }).unwrap());
         let good = q.update().unwrap();
         assert_eq!((good.grad_steps, good.skipped_steps), (2, 0));
-        // Poison the online weights: every loss is NaN from now on.
-        q.params[0][0] = f32::NAN;
+        // Poison the online weights: every loss is NaN from now on. The head's bias for the
+        // stored action, so no activation stands between it and the loss (a NaN hidden
+        // pre-activation reaches the loss only through a ReLU that propagates NaN).
+        let head_bias = q.params.len() - 1;
+        q.params[head_bias][0] = f32::NAN;
         q.online = set_param_values(q.online.clone(), &q.params, &q.device).unwrap();
         let s = q.update().unwrap();
         assert_eq!((s.grad_steps, s.skipped_steps), (0, 2));

@@ -279,18 +279,17 @@ pub fn evaluate_greedy(q: &Net, mut make: impl FnMut() -> std::result::Result<Bo
 
 /// Known-good settings for the classic-control proof, used by the CI test.
 pub mod presets {
-    use crate::ddqn::{DdqnConfig, DdqnLoss, QInit, QNetworkConfig};
+    use crate::ddqn::{DdqnConfig, DdqnLoss, QInit, QNetworkConfig, TargetSyncUnit};
     use crate::runner::RunConfig;
     use devvfs_nets::Activation;
 
     /// CartPole-v1 with the RL Baselines3 Zoo's tuned DQN settings (`hyperparams/dqn.yml`):
-    /// lr 2.3e-3, buffer 1e5, learning_starts 1000, gamma 0.99, target update
-    /// every 10 steps, train_freq 256 with 128 gradient steps, exploration over 16% of the
+    /// lr 2.3e-3, buffer 1e5, learning_starts 1000, gamma 0.99, train_freq 256 with 128 gradient steps, exploration over 16% of the
     /// run to 0.04, [256, 256] ReLU, 5e4 steps; SB3's DQN defaults elsewhere (Huber loss,
     /// max_grad_norm 10, Adam eps 1e-8). Double-DQN targets instead of SB3's plain max.
     ///
-    /// Two deliberate departures, both found by evaluating the greedy policy every few
-    /// updates: (1) PyTorch's default Linear init rather than our orthogonal / zero-bias one:
+    /// Deliberate departures ((1)-(3) found by evaluating the greedy policy every few
+    /// updates, (4) by five-seed sweeps of the final policy): (1) PyTorch's default Linear init rather than our orthogonal / zero-bias one:
     /// with the orthogonal init the greedy policy plateaued at ~100 steps for seeds 1 and 2
     /// (zero biases make the net positively homogeneous at the start, and its first-layer
     /// weights are 3x smaller than torch's on CartPole's small inputs); (2) the learning rate
@@ -300,6 +299,21 @@ pub mod presets {
     /// 36, seed 1 at 500 by luck); annealed, the late updates settle. (3) Batch 128 instead
     /// of the Zoo's 64 (CleanRL's size): at 64 with annealing seed 3 still fell from 500 to
     /// 191 in its last ten updates; at 128 (half the gradient noise) seeds 3 and 5 end at 500.
+    /// (4) A Polyak target, `target <- 0.01 * online + 0.99 * target` after every gradient
+    /// step, instead of the Zoo's hard copy every 10 transitions. With updates every 256
+    /// transitions that copy lands once per update, so each update of 128 steps fits one
+    /// Bellman backup: Q (whose ceiling is 1 / (1 - gamma) = 100) was still climbing ~0.3 per
+    /// update at the end (seed 2: q_mean 82 at 5e4 steps), and seed 2's greedy policy fell
+    /// from 500 to 175 over the last 20 updates. Faster hard copies do not help: every 16, 32
+    /// or 64 gradient steps Q overshoots 100 (105-117, and diverges to ~1000 for period 16 seed
+    /// 2 and period 32 seed 4; period 64 ends seed 1 at 302, seed 2 at 115); 1e5 steps with
+    /// the per-update copy overshoots once Q reaches 100 (seed 2 ended at 104, q 166). So the
+    /// slow backup is not the whole story: the hard copy's jumps (right after one, the
+    /// Double-DQN target's selecting and evaluating nets are the same) are what overshoots.
+    /// The soft target moves about as fast on average (time constant 100 gradient steps; Q
+    /// ends at 89-92 and still rising in every seed) but smoothly, and the late greedy policy
+    /// holds. tau 0.02 overshoots again (seed 1 q 180, seed 2 ended at 157). Seed results:
+    /// `tests/ddqn_cartpole.rs`.
     pub fn cartpole(seed: u64) -> (DdqnConfig, RunConfig) {
         let ddqn = DdqnConfig {
             network: QNetworkConfig { hidden: vec![256, 256], activation: Activation::Relu, init: QInit::Torch },
@@ -314,7 +328,9 @@ pub mod presets {
             epsilon_start: 1.0,
             epsilon_end: 0.04,
             epsilon_decay_fraction: 0.16,
-            target_sync_period: 10,
+            target_sync_period: 1,
+            target_sync_unit: TargetSyncUnit::GradientSteps,
+            target_update_tau: 0.01,
             loss: DdqnLoss::Huber,
             max_grad_norm: Some(10.0),
             ..DdqnConfig::default()
