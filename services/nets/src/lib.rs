@@ -72,12 +72,15 @@ pub use space::SpaceSpec;
 
 use burn::tensor::Device;
 
-/// The device actors infer on (flex, CPU).
+/// The device actors infer on: flex (CPU), or the default wgpu device with the `wgpu` feature.
 pub fn inference_device() -> Device {
+    #[cfg(feature = "wgpu")]
+    return Device::wgpu(burn::tensor::DeviceKind::DefaultDevice);
+    #[cfg(not(feature = "wgpu"))]
     Device::flex()
 }
 
-/// The device learners train on (flex with autodiff).
+/// The device learners train on: the inference device with autodiff.
 pub fn training_device() -> Device {
-    Device::flex().autodiff()
+    inference_device().autodiff()
 }
