@@ -163,10 +163,12 @@ impl Rollout {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn one_env(rewards: &[f32], values: &[f32], term: &[bool], trunc: &[bool], tv: &[f32], last: f32) -> Rollout {
+    /// A one-environment rollout of the given rewards, values and ends (a test fixture, also
+    /// used by the selector's SMDP GAE tests).
+    pub(crate) fn one_env(rewards: &[f32], values: &[f32], term: &[bool], trunc: &[bool], tv: &[f32], last: f32) -> Rollout {
         let t = rewards.len();
         Rollout {
             num_envs: 1,

@@ -476,24 +476,7 @@ pub fn ppo_mode<'a>(policy: &'a ActorCritic, obs_norm: Option<&'a RunningMeanStd
 mod tests {
     use super::*;
 
-    fn rollout(rewards: &[f32], values: &[f32], term: &[bool], trunc: &[bool], tv: &[f32], last: f32) -> Rollout {
-        let t = rewards.len();
-        Rollout {
-            num_envs: 1,
-            num_steps: t,
-            obs_dim: 1,
-            obs: vec![0.0; t],
-            actions: Actions::Discrete(vec![0; t]),
-            log_probs: vec![0.0; t],
-            values: values.to_vec(),
-            rewards: rewards.to_vec(),
-            terminated: term.to_vec(),
-            truncated: trunc.to_vec(),
-            truncation_values: tv.to_vec(),
-            last_values: vec![last],
-            policy_version: 0,
-        }
-    }
+    use crate::rollout::tests::one_env as rollout;
 
     #[test]
     fn smdp_gae_is_gae_with_unit_taus_and_discounts_by_gamma_to_the_tau() {
