@@ -134,6 +134,12 @@ impl Rollout {
     /// V(final observation) on truncation; A_t = delta_t + gamma * lambda * A_{t+1}, the sum
     /// cut where an episode ended.
     pub fn gae(&self, gamma: f64, lambda: f64) -> (Vec<f32>, Vec<f32>) {
+        self.gae_with_discounts(|_| gamma, lambda)
+    }
+
+    /// GAE with a discount per transition `k` (time-major index): `gamma` for ordinary steps,
+    /// `gamma^tau` for SMDP transitions of a selector. Same recursion as [`Rollout::gae`].
+    pub fn gae_with_discounts(&self, discount: impl Fn(usize) -> f64, lambda: f64) -> (Vec<f32>, Vec<f32>) {
         let (t_len, n) = (self.num_steps, self.num_envs);
         let mut adv = vec![0.0f32; t_len * n];
         let mut ret = vec![0.0f32; t_len * n];
@@ -150,6 +156,7 @@ impl Rollout {
                 } else {
                     self.values[k + n] as f64
                 };
+                let gamma = discount(k);
                 let done = self.terminated[k] || self.truncated[k];
                 let delta = self.rewards[k] as f64 + gamma * next_value - self.values[k] as f64;
                 let a = delta + if done { 0.0 } else { gamma * lambda * next_adv };

@@ -86,38 +86,13 @@ impl Domain {
 /// Generalised advantage estimates and returns over SMDP transitions (see the module docs):
 /// per transition the discount is `gamma^taus[k]`. `taus` is time-major like the rollout.
 pub fn smdp_gae(r: &Rollout, taus: &[u32], gamma: f64, lambda: f64) -> Result<(Vec<f32>, Vec<f32>)> {
-    let (t_len, n) = (r.num_steps, r.num_envs);
     if taus.len() != r.len() {
         return Err(LearnerError::Rollout(format!("{} option lengths for {} transitions", taus.len(), r.len())));
     }
     if let Some(k) = taus.iter().position(|&t| t == 0) {
         return Err(LearnerError::Rollout(format!("option length 0 at transition {k} (at least 1)")));
     }
-    let mut adv = vec![0.0f32; t_len * n];
-    let mut ret = vec![0.0f32; t_len * n];
-    for i in 0..n {
-        let mut next_adv = 0.0f64;
-        for t in (0..t_len).rev() {
-            let k = t * n + i;
-            let next_value = if r.terminated[k] {
-                0.0
-            } else if r.truncated[k] {
-                r.truncation_values[k] as f64
-            } else if t + 1 == t_len {
-                r.last_values[i] as f64
-            } else {
-                r.values[k + n] as f64
-            };
-            let discount = gamma.powf(taus[k] as f64);
-            let done = r.terminated[k] || r.truncated[k];
-            let delta = r.rewards[k] as f64 + discount * next_value - r.values[k] as f64;
-            let a = delta + if done { 0.0 } else { discount * lambda * next_adv };
-            adv[k] = a as f32;
-            ret[k] = (a + r.values[k] as f64) as f32;
-            next_adv = a;
-        }
-    }
-    Ok((adv, ret))
+    Ok(r.gae_with_discounts(|k| gamma.powf(taus[k] as f64), lambda))
 }
 
 fn check_gamma(env: &OptionEnv, gamma: f64, field: &'static str) -> Result<()> {
