@@ -1,0 +1,1 @@
+//! (launcher: being written for issue 5.)

@@ -1,0 +1,8 @@
+//! devvfs orchestrator: a job spec (YAML) becomes a plan (a DAG of runs) that a launcher
+//! executes into a job folder, watched through a gRPC status service.
+
+pub mod job;
+pub mod launcher;
+pub mod plan;
+pub mod service;
+pub mod spec;

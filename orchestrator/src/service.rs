@@ -1,0 +1,1 @@
+//! (service: being written for issue 5.)

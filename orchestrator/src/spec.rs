@@ -1,0 +1,1 @@
+//! (spec: being written for issue 5.)
