@@ -5,7 +5,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // prost-build reads PROTOC from the environment (a build script is single-threaded).
     std::env::set_var("PROTOC", protoc);
     println!("cargo::rerun-if-changed=devvfs/v1/runtime.proto");
+    println!("cargo::rerun-if-changed=devvfs/v1/orchestrator.proto");
     // `bytes` fields as `Bytes`: a published policy is encoded once and shared by every stream.
-    tonic_prost_build::configure().bytes(".devvfs.v1").compile_protos(&["devvfs/v1/runtime.proto"], &["."])?;
+    tonic_prost_build::configure().bytes(".devvfs.v1").compile_protos(&["devvfs/v1/runtime.proto", "devvfs/v1/orchestrator.proto"], &["."])?;
     Ok(())
 }

@@ -18,6 +18,8 @@ need_apt=()
 command -v cmake >/dev/null 2>&1 || need_apt+=(cmake)
 command -v c++ >/dev/null 2>&1 || need_apt+=(g++)
 command -v python3 >/dev/null 2>&1 || need_apt+=(python3 python3-venv)
+# iproute2 (`ip`) for tests/tests/multi_host.rs, which runs only as root (network namespaces).
+if [ "$(id -u)" -eq 0 ]; then command -v ip >/dev/null 2>&1 || [ -x /usr/sbin/ip ] || [ -x /sbin/ip ] || need_apt+=(iproute2); fi
 if ((${#need_apt[@]})); then
   if [ "$(id -u)" -ne 0 ] && ! command -v sudo >/dev/null 2>&1; then
     say "missing Debian packages: ${need_apt[*]}; install them (apt-get install ${need_apt[*]}) and rerun"

@@ -269,7 +269,12 @@ impl Skill {
         }
         let obs_dim = input_dim - goal.len();
         // Refuse a config larger than the weights the file holds before allocating it.
-        let needed = net_params(&meta.net.actor_net()) + net_params(&meta.net.critic_net()) + meta.net.action.param_dim() as u128;
+        // Only a Gaussian head has parameters besides the nets (its log_std); a Discrete one has none.
+        let log_std_params = match meta.net.action {
+            ActionSpec::Gaussian { dim } => dim as u128,
+            ActionSpec::Discrete { .. } => 0,
+        };
+        let needed = net_params(&meta.net.actor_net()) + net_params(&meta.net.critic_net()) + log_std_params;
         let held: u128 = ck.tensors.iter().filter(|t| !t.name.starts_with("optim.")).map(|t| t.shape.iter().map(|&d| d as u128).product::<u128>()).sum();
         if needed > held {
             return Err(bad(format!("the network config needs {needed} parameters, the weights hold {held} values")));

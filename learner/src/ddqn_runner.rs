@@ -41,6 +41,42 @@ pub struct DdqnProgress {
     pub stats: DdqnStats,
 }
 
+/// Environment `i`'s one-step transition after `env.step(actions)` from the observations
+/// `obs` (all environments' rows, taken before the step): on an episode's end `next_obs` is
+/// its final observation (not the next episode's first). The distributed actor builds its
+/// transitions with this too.
+pub fn step_transition<'a>(env: &'a VecEnv, obs: &'a [f32], actions: &[u32], i: usize) -> Transition<'a> {
+    let d = env.obs_dim();
+    let (term, trunc) = (env.terminated()[i], env.truncated()[i]);
+    let next = if term || trunc { &env.final_obs()[i * d..(i + 1) * d] } else { &env.obs()[i * d..(i + 1) * d] };
+    Transition { obs: &obs[i * d..(i + 1) * d], action: actions[i], reward: env.rewards()[i] as f32, next_obs: next, terminated: term, tau: 1 }
+}
+
+/// Epsilon-greedy actions for a batch of observations (rows of `q_net.input_dim()`): with
+/// epsilon >= 1 uniform actions without a forward pass (the same draws [`epsilon_greedy`]
+/// makes). The in-process trainer and the distributed actor both act through this.
+pub fn act_epsilon_greedy(
+    q_net: &Net,
+    obs: &[f32],
+    n_actions: usize,
+    epsilon: f64,
+    rng: &mut Rng,
+    device: &devvfs_nets::burn::tensor::Device,
+    out: &mut Vec<u32>,
+) -> Result<()> {
+    if epsilon >= 1.0 {
+        out.clear();
+        for _ in 0..obs.len() / q_net.input_dim().max(1) {
+            let _ = rng.uniform();
+            out.push(rng.below(n_actions) as u32);
+        }
+        return Ok(());
+    }
+    let q = q_values(q_net, obs, device)?;
+    epsilon_greedy(&q, n_actions, epsilon, rng, out);
+    Ok(())
+}
+
 /// DDQN over a vector of environments, in one process.
 pub struct DdqnTrainer {
     pub ddqn: Ddqn,
@@ -122,32 +158,20 @@ impl DdqnTrainer {
     /// updates that fall due; returns the last update's statistics, if any ran.
     fn env_step(&mut self) -> Result<Option<DdqnStats>> {
         let n = self.env.num_envs();
-        let d = self.env.obs_dim();
         let na = self.ddqn.n_actions();
         let eps = self.ddqn.acting_epsilon();
-        if eps >= 1.0 {
-            // Uniform actions: no forward pass needed (the same draws epsilon_greedy makes).
-            self.actions.clear();
-            for _ in 0..n {
-                let _ = self.rng.uniform();
-                self.actions.push(self.rng.below(na) as u32);
-            }
-        } else {
-            if self.policy_version != self.ddqn.state().policy_version {
-                self.policy = self.ddqn.policy();
-                self.policy_version = self.ddqn.state().policy_version;
-            }
-            let q = q_values(&self.policy, &self.raw_obs, &self.device)?;
-            epsilon_greedy(&q, na, eps, &mut self.rng, &mut self.actions);
+        if eps < 1.0 && self.policy_version != self.ddqn.state().policy_version {
+            self.policy = self.ddqn.policy();
+            self.policy_version = self.ddqn.state().policy_version;
         }
+        act_epsilon_greedy(&self.policy, &self.raw_obs, na, eps, &mut self.rng, &self.device, &mut self.actions)?;
         self.env.step(BatchActions::Discrete(&self.actions))?;
         self.steps += n as u64;
         let mut last = None;
         for i in 0..n {
             let (rew, term, trunc) = (self.env.rewards()[i], self.env.terminated()[i], self.env.truncated()[i]);
             let done = term || trunc;
-            let next = if done { &self.env.final_obs()[i * d..(i + 1) * d] } else { &self.env.obs()[i * d..(i + 1) * d] };
-            let t = Transition { obs: &self.raw_obs[i * d..(i + 1) * d], action: self.actions[i], reward: rew as f32, next_obs: next, terminated: term, tau: 1 };
+            let t = step_transition(&self.env, &self.raw_obs, &self.actions, i);
             if self.ddqn.observe(&t)? {
                 last = Some(self.ddqn.update()?);
             }

@@ -1,1 +1,584 @@
-//! (job: being written for issue 5.)
+//! The job folder and the job loop: a [`Plan`] runs through a [`Launcher`] into
+//! `OUT/JOB/` and leaves, per run, what people and resumption need.
+//!
+//! ```text
+//! OUT/JOB/spec.yaml            the spec as submitted          OUT/JOB/plan.json   the resolved plan
+//! OUT/JOB/status.json          the job's status (atomic)      OUT/JOB/.lock       held while a job runs
+//! OUT/JOB/runs/RUN_ID/         the run folder (the binary's --out):
+//!     run.json                 the resolved run (with its fingerprint)
+//!     state.json               the run's state (atomic: tmp + rename)
+//!     checkpoints/update-N/    (learner, selector) or checkpoint/ (devvfs-train-ppo)
+//!     progress.jsonl | curve.csv   the binary's own progress
+//!     metrics/metrics.csv + metrics/events.out.tfevents.*   (fed from the progress lines)
+//!     logs/PROC.out, logs/PROC.err
+//!     recordings/eval-seed-S.mcap   one deterministic evaluation episode (PPO runs)
+//!     done.json                written last, atomically, with the run's fingerprint
+//! ```
+//!
+//! Resuming: submitting the same spec again skips runs whose `done.json` carries their
+//! fingerprint; other runs start again in their folder (the launcher resumes from their
+//! checkpoints where the binary can). A run folder left by a different fingerprint (the spec
+//! changed what the run learns) is moved aside to `RUN_ID.stale-UNIXTIME` first. Every file
+//! the loop writes is written whole (tmp + rename), so a kill -9 at any moment loses nothing
+//! finished.
+
+use std::collections::{BTreeMap, HashSet, VecDeque};
+use std::io::{Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use serde::{Deserialize, Serialize};
+
+use crate::launcher::{final_checkpoint, LaunchError, Launcher, ProgressSource, RunContext, RunHandle, RunPoll};
+use crate::plan::{Plan, RunKind, RunPlan, RunWork};
+
+/// Why a job could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum JobError {
+    #[error(transparent)]
+    Launch(#[from] LaunchError),
+    #[error("{}: {source}", path.display())]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("job folder {} is in use by another orchestrator (its .lock is held)", path.display())]
+    Busy { path: PathBuf },
+    #[error("{0}")]
+    Encode(String),
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> JobError + '_ {
+    move |source| JobError::Io { path: path.to_path_buf(), source }
+}
+
+/// Writes `bytes` to `path` whole: a temporary file beside it, synced, then renamed over it.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), JobError> {
+    use std::io::Write;
+    if let Some(d) = path.parent() {
+        std::fs::create_dir_all(d).map_err(io_err(d))?;
+    }
+    let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    let mut f = std::fs::File::create(&tmp).map_err(io_err(&tmp))?;
+    f.write_all(bytes).and_then(|_| f.sync_all()).map_err(io_err(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io_err(path))
+}
+
+fn write_json(path: &Path, v: &impl Serialize) -> Result<(), JobError> {
+    let bytes = serde_json::to_vec_pretty(v).map_err(|e| JobError::Encode(e.to_string()))?;
+    write_atomic(path, &bytes)
+}
+
+fn unix_now() -> f64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0)
+}
+
+/// A run's life in a job.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RunState {
+    Pending,
+    Running,
+    Done,
+    Failed,
+    Cancelled,
+    /// Found done (same fingerprint) from an earlier submission.
+    Skipped,
+}
+
+impl RunState {
+    pub fn finished(self) -> bool {
+        matches!(self, RunState::Done | RunState::Skipped)
+    }
+    pub fn terminal(self) -> bool {
+        !matches!(self, RunState::Pending | RunState::Running)
+    }
+}
+
+/// What `status` shows of a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunStatus {
+    pub id: String,
+    pub kind: String,
+    pub state: RunState,
+    pub steps: u64,
+    pub budget_steps: u64,
+    pub updates: u64,
+    pub mean_return: Option<f64>,
+    /// Fraction of recent episodes that reached the task's goal (none of today's binaries
+    /// report it yet).
+    pub success_rate: Option<f64>,
+    pub eta_s: Option<f64>,
+    pub wall_s: f64,
+    pub message: String,
+    pub depends_on: Vec<String>,
+}
+
+/// A job's life.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JobState {
+    Running,
+    Done,
+    Failed,
+    Cancelled,
+}
+
+/// What `status` shows of a job (also `OUT/JOB/status.json`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct JobStatus {
+    pub name: String,
+    pub state: JobState,
+    pub out_dir: PathBuf,
+    pub runs: Vec<RunStatus>,
+    pub wall_s: f64,
+    pub message: String,
+}
+
+/// `done.json`: the run finished with this fingerprint.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct DoneMarker {
+    pub fingerprint: String,
+    pub steps: u64,
+    pub checkpoint: PathBuf,
+    pub recording: Option<PathBuf>,
+    pub finished_unix_s: f64,
+}
+
+/// The layout of a job folder.
+#[derive(Clone, Debug)]
+pub struct JobFolder {
+    pub root: PathBuf,
+}
+
+impl JobFolder {
+    pub fn new(root: PathBuf) -> Self {
+        JobFolder { root }
+    }
+    pub fn run_dir(&self, run_id: &str) -> PathBuf {
+        self.root.join("runs").join(run_id)
+    }
+    pub fn status_path(&self) -> PathBuf {
+        self.root.join("status.json")
+    }
+    /// The run's `done.json`, when it carries `fingerprint`.
+    pub fn done_marker(&self, run: &RunPlan) -> Option<DoneMarker> {
+        let text = std::fs::read(self.run_dir(&run.id).join("done.json")).ok()?;
+        serde_json::from_slice::<DoneMarker>(&text).ok().filter(|m| m.fingerprint == run.fingerprint)
+    }
+    /// The job's last written status.
+    pub fn read_status(&self) -> Option<JobStatus> {
+        serde_json::from_slice(&std::fs::read(self.status_path()).ok()?).ok()
+    }
+}
+
+/// Holds `.lock` (flock) for the job's lifetime; the kernel drops it when the process dies.
+struct JobLock(#[allow(dead_code)] std::fs::File);
+
+fn lock(root: &Path) -> Result<JobLock, JobError> {
+    use std::os::unix::io::AsRawFd;
+    let p = root.join(".lock");
+    let f = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&p).map_err(io_err(&p))?;
+    // SAFETY: flock on a descriptor we own.
+    if unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+        return Err(JobError::Busy { path: root.to_path_buf() });
+    }
+    Ok(JobLock(f))
+}
+
+/// How the loop runs.
+#[derive(Clone, Debug)]
+pub struct JobOptions {
+    /// Cores the runs may use together (a run wider than this still runs, alone).
+    pub max_cores: u32,
+    pub poll: Duration,
+    /// How long cancelled processes get to stop (SIGTERM) before they are killed.
+    pub cancel_grace: Duration,
+    /// Record one evaluation episode per finished PPO run.
+    pub record_eval: bool,
+}
+
+impl Default for JobOptions {
+    fn default() -> Self {
+        JobOptions { max_cores: 2, poll: Duration::from_millis(200), cancel_grace: Duration::from_secs(10), record_eval: true }
+    }
+}
+
+/// Checks every run with the launcher (nothing starts when one cannot run).
+pub fn check(plan: &Plan, launcher: &dyn Launcher) -> Result<(), JobError> {
+    for r in &plan.runs {
+        launcher.check(r)?;
+    }
+    Ok(())
+}
+
+/// Reads a run's progress file incrementally and feeds its metrics.
+struct Tracker {
+    source: ProgressSource,
+    offset: u64,
+    partial: String,
+    metrics: Option<devvfs_telemetry::metrics::MetricsWriter>,
+    metrics_dir: PathBuf,
+    /// Steps already in metrics.csv (rows at or below it are not written again).
+    metrics_step: Option<u64>,
+    samples: VecDeque<(Instant, u64)>,
+}
+
+#[derive(Default)]
+struct Line {
+    steps: u64,
+    update: u64,
+    mean_return: Option<f64>,
+    episodes: Option<f64>,
+}
+
+impl Tracker {
+    fn new(source: ProgressSource, run_dir: &Path) -> Self {
+        let metrics_dir = run_dir.join("metrics");
+        let metrics_step = devvfs_telemetry::metrics::read_csv(&metrics_dir.join("metrics.csv"))
+            .ok()
+            .and_then(|(_, rows)| rows.iter().filter_map(|r| r.first().copied().flatten()).map(|s| s as u64).max());
+        Tracker { source, offset: 0, partial: String::new(), metrics: None, metrics_dir, metrics_step, samples: VecDeque::new() }
+    }
+
+    /// New complete lines since the last call.
+    fn read_new(&mut self) -> Vec<Line> {
+        let (path, csv) = match &self.source {
+            ProgressSource::JsonLines(p) => (p.clone(), false),
+            ProgressSource::CurveCsv(p) => (p.clone(), true),
+        };
+        let Ok(mut f) = std::fs::File::open(&path) else { return Vec::new() };
+        let len = f.metadata().map(|m| m.len()).unwrap_or(0);
+        if len < self.offset {
+            // Rewritten from the start (a run that starts over).
+            self.offset = 0;
+            self.partial.clear();
+        }
+        if f.seek(SeekFrom::Start(self.offset)).is_err() {
+            return Vec::new();
+        }
+        let mut buf = String::new();
+        let Ok(n) = f.read_to_string(&mut buf) else { return Vec::new() };
+        self.offset += n as u64;
+        self.partial.push_str(&buf);
+        let mut out = Vec::new();
+        while let Some(i) = self.partial.find('\n') {
+            let line: String = self.partial.drain(..=i).collect();
+            let line = line.trim();
+            if csv {
+                let cols: Vec<&str> = line.split(',').collect();
+                let Some(steps) = cols.first().and_then(|s| s.parse::<u64>().ok()) else { continue };
+                out.push(Line {
+                    steps,
+                    mean_return: cols.get(2).and_then(|s| s.parse().ok()),
+                    update: cols.get(3).and_then(|s| s.parse().ok()).unwrap_or(0),
+                    episodes: cols.get(4).and_then(|s| s.parse().ok()),
+                });
+            } else if let Ok(v) = serde_json::from_str::<serde_json::Value>(line) {
+                let Some(steps) = v["steps"].as_u64() else { continue };
+                out.push(Line { steps, update: v["update"].as_u64().unwrap_or(0), mean_return: v["mean_return"].as_f64(), episodes: v["episodes"].as_f64() });
+            }
+        }
+        out
+    }
+
+    fn update(&mut self, st: &mut RunStatus) -> bool {
+        let lines = self.read_new();
+        let Some(last) = lines.last() else { return false };
+        st.steps = last.steps;
+        st.updates = last.update;
+        st.mean_return = last.mean_return.or(st.mean_return);
+        let now = Instant::now();
+        self.samples.push_back((now, last.steps));
+        while self.samples.len() > 2 && self.samples.front().is_some_and(|(t, _)| now.duration_since(*t) > Duration::from_secs(30)) {
+            self.samples.pop_front();
+        }
+        if let (Some(&(t0, s0)), Some(&(t1, s1))) = (self.samples.front(), self.samples.back()) {
+            let dt = t1.duration_since(t0).as_secs_f64();
+            if dt > 0.5 && s1 > s0 {
+                st.eta_s = Some(st.budget_steps.saturating_sub(s1) as f64 / ((s1 - s0) as f64 / dt));
+            }
+        }
+        for l in &lines {
+            if self.metrics_step.is_some_and(|m| l.steps <= m) {
+                continue;
+            }
+            if self.metrics.is_none() {
+                match devvfs_telemetry::metrics::MetricsWriter::create(&self.metrics_dir) {
+                    Ok(w) => self.metrics = Some(w),
+                    Err(e) => {
+                        tracing::warn!(dir = %self.metrics_dir.display(), error = %e, "metrics writer");
+                        return true;
+                    }
+                }
+            }
+            let mut values: Vec<(&str, f64)> = vec![("update", l.update as f64)];
+            if let Some(m) = l.mean_return {
+                values.push(("mean_return", m));
+            }
+            if let Some(e) = l.episodes {
+                values.push(("episodes", e));
+            }
+            if let Some(w) = self.metrics.as_mut() {
+                if let Err(e) = w.write(l.steps, &values) {
+                    tracing::warn!(error = %e, "metrics row");
+                }
+            }
+            self.metrics_step = Some(l.steps);
+        }
+        if let Some(w) = self.metrics.as_mut() {
+            let _ = w.flush();
+        }
+        true
+    }
+}
+
+struct Active {
+    index: usize,
+    handle: Box<dyn RunHandle>,
+    tracker: Tracker,
+    started: Instant,
+}
+
+/// Records one deterministic evaluation episode of a finished PPO run's policy.
+fn record_eval(run: &RunPlan, checkpoint: &Path, run_dir: &Path) -> Option<PathBuf> {
+    let RunWork::Ppo { env_id, env_config, .. } = &run.work else { return None };
+    let seed = 1_000_000 + run.seed;
+    let out = run_dir.join("recordings").join(format!("eval-seed-{seed}.mcap"));
+    if let Some(d) = out.parent() {
+        std::fs::create_dir_all(d).ok()?;
+    }
+    let opts = devvfs_telemetry::record::RecordEpisode { checkpoint: checkpoint.to_path_buf(), env_id: env_id.clone(), seed, out: out.clone(), max_steps: None, goal: None };
+    let res = match crate::spec::make_env(env_id, env_config) {
+        Ok(mut env) => devvfs_telemetry::record::record_episode_with_env(env.as_mut(), env_config.clone(), &opts),
+        Err(e) => {
+            tracing::warn!(run = %run.id, error = %e, "evaluation environment");
+            return None;
+        }
+    };
+    match res {
+        Ok(s) => Some(s.path),
+        Err(e) => {
+            tracing::warn!(run = %run.id, error = %e, "evaluation recording");
+            None
+        }
+    }
+}
+
+/// Prepares the folder (spec, plan, lock), then runs every run of `plan` that is not done,
+/// dependencies first, as cores allow, until all ended or `cancel` is set. `on_change` sees
+/// the status after every change. Returns the final status.
+pub fn run_job(plan: &Plan, spec_text: &str, launcher: &dyn Launcher, opts: &JobOptions, cancel: &AtomicBool, mut on_change: impl FnMut(&JobStatus)) -> Result<JobStatus, JobError> {
+    check(plan, launcher)?;
+    let folder = JobFolder::new(plan.out_dir.clone());
+    std::fs::create_dir_all(&folder.root).map_err(io_err(&folder.root))?;
+    let _lock = lock(&folder.root)?;
+    write_atomic(&folder.root.join("spec.yaml"), spec_text.as_bytes())?;
+    write_json(&folder.root.join("plan.json"), plan)?;
+    let t0 = Instant::now();
+    let mut status = JobStatus {
+        name: plan.job_name.clone(),
+        state: JobState::Running,
+        out_dir: folder.root.clone(),
+        runs: plan
+            .runs
+            .iter()
+            .map(|r| RunStatus {
+                id: r.id.clone(),
+                kind: r.kind.as_str().into(),
+                state: RunState::Pending,
+                steps: 0,
+                budget_steps: r.budget_steps,
+                updates: 0,
+                mean_return: None,
+                success_rate: None,
+                eta_s: None,
+                wall_s: 0.0,
+                message: String::new(),
+                depends_on: r.depends_on.clone(),
+            })
+            .collect(),
+        wall_s: 0.0,
+        message: String::new(),
+    };
+    let mut finished: HashSet<String> = HashSet::new();
+    for (i, r) in plan.runs.iter().enumerate() {
+        let dir = folder.run_dir(&r.id);
+        if let Some(m) = folder.done_marker(r) {
+            let st = &mut status.runs[i];
+            st.state = RunState::Skipped;
+            st.steps = m.steps;
+            st.message = "done in an earlier submission".into();
+            finished.insert(r.id.clone());
+            continue;
+        }
+        // A folder from another fingerprint is moved aside, never mixed with this run.
+        let old: Option<RunPlan> = std::fs::read(dir.join("run.json")).ok().and_then(|b| serde_json::from_slice(&b).ok());
+        if old.is_some_and(|o| o.fingerprint != r.fingerprint) {
+            let aside = dir.with_file_name(format!("{}.stale-{}", dir.file_name().unwrap_or_default().to_string_lossy(), unix_now() as u64));
+            std::fs::rename(&dir, &aside).map_err(io_err(&dir))?;
+            tracing::info!(run = %r.id, to = %aside.display(), "the spec changed this run: old folder moved aside");
+        }
+    }
+    let write_status = |s: &JobStatus| {
+        if let Err(e) = write_json(&folder.status_path(), s) {
+            tracing::warn!(error = %e, "status.json");
+        }
+    };
+    let set_state = |plan_run: &RunPlan, st: &RunStatus| {
+        let _ = write_json(&folder.run_dir(&plan_run.id).join("state.json"), &serde_json::json!({ "state": st.state, "steps": st.steps, "message": st.message, "updated_unix_s": unix_now() }));
+    };
+    on_change(&status);
+    write_status(&status);
+    let mut active: Vec<Active> = Vec::new();
+    let mut last_write = Instant::now();
+    let mut cancelled = false;
+    loop {
+        let mut changed = false;
+        if cancel.load(Ordering::SeqCst) && !cancelled {
+            cancelled = true;
+            for a in active.iter_mut() {
+                a.handle.cancel(opts.cancel_grace);
+                let st = &mut status.runs[a.index];
+                a.tracker.update(st);
+                st.state = RunState::Cancelled;
+                st.message = "cancelled".into();
+                st.eta_s = None;
+                set_state(&plan.runs[a.index], st);
+            }
+            active.clear();
+            for st in status.runs.iter_mut().filter(|s| s.state == RunState::Pending) {
+                st.state = RunState::Cancelled;
+                st.message = "cancelled before it started".into();
+            }
+            changed = true;
+        }
+        // Poll the running ones.
+        let mut i = 0;
+        while i < active.len() {
+            let a = &mut active[i];
+            let st = &mut status.runs[a.index];
+            changed |= a.tracker.update(st);
+            st.wall_s = a.started.elapsed().as_secs_f64();
+            let poll = match a.handle.poll() {
+                Ok(p) => p,
+                Err(e) => RunPoll::Exited { success: false, detail: e.to_string() },
+            };
+            if let RunPoll::Exited { success, detail } = poll {
+                let r = &plan.runs[a.index];
+                let dir = folder.run_dir(&r.id);
+                a.tracker.update(st);
+                st.eta_s = None;
+                let ck = final_checkpoint(&dir);
+                match (success, ck) {
+                    (true, Some(ck)) => {
+                        let recording = if opts.record_eval { record_eval(r, &ck, &dir) } else { None };
+                        let marker = DoneMarker { fingerprint: r.fingerprint.clone(), steps: st.steps, checkpoint: ck, recording, finished_unix_s: unix_now() };
+                        match write_json(&dir.join("done.json"), &marker) {
+                            Ok(()) => {
+                                st.state = RunState::Done;
+                                st.message = detail;
+                                finished.insert(r.id.clone());
+                            }
+                            Err(e) => {
+                                st.state = RunState::Failed;
+                                st.message = format!("writing done.json: {e}");
+                            }
+                        }
+                    }
+                    (true, None) => {
+                        st.state = RunState::Failed;
+                        st.message = format!("{detail}, but left no checkpoint in {}", dir.display());
+                    }
+                    (false, _) => {
+                        st.state = RunState::Failed;
+                        st.message = detail;
+                    }
+                }
+                set_state(r, st);
+                active.swap_remove(i);
+                changed = true;
+            } else {
+                i += 1;
+            }
+        }
+        // Runs whose dependencies failed or were cancelled cannot start.
+        for k in 0..plan.runs.len() {
+            if status.runs[k].state != RunState::Pending {
+                continue;
+            }
+            let blocked = plan.runs[k].depends_on.iter().find(|d| status.runs.iter().any(|s| &s.id == *d && s.state.terminal() && !s.state.finished()));
+            if let Some(d) = blocked {
+                status.runs[k].state = RunState::Failed;
+                status.runs[k].message = format!("dependency {d} did not finish");
+                changed = true;
+            }
+        }
+        // Start what is ready, as cores allow.
+        if !cancelled {
+            let used: u32 = active.iter().map(|a| plan.runs[a.index].resources.cores).sum();
+            let mut used = used;
+            for r in plan.ready(&finished) {
+                let k = plan.runs.iter().position(|x| x.id == r.id).unwrap_or(0);
+                if status.runs[k].state != RunState::Pending {
+                    continue;
+                }
+                if !active.is_empty() && used + r.resources.cores > opts.max_cores {
+                    break;
+                }
+                let dir = folder.run_dir(&r.id);
+                std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
+                write_json(&dir.join("run.json"), r)?;
+                let dep_dirs: BTreeMap<String, PathBuf> = r.depends_on.iter().map(|d| (d.clone(), folder.run_dir(d))).collect();
+                let ctx = RunContext { run_dir: dir.clone(), dep_dirs };
+                let st = &mut status.runs[k];
+                match launcher.start(r, &ctx) {
+                    Ok(handle) => {
+                        st.state = RunState::Running;
+                        st.message = handle.note();
+                        let tracker = Tracker::new(handle.progress(), &dir);
+                        active.push(Active { index: k, handle, tracker, started: Instant::now() });
+                        used += r.resources.cores;
+                        tracing::info!(run = %r.id, note = %st.message, "run started");
+                    }
+                    Err(e) => {
+                        st.state = RunState::Failed;
+                        st.message = e.to_string();
+                    }
+                }
+                set_state(r, st);
+                changed = true;
+            }
+        }
+        status.wall_s = t0.elapsed().as_secs_f64();
+        if active.is_empty() && !status.runs.iter().any(|s| s.state == RunState::Pending && !cancelled) {
+            break;
+        }
+        if changed {
+            on_change(&status);
+        }
+        if changed || last_write.elapsed() > Duration::from_secs(1) {
+            write_status(&status);
+            last_write = Instant::now();
+        }
+        std::thread::sleep(opts.poll);
+    }
+    let failed = status.runs.iter().filter(|s| s.state == RunState::Failed).count();
+    status.state = if cancelled {
+        JobState::Cancelled
+    } else if failed > 0 {
+        JobState::Failed
+    } else {
+        JobState::Done
+    };
+    let done = status.runs.iter().filter(|s| s.state.finished()).count();
+    status.message = format!("{done} of {} runs finished, {failed} failed", status.runs.len());
+    status.wall_s = t0.elapsed().as_secs_f64();
+    write_status(&status);
+    on_change(&status);
+    Ok(status)
+}
+
+/// The runs of `kind` in `plan` (for tests and tables).
+pub fn runs_of(plan: &Plan, kind: RunKind) -> Vec<&RunPlan> {
+    plan.runs.iter().filter(|r| r.kind == kind).collect()
+}

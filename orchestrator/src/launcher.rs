@@ -1,1 +1,439 @@
-//! (launcher: being written for issue 5.)
+//! Launchers: how a planned run becomes running processes. One trait ([`Launcher`]: check a
+//! run, start it into its run folder, get a [`RunHandle`] to poll, cancel and find logs), so a
+//! cluster launcher (Kubernetes, Slurm) plugs in beside [`LocalLauncher`] without the planner
+//! or the job loop changing.
+//!
+//! [`LocalLauncher`] maps [`RunWork`] to this workspace's binaries (found in one folder, by
+//! default the orchestrator's own):
+//! - PPO without observation/reward normalisation and without RND: the distributed runtime,
+//!   `learner` (gRPC on 127.0.0.1:0) and `resources.actors` `actor` processes of
+//!   `resources.envs_per_actor` environments each; an interrupted run restarts with
+//!   `learner --resume` from its newest checkpoint.
+//! - PPO with normalisation or RND (the learner refuses those): in-process `devvfs-train-ppo`
+//!   with `resources.actors * envs_per_actor` environments; it cannot resume, so an
+//!   interrupted run starts over.
+//! - Selectors: in-process `devvfs-train-selector` over the final checkpoints of the skill runs
+//!   it depends on; it starts over when interrupted.
+//! - HIRO-PPO baselines and environments with keyword arguments other than the defaults have no
+//!   binary yet: [`Launcher::check`] refuses them before anything starts.
+//!
+//! Children die with the orchestrator (PR_SET_PDEATHSIG = SIGKILL, set in the child before
+//! exec, so even a kill -9 of the orchestrator takes them along) and on cancel (SIGTERM, then
+//! SIGKILL after a grace period; the learner checkpoints on SIGTERM).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use devvfs_learner::runner::presets;
+
+use crate::plan::{RunPlan, RunWork, SelectorLearner};
+
+/// Why a run cannot be launched or watched.
+#[derive(Debug, thiserror::Error)]
+pub enum LaunchError {
+    #[error("run {run}: {reason}")]
+    Unsupported { run: String, reason: String },
+    #[error("run {run}: binary {} is missing (build it: cargo build --release --bins)", path.display())]
+    MissingBinary { run: String, path: PathBuf },
+    #[error("run {run}: dependency {dep} has no checkpoint under {}", dir.display())]
+    NoCheckpoint { run: String, dep: String, dir: PathBuf },
+    #[error("run {run}: starting {what}: {source}")]
+    Spawn { run: String, what: String, source: std::io::Error },
+    #[error("{}: {source}", path.display())]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("run {run}: {what}")]
+    Encode { run: String, what: String },
+}
+
+/// Where a run's training writes its progress, for metrics and status.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum ProgressSource {
+    /// JSON lines with `steps`, `update`, `mean_return`, `wall_s` (learner, selector trainer).
+    JsonLines(PathBuf),
+    /// `devvfs-train-ppo`'s curve.csv (`steps,wall_s,mean_return,update,...`).
+    CurveCsv(PathBuf),
+}
+
+/// Everything a launcher needs besides the run itself.
+#[derive(Clone, Debug)]
+pub struct RunContext {
+    /// The run's folder: the training's `--out`, `logs/` inside it.
+    pub run_dir: PathBuf,
+    /// The run folders of the runs this one depends on, by run id.
+    pub dep_dirs: BTreeMap<String, PathBuf>,
+}
+
+/// What [`RunHandle::poll`] sees.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum RunPoll {
+    Running,
+    /// The run's main process ended (its helpers are ended too).
+    Exited { success: bool, detail: String },
+}
+
+/// One started run.
+pub trait RunHandle: Send {
+    /// Non-blocking: whether the run is still going. Also starts helpers that wait for the
+    /// main process (actors wait for the learner's address).
+    fn poll(&mut self) -> Result<RunPoll, LaunchError>;
+    /// Asks every process to stop (SIGTERM), waits up to `grace`, then kills what is left;
+    /// returns when all are gone.
+    fn cancel(&mut self, grace: Duration);
+    /// Log files (stdout / stderr per process).
+    fn logs(&self) -> Vec<PathBuf>;
+    fn progress(&self) -> ProgressSource;
+    /// How the run was started (for status messages): e.g. "resumed from update-00000010".
+    fn note(&self) -> String;
+}
+
+/// Starts runs; see the module docs.
+pub trait Launcher: Send + Sync {
+    fn name(&self) -> &str;
+    /// Whether this launcher can run `run` at all (checked for every run before a job starts).
+    fn check(&self, run: &RunPlan) -> Result<(), LaunchError>;
+    /// Starts `run` in `ctx.run_dir` (resuming from what an interrupted earlier start left
+    /// there, where the run's binary can).
+    fn start(&self, run: &RunPlan, ctx: &RunContext) -> Result<Box<dyn RunHandle>, LaunchError>;
+}
+
+/// How a PPO run is trained by [`LocalLauncher`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PpoRoute {
+    /// `learner` + `actor` processes over gRPC.
+    Distributed,
+    /// `devvfs-train-ppo` in one process.
+    InProcess,
+}
+
+/// The route a PPO run takes (see the module docs).
+pub fn ppo_route(work: &RunWork) -> Option<PpoRoute> {
+    match work {
+        RunWork::Ppo { ppo, run, .. } => Some(if run.normalize_obs || run.normalize_reward || ppo.rnd.is_some() { PpoRoute::InProcess } else { PpoRoute::Distributed }),
+        _ => None,
+    }
+}
+
+/// The newest `checkpoints/update-N` folder under `dir`, else `checkpoint/` (train-ppo's).
+pub fn final_checkpoint(dir: &Path) -> Option<PathBuf> {
+    let mut best: Option<(u64, PathBuf)> = None;
+    if let Ok(rd) = std::fs::read_dir(dir.join("checkpoints")) {
+        for e in rd.flatten() {
+            let name = e.file_name().to_string_lossy().to_string();
+            if let Some(n) = name.strip_prefix("update-").and_then(|n| n.parse::<u64>().ok()) {
+                if e.path().join("meta.json").exists() && best.as_ref().is_none_or(|(b, _)| n > *b) {
+                    best = Some((n, e.path()));
+                }
+            }
+        }
+    }
+    best.map(|(_, p)| p).or_else(|| Some(dir.join("checkpoint")).filter(|p| p.join("meta.json").exists()))
+}
+
+/// Local processes (the default launcher).
+#[derive(Clone, Debug)]
+pub struct LocalLauncher {
+    pub bin_dir: PathBuf,
+    /// The learner's `--checkpoint-every` (updates).
+    pub checkpoint_every: u64,
+}
+
+impl LocalLauncher {
+    /// Binaries from `bin_dir`.
+    pub fn new(bin_dir: PathBuf) -> Self {
+        LocalLauncher { bin_dir, checkpoint_every: 5 }
+    }
+
+    /// Binaries next to the running executable (`target/release/` in a build; for a test
+    /// executable in `target/release/deps/`, its parent).
+    pub fn beside_current_exe() -> Self {
+        let exe = std::env::current_exe().unwrap_or_default();
+        let dir = exe.parent().map(|d| if d.ends_with("deps") { d.parent().unwrap_or(d) } else { d }).unwrap_or(Path::new(".")).to_path_buf();
+        Self::new(std::env::var_os("DEVVFS_BIN_DIR").map(PathBuf::from).unwrap_or(dir))
+    }
+
+    fn bin(&self, run: &str, name: &str) -> Result<PathBuf, LaunchError> {
+        let p = self.bin_dir.join(name);
+        if p.is_file() {
+            Ok(p)
+        } else {
+            Err(LaunchError::MissingBinary { run: run.into(), path: p })
+        }
+    }
+}
+
+fn default_kwargs(env_id: &str, cfg: &serde_json::Value) -> bool {
+    match cfg {
+        serde_json::Value::Null => true,
+        serde_json::Value::Object(m) => m.is_empty() || *m == crate::spec::envs::kwargs_defaults(env_id),
+        _ => false,
+    }
+}
+
+fn json(run: &str, v: &impl serde::Serialize) -> Result<String, LaunchError> {
+    serde_json::to_string(v).map_err(|e| LaunchError::Encode { run: run.into(), what: e.to_string() })
+}
+
+impl Launcher for LocalLauncher {
+    fn name(&self) -> &str {
+        "local"
+    }
+
+    fn check(&self, run: &RunPlan) -> Result<(), LaunchError> {
+        let unsupported = |reason: String| Err(LaunchError::Unsupported { run: run.id.clone(), reason });
+        let (env_id, env_config) = match &run.work {
+            RunWork::Ppo { env_id, env_config, .. } | RunWork::Selector { env_id, env_config, .. } => (env_id, env_config),
+            RunWork::Hiro { .. } => return unsupported("the local launcher has no HIRO-PPO binary yet".into()),
+        };
+        if !default_kwargs(env_id, env_config) {
+            return unsupported(format!("environment keyword arguments {env_config} are not passed to the training binaries yet (only {env_id}'s defaults)"));
+        }
+        match &run.work {
+            RunWork::Ppo { .. } => {
+                if !presets::NAMES.iter().any(|(e, _)| e == env_id) {
+                    return unsupported(format!("the PPO binaries build on a preset and {env_id} has none (presets exist for {})", presets::NAMES.iter().map(|(e, _)| *e).collect::<Vec<_>>().join(", ")));
+                }
+                let name = if ppo_route(&run.work) == Some(PpoRoute::Distributed) { "learner" } else { "devvfs-train-ppo" };
+                self.bin(&run.id, name)?;
+                if name == "learner" {
+                    self.bin(&run.id, "actor")?;
+                }
+            }
+            RunWork::Selector { .. } => {
+                self.bin(&run.id, "devvfs-train-selector")?;
+            }
+            RunWork::Hiro { .. } => {}
+        }
+        Ok(())
+    }
+
+    fn start(&self, run: &RunPlan, ctx: &RunContext) -> Result<Box<dyn RunHandle>, LaunchError> {
+        self.check(run)?;
+        let logs = ctx.run_dir.join("logs");
+        std::fs::create_dir_all(&logs).map_err(|source| LaunchError::Io { path: logs.clone(), source })?;
+        let out = ctx.run_dir.to_string_lossy().to_string();
+        let id = run.id.as_str();
+        let mut h = LocalRun { run: run.id.clone(), procs: Vec::new(), logs: logs.clone(), pending_actors: None, progress: ProgressSource::JsonLines(ctx.run_dir.join("progress.jsonl")), note: String::new(), started: Instant::now() };
+        match &run.work {
+            RunWork::Ppo { env_id, ppo, run: rc, .. } => {
+                let preset = presets::NAMES.iter().find(|(e, _)| e == env_id).map(|(_, n)| n[0]).unwrap_or("zoo");
+                if ppo_route(&run.work) == Some(PpoRoute::Distributed) {
+                    let addr = ctx.run_dir.join("learner.addr");
+                    let _ = std::fs::remove_file(&addr);
+                    let actors = run.resources.actors.max(1);
+                    let steps = run.budget_steps.to_string();
+                    let every = self.checkpoint_every.to_string();
+                    let common = ["--out", &out, "--steps", &steps, "--listen", "127.0.0.1:0", "--checkpoint-every", &every, "--min-actors", &actors.to_string()].map(String::from);
+                    let mut args: Vec<String> = Vec::new();
+                    if let Some(ck) = final_checkpoint(&ctx.run_dir).filter(|p| p.parent().is_some_and(|d| d.ends_with("checkpoints"))) {
+                        args.push("--resume".into());
+                        h.note = format!("resumed from {}", ck.file_name().unwrap_or_default().to_string_lossy());
+                    } else {
+                        let mut per_actor = rc.clone();
+                        per_actor.num_envs = run.resources.envs_per_actor.max(1) as usize;
+                        args.extend(["--env".into(), env_id.clone(), "--preset".into(), preset.into(), "--seed".into(), run.seed.to_string()]);
+                        args.extend(["--ppo-json".into(), json(id, ppo)?, "--run-json".into(), json(id, &per_actor)?]);
+                    }
+                    args.extend(common);
+                    h.spawn(self.bin(id, "learner")?, "learner", &args)?;
+                    h.pending_actors = Some((self.bin(id, "actor")?, actors, addr));
+                } else {
+                    let steps = run.budget_steps.to_string();
+                    // Starts over: the in-process trainer cannot resume.
+                    let _ = std::fs::remove_file(ctx.run_dir.join("curve.csv"));
+                    let args = [
+                        "--env", env_id, "--preset", preset, "--seed", &run.seed.to_string(), "--steps", &steps, "--out", &out, "--eval-episodes", "0", "--report-every-s", "2",
+                        "--ppo-json", &json(id, ppo)?, "--run-json", &json(id, rc)?,
+                    ]
+                    .map(String::from);
+                    h.spawn(self.bin(id, "devvfs-train-ppo")?, "train-ppo", &args)?;
+                    h.progress = ProgressSource::CurveCsv(ctx.run_dir.join("curve.csv"));
+                }
+            }
+            RunWork::Selector { env_id, skills, learner, run: rc, options, t_option, .. } => {
+                let _ = std::fs::remove_file(ctx.run_dir.join("progress.jsonl"));
+                let mut args: Vec<String> = vec!["--env".into(), env_id.clone(), "--out".into(), out.clone()];
+                for s in skills {
+                    let dir = ctx.dep_dirs.get(&s.run_id).cloned().unwrap_or_default();
+                    let ck = final_checkpoint(&dir).ok_or_else(|| LaunchError::NoCheckpoint { run: id.into(), dep: s.run_id.clone(), dir: dir.clone() })?;
+                    if s.goal.is_some() {
+                        return Err(LaunchError::Unsupported { run: id.into(), reason: format!("skill {} is goal-conditioned; devvfs-train-selector takes no goals yet", s.name) });
+                    }
+                    args.extend(["--skill".into(), format!("{}={}", s.name, ck.display())]);
+                }
+                let (algo, cfg) = match learner {
+                    SelectorLearner::Ddqn(c) => ("ddqn", json(id, c)?),
+                    SelectorLearner::Ppo(c) => ("ppo", json(id, c)?),
+                };
+                args.extend(["--algorithm".into(), algo.into(), "--config-json".into(), cfg, "--run-json".into(), json(id, rc)?, "--options-json".into(), json(id, options)?]);
+                args.extend(["--t-option".into(), t_option.to_string(), "--steps".into(), run.budget_steps.to_string(), "--seed".into(), run.seed.to_string()]);
+                h.spawn(self.bin(id, "devvfs-train-selector")?, "train-selector", &args)?;
+            }
+            RunWork::Hiro { .. } => return Err(LaunchError::Unsupported { run: id.into(), reason: "the local launcher has no HIRO-PPO binary yet".into() }),
+        }
+        Ok(Box::new(h))
+    }
+}
+
+struct Proc {
+    label: String,
+    child: Child,
+    done: bool,
+}
+
+/// A run of local processes: the first is the main one (learner or trainer).
+struct LocalRun {
+    run: String,
+    procs: Vec<Proc>,
+    logs: PathBuf,
+    /// Actors still to start once the learner wrote its address: (binary, count, addr file).
+    pending_actors: Option<(PathBuf, u32, PathBuf)>,
+    progress: ProgressSource,
+    note: String,
+    started: Instant,
+}
+
+/// Makes the child die with this process's thread (PR_SET_PDEATHSIG) and gives it its own
+/// process group (so a terminal's Ctrl-C reaches the orchestrator, which then stops it).
+fn tie_to_parent(cmd: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    let parent = std::process::id() as libc::pid_t;
+    // SAFETY: only async-signal-safe calls (prctl, getppid, _exit) between fork and exec.
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL as libc::c_ulong, 0, 0, 0) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The parent may have died before prctl took effect.
+            if libc::getppid() != parent {
+                libc::_exit(1);
+            }
+            Ok(())
+        });
+    }
+    cmd.process_group(0);
+}
+
+impl LocalRun {
+    fn spawn(&mut self, bin: PathBuf, label: &str, args: &[String]) -> Result<(), LaunchError> {
+        let file = |ext: &str| {
+            let p = self.logs.join(format!("{label}.{ext}"));
+            std::fs::OpenOptions::new().create(true).append(true).open(&p).map_err(|source| LaunchError::Io { path: p, source })
+        };
+        let (out, err) = (file("out")?, file("err")?);
+        let mut cmd = Command::new(&bin);
+        cmd.args(args).stdin(Stdio::null()).stdout(out).stderr(err);
+        tie_to_parent(&mut cmd);
+        let child = cmd.spawn().map_err(|source| LaunchError::Spawn { run: self.run.clone(), what: bin.display().to_string(), source })?;
+        self.procs.push(Proc { label: label.into(), child, done: false });
+        Ok(())
+    }
+
+    fn signal_all(&mut self, sig: libc::c_int) {
+        for p in self.procs.iter_mut().filter(|p| !p.done) {
+            // SAFETY: kill(2) on our own child's pid.
+            unsafe {
+                libc::kill(p.child.id() as libc::pid_t, sig);
+            }
+        }
+    }
+
+    fn reap(&mut self) {
+        for p in self.procs.iter_mut().filter(|p| !p.done) {
+            if let Ok(Some(_)) = p.child.try_wait() {
+                p.done = true;
+            }
+        }
+    }
+
+    fn stop_helpers(&mut self, grace: Duration) {
+        // Actors end by themselves when the learner ends the run; give them a moment.
+        let t = Instant::now();
+        loop {
+            self.reap();
+            if self.procs.iter().all(|p| p.done) || t.elapsed() >= grace {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        self.signal_all(libc::SIGKILL);
+        for p in self.procs.iter_mut().filter(|p| !p.done) {
+            let _ = p.child.wait();
+            p.done = true;
+        }
+    }
+}
+
+impl RunHandle for LocalRun {
+    fn poll(&mut self) -> Result<RunPoll, LaunchError> {
+        self.reap();
+        if let Some((bin, n, addr_file)) = self.pending_actors.clone() {
+            if let Some(addr) = std::fs::read_to_string(&addr_file).ok().map(|s| s.trim().to_string()).filter(|s| !s.is_empty()) {
+                self.pending_actors = None;
+                for i in 0..n {
+                    let label = format!("actor-{i}");
+                    let args = ["--learner".to_string(), format!("http://{addr}"), "--name".into(), label.clone(), "--give-up-after-s".into(), "30".into()];
+                    self.spawn(bin.clone(), &label, &args)?;
+                }
+            }
+        }
+        let main = &mut self.procs[0];
+        if !main.done {
+            // Actors that die early (before the learner's end) leave the learner waiting: say so.
+            let dead_actors: Vec<String> = self.procs[1..].iter_mut().filter_map(|p| p.child.try_wait().ok().flatten().filter(|s| !s.success()).map(|_| p.label.clone())).collect();
+            if !dead_actors.is_empty() && self.procs[1..].iter().all(|p| p.done) {
+                self.signal_all(libc::SIGTERM);
+                self.stop_helpers(Duration::from_secs(10));
+                return Ok(RunPoll::Exited { success: false, detail: format!("every actor failed ({}); see logs/", dead_actors.join(", ")) });
+            }
+            return Ok(RunPoll::Running);
+        }
+        let status = self.procs[0].child.wait().map_err(|source| LaunchError::Io { path: self.logs.clone(), source })?;
+        let label = self.procs[0].label.clone();
+        self.stop_helpers(Duration::from_secs(5));
+        let success = status.success();
+        let detail = if success {
+            format!("{label} finished in {:.1}s", self.started.elapsed().as_secs_f64())
+        } else {
+            let tail = std::fs::read_to_string(self.logs.join(format!("{label}.err"))).unwrap_or_default();
+            let last: Vec<&str> = tail.lines().rev().take(3).collect();
+            format!("{label} exited with {status}: {}", last.into_iter().rev().collect::<Vec<_>>().join(" | "))
+        };
+        Ok(RunPoll::Exited { success, detail })
+    }
+
+    fn cancel(&mut self, grace: Duration) {
+        self.pending_actors = None;
+        self.reap();
+        self.signal_all(libc::SIGTERM);
+        self.stop_helpers(grace);
+    }
+
+    fn logs(&self) -> Vec<PathBuf> {
+        let mut v = Vec::new();
+        for p in &self.procs {
+            v.push(self.logs.join(format!("{}.out", p.label)));
+            v.push(self.logs.join(format!("{}.err", p.label)));
+        }
+        v
+    }
+
+    fn progress(&self) -> ProgressSource {
+        self.progress.clone()
+    }
+
+    fn note(&self) -> String {
+        self.note.clone()
+    }
+}
+
+impl Drop for LocalRun {
+    fn drop(&mut self) {
+        self.reap();
+        self.signal_all(libc::SIGKILL);
+        for p in self.procs.iter_mut().filter(|p| !p.done) {
+            let _ = p.child.wait();
+        }
+    }
+}

@@ -1,6 +1,447 @@
-//! `orchestrator`: submit, plan, watch and replay devvfs jobs (being written for issue 5).
+//! `orchestrator`: submit, watch, cancel and replay devvfs jobs; `serve` runs the daemon.
+//!
+//! ```text
+//! orchestrator submit FILE [--dry-run] [--foreground] [--detach] [--server URL]
+//! orchestrator serve [--listen ADDR] [--addr-file FILE] [--token-file FILE]
+//!                    [--tls-cert PEM --tls-key PEM --client-ca PEM]
+//! orchestrator status [JOB | JOB_FOLDER] [--server URL]
+//! orchestrator cancel JOB [--server URL]
+//! orchestrator logs JOB|JOB_FOLDER [RUN] [--lines N] [--server URL]
+//! orchestrator replay FILE.mcap [--out DIR] [--no-video]
+//! ```
+//!
+//! `submit` checks the spec here first (nothing starts on a bad one), then sends it to the
+//! daemon at `--server` (default `$DEVVFS_ORCHESTRATOR` or http://127.0.0.1:50061) and
+//! watches it, or, when no daemon answers (or with `--foreground`), runs the job in this
+//! process with one progress line per run on stderr (redrawn on a terminal, plain lines
+//! otherwise). Ctrl-C / SIGTERM cancels the foreground job (learners checkpoint); submitting
+//! the same spec again resumes it. A token for the daemon comes from `--token-file` or
+//! `$DEVVFS_TOKEN`. Binaries are taken from the orchestrator's own folder (or
+//! `$DEVVFS_BIN_DIR`). Exit status: 0 job done, 1 failed or cancelled, 2 bad spec or usage.
 
-fn main() {
-    eprintln!("orchestrator: not built yet (issue 5)");
-    std::process::exit(2);
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context};
+use devvfs_orchestrator::job::{run_job, JobFolder, JobOptions, JobState};
+use devvfs_orchestrator::launcher::LocalLauncher;
+use devvfs_orchestrator::service::{job_state_name, plan_from_text, run_state_name, serve, to_proto, Daemon};
+use devvfs_proto::v1 as pb;
+use devvfs_proto::v1::orchestrator_client::OrchestratorClient;
+use devvfs_transport::{AuthConfig, ClientAuth, ServerTls, Token};
+
+const USAGE: &str = "usage: orchestrator submit FILE [--dry-run] [--foreground] [--detach] [--server URL]
+       orchestrator serve [--listen ADDR] [--addr-file FILE] [--token-file FILE] [--tls-cert PEM --tls-key PEM --client-ca PEM]
+       orchestrator status [JOB | JOB_FOLDER] [--server URL]
+       orchestrator cancel JOB [--server URL]
+       orchestrator logs JOB|JOB_FOLDER [RUN] [--lines N] [--server URL]
+       orchestrator replay FILE.mcap [--out DIR] [--no-video]";
+
+const DEFAULT_SERVER: &str = "http://127.0.0.1:50061";
+
+/// Flags (`--name value` or `--switch`) and positional arguments.
+struct Cli {
+    pos: Vec<String>,
+    flags: std::collections::BTreeMap<String, String>,
+}
+
+fn parse_cli(args: &[String], switches: &[&str], valued: &[&str]) -> anyhow::Result<Cli> {
+    let mut c = Cli { pos: Vec::new(), flags: Default::default() };
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        if let Some(name) = a.strip_prefix("--") {
+            if switches.contains(&name) {
+                c.flags.insert(name.into(), String::new());
+            } else if valued.contains(&name) {
+                let v = it.next().with_context(|| format!("{a} needs a value"))?;
+                c.flags.insert(name.into(), v.clone());
+            } else {
+                bail!("unknown option {a}");
+            }
+        } else {
+            c.pos.push(a.clone());
+        }
+    }
+    Ok(c)
+}
+
+fn server_url(c: &Cli) -> String {
+    c.flags.get("server").cloned().or_else(|| std::env::var("DEVVFS_ORCHESTRATOR").ok()).unwrap_or_else(|| DEFAULT_SERVER.into())
+}
+
+fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
+    Ok(tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().thread_name("orchestrator-io").build()?)
+}
+
+type Client = OrchestratorClient<devvfs_transport::auth::AuthChannel>;
+
+/// A client for the daemon at `url`, if one answers within a second.
+async fn connect(url: &str, token_file: Option<&Path>) -> anyhow::Result<Option<Client>> {
+    let auth = match Token::from_file_or_env(token_file)? {
+        Some(t) => ClientAuth::Token(t),
+        None => ClientAuth::None,
+    };
+    let endpoint = auth.endpoint(url)?.connect_timeout(Duration::from_secs(1)).timeout(Duration::from_secs(30));
+    match tokio::time::timeout(Duration::from_secs(2), endpoint.connect()).await {
+        Ok(Ok(ch)) => Ok(Some(OrchestratorClient::new(auth.wrap(ch)))),
+        _ => Ok(None),
+    }
+}
+
+fn fmt_secs(s: f64) -> String {
+    if s >= 3600.0 {
+        format!("{:.1}h", s / 3600.0)
+    } else if s >= 60.0 {
+        format!("{:.0}m{:02.0}s", (s / 60.0).floor(), s % 60.0)
+    } else {
+        format!("{s:.0}s")
+    }
+}
+
+/// One line per run.
+fn run_lines(s: &pb::JobStatus) -> Vec<String> {
+    let w = s.runs.iter().map(|r| r.id.len()).max().unwrap_or(0);
+    s.runs
+        .iter()
+        .map(|r| {
+            let pct = if r.budget_steps > 0 { 100.0 * r.steps as f64 / r.budget_steps as f64 } else { 0.0 };
+            let bar_w = 20usize;
+            let filled = ((pct / 100.0) * bar_w as f64).round().clamp(0.0, bar_w as f64) as usize;
+            let bar: String = "#".repeat(filled) + &"-".repeat(bar_w - filled);
+            let mut line = format!("{:<w$}  {:<9} [{bar}] {:>5.1}% {:>9}/{}", r.id, run_state_name(r.state), pct.min(100.0), r.steps, r.budget_steps);
+            if r.has_mean_return {
+                line.push_str(&format!("  return {:.1}", r.mean_return));
+            }
+            if r.has_success_rate {
+                line.push_str(&format!("  success {:.0}%", 100.0 * r.success_rate));
+            }
+            if r.has_eta {
+                line.push_str(&format!("  eta {}", fmt_secs(r.eta_s)));
+            }
+            if !r.message.is_empty() && r.state != pb::RunStateKind::RunStateRunning as i32 {
+                line.push_str(&format!("  ({})", r.message));
+            }
+            line
+        })
+        .collect()
+}
+
+/// Progress on stderr: redrawn in place on a terminal, else a line per run when it changes
+/// state (and every 10 s while it runs).
+struct Progress {
+    tty: bool,
+    drawn: usize,
+    last_plain: std::collections::HashMap<String, (i32, Instant)>,
+}
+
+impl Progress {
+    fn new() -> Self {
+        // SAFETY: isatty on fd 2.
+        Progress { tty: unsafe { libc::isatty(2) } == 1, drawn: 0, last_plain: Default::default() }
+    }
+    fn show(&mut self, s: &pb::JobStatus) {
+        let lines = run_lines(s);
+        if self.tty {
+            let mut out = String::new();
+            if self.drawn > 0 {
+                out.push_str(&format!("\x1b[{}A", self.drawn));
+            }
+            for l in &lines {
+                out.push_str("\x1b[2K");
+                out.push_str(l);
+                out.push('\n');
+            }
+            eprint!("{out}");
+            self.drawn = lines.len();
+        } else {
+            for (r, l) in s.runs.iter().zip(&lines) {
+                let due = match self.last_plain.get(&r.id) {
+                    None => true,
+                    Some((st, t)) => *st != r.state || (r.state == pb::RunStateKind::RunStateRunning as i32 && t.elapsed() > Duration::from_secs(10)),
+                };
+                if due {
+                    eprintln!("{l}");
+                    self.last_plain.insert(r.id.clone(), (r.state, Instant::now()));
+                }
+            }
+        }
+    }
+}
+
+fn on_signal(flag: Arc<AtomicBool>) {
+    std::thread::spawn(move || {
+        let Ok(rt) = tokio::runtime::Builder::new_current_thread().enable_all().build() else { return };
+        rt.block_on(async {
+            use tokio::signal::unix::{signal, SignalKind};
+            let (Ok(mut term), Ok(mut int)) = (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) else { return };
+            tokio::select! { _ = term.recv() => {}, _ = int.recv() => {} }
+        });
+        flag.store(true, Ordering::SeqCst);
+    });
+}
+
+fn exit_for(state: i32) -> ExitCode {
+    if state == pb::JobStateKind::JobStateDone as i32 {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    }
+}
+
+fn submit(args: &[String]) -> anyhow::Result<ExitCode> {
+    let c = parse_cli(args, &["dry-run", "foreground", "detach"], &["server", "token-file"])?;
+    let [file] = c.pos.as_slice() else { bail!("submit takes one spec FILE") };
+    let path = PathBuf::from(file);
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let cwd = std::env::current_dir()?;
+    let (plan, max_cores) = match plan_from_text(&text, file, &cwd) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("{e}");
+            return Ok(ExitCode::from(2));
+        }
+    };
+    if c.flags.contains_key("dry-run") {
+        print!("{}", plan.render_table());
+        return Ok(ExitCode::SUCCESS);
+    }
+    let launcher = LocalLauncher::beside_current_exe();
+    if let Err(e) = devvfs_orchestrator::job::check(&plan, &launcher) {
+        eprintln!("orchestrator: {e}; nothing was started");
+        return Ok(ExitCode::from(2));
+    }
+    if !c.flags.contains_key("foreground") {
+        let rt = runtime()?;
+        let url = server_url(&c);
+        let token = c.flags.get("token-file").map(PathBuf::from);
+        if let Some(mut client) = rt.block_on(connect(&url, token.as_deref()))? {
+            let abs = std::fs::canonicalize(&path).unwrap_or(path.clone());
+            let r = rt
+                .block_on(client.submit_job(pb::SubmitJobRequest { spec_yaml: text, spec_path: abs.display().to_string(), working_dir: cwd.display().to_string() }))
+                .map_err(|s| anyhow::anyhow!("{}", s.message()))?
+                .into_inner();
+            eprintln!("submitted job {} to {url} (folder {}){}", r.name, r.out_dir, if r.skipped.is_empty() { String::new() } else { format!("; {} runs already done", r.skipped.len()) });
+            if c.flags.contains_key("detach") {
+                return Ok(ExitCode::SUCCESS);
+            }
+            return watch(&rt, &mut client, &r.name);
+        }
+        eprintln!("no orchestrator daemon at {url}: running the job here");
+    }
+    let cancel = Arc::new(AtomicBool::new(false));
+    on_signal(cancel.clone());
+    let mut progress = Progress::new();
+    let opts = JobOptions { max_cores, ..JobOptions::default() };
+    let mut last = Instant::now() - Duration::from_secs(10);
+    let st = run_job(&plan, &text, &launcher, &opts, &cancel, |s| {
+        if last.elapsed() > Duration::from_millis(500) || s.state != JobState::Running {
+            progress.show(&to_proto(s));
+            last = Instant::now();
+        }
+    })?;
+    progress.show(&to_proto(&st));
+    eprintln!("job {}: {} ({}) in {}; folder {}", st.name, job_state_name(to_proto(&st).state), st.message, fmt_secs(st.wall_s), st.out_dir.display());
+    Ok(if st.state == JobState::Done { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+fn watch(rt: &tokio::runtime::Runtime, client: &mut Client, name: &str) -> anyhow::Result<ExitCode> {
+    let mut stream = rt.block_on(client.watch_job(pb::WatchJobRequest { name: name.into() })).map_err(|s| anyhow::anyhow!("{}", s.message()))?.into_inner();
+    let mut progress = Progress::new();
+    let mut last: Option<pb::JobStatus> = None;
+    while let Some(s) = rt.block_on(stream.message()).map_err(|s| anyhow::anyhow!("{}", s.message()))? {
+        progress.show(&s);
+        last = Some(s);
+    }
+    let Some(s) = last else { bail!("the daemon sent no status for {name}") };
+    eprintln!("job {}: {} ({}) in {}; folder {}", s.name, job_state_name(s.state), s.message, fmt_secs(s.wall_s), s.out_dir);
+    Ok(exit_for(s.state))
+}
+
+fn print_status(s: &pb::JobStatus) {
+    println!("job {}: {} ({}), {}, folder {}", s.name, job_state_name(s.state), s.message, fmt_secs(s.wall_s), s.out_dir);
+    for l in run_lines(s) {
+        println!("  {l}");
+    }
+}
+
+/// A job folder given on the command line (or None).
+fn as_folder(arg: &str) -> Option<JobFolder> {
+    let p = PathBuf::from(arg);
+    p.join("plan.json").exists().then(|| JobFolder::new(p))
+}
+
+fn status(args: &[String]) -> anyhow::Result<ExitCode> {
+    let c = parse_cli(args, &[], &["server", "token-file"])?;
+    if let Some(f) = c.pos.first().and_then(|a| as_folder(a)) {
+        let s = f.read_status().with_context(|| format!("{} has no status.json yet", f.root.display()))?;
+        print_status(&to_proto(&s));
+        return Ok(ExitCode::SUCCESS);
+    }
+    let rt = runtime()?;
+    let url = server_url(&c);
+    let token = c.flags.get("token-file").map(PathBuf::from);
+    let Some(mut client) = rt.block_on(connect(&url, token.as_deref()))? else { bail!("no orchestrator daemon at {url} (give a job folder to read its status.json)") };
+    match c.pos.first() {
+        Some(job) => print_status(&rt.block_on(client.get_job(pb::GetJobRequest { name: job.clone() })).map_err(|s| anyhow::anyhow!("{}", s.message()))?.into_inner()),
+        None => {
+            let jobs = rt.block_on(client.list_jobs(pb::ListJobsRequest {})).map_err(|s| anyhow::anyhow!("{}", s.message()))?.into_inner().jobs;
+            if jobs.is_empty() {
+                println!("no jobs");
+            }
+            for j in &jobs {
+                print_status(j);
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn cancel(args: &[String]) -> anyhow::Result<ExitCode> {
+    let c = parse_cli(args, &[], &["server", "token-file"])?;
+    let [job] = c.pos.as_slice() else { bail!("cancel takes one JOB name") };
+    let rt = runtime()?;
+    let url = server_url(&c);
+    let token = c.flags.get("token-file").map(PathBuf::from);
+    let Some(mut client) = rt.block_on(connect(&url, token.as_deref()))? else { bail!("no orchestrator daemon at {url} (a foreground job stops with Ctrl-C)") };
+    rt.block_on(client.cancel_job(pb::CancelJobRequest { name: job.clone() })).map_err(|s| anyhow::anyhow!("{}", s.message()))?;
+    eprintln!("cancelling job {job}");
+    Ok(ExitCode::SUCCESS)
+}
+
+fn logs(args: &[String]) -> anyhow::Result<ExitCode> {
+    let c = parse_cli(args, &[], &["server", "token-file", "lines"])?;
+    let Some(job) = c.pos.first() else { bail!("logs takes JOB (or a job folder) and optionally RUN") };
+    let lines: usize = c.flags.get("lines").map(|v| v.parse()).transpose().context("--lines")?.unwrap_or(20);
+    let folder = match as_folder(job) {
+        Some(f) => f,
+        None => {
+            let rt = runtime()?;
+            let url = server_url(&c);
+            let token = c.flags.get("token-file").map(PathBuf::from);
+            let Some(mut client) = rt.block_on(connect(&url, token.as_deref()))? else { bail!("no orchestrator daemon at {url}; give the job folder instead") };
+            let s = rt.block_on(client.get_job(pb::GetJobRequest { name: job.clone() })).map_err(|s| anyhow::anyhow!("{}", s.message()))?.into_inner();
+            JobFolder::new(PathBuf::from(s.out_dir))
+        }
+    };
+    let runs_root = folder.root.join("runs");
+    let mut dirs = Vec::new();
+    fn find_logs(d: &Path, out: &mut Vec<PathBuf>) {
+        if d.join("logs").is_dir() {
+            out.push(d.join("logs"));
+        }
+        if let Ok(rd) = std::fs::read_dir(d) {
+            let mut v: Vec<PathBuf> = rd.flatten().map(|e| e.path()).filter(|p| p.is_dir() && !p.ends_with("logs") && !p.ends_with("checkpoints")).collect();
+            v.sort();
+            for p in v {
+                find_logs(&p, out);
+            }
+        }
+    }
+    match c.pos.get(1) {
+        Some(run) => dirs.push(folder.run_dir(run).join("logs")),
+        None => find_logs(&runs_root, &mut dirs),
+    }
+    for d in dirs {
+        let Ok(rd) = std::fs::read_dir(&d) else { bail!("no logs in {}", d.display()) };
+        let mut files: Vec<PathBuf> = rd.flatten().map(|e| e.path()).collect();
+        files.sort();
+        for f in files {
+            let text = std::fs::read_to_string(&f).unwrap_or_default();
+            let all: Vec<&str> = text.lines().collect();
+            println!("==> {} ({} lines) <==", f.display(), all.len());
+            for l in &all[all.len().saturating_sub(lines)..] {
+                println!("{l}");
+            }
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn replay(args: &[String]) -> anyhow::Result<ExitCode> {
+    let c = parse_cli(args, &["no-video"], &["out"])?;
+    let [file] = c.pos.as_slice() else { bail!("replay takes one FILE.mcap") };
+    let path = PathBuf::from(file);
+    let out = c.flags.get("out").map(PathBuf::from).unwrap_or_else(|| path.with_extension("replay"));
+    let opts = devvfs_telemetry::replay::ReplayOptions { video: !c.flags.contains_key("no-video"), ..Default::default() };
+    let r = devvfs_telemetry::replay::replay(&path, &out, opts)?;
+    println!("{}", serde_json::to_string_pretty(&r)?);
+    eprintln!("replay of {}: {} steps, {}; filmstrip {}", path.display(), r.steps, if r.matches { "matches the recording" } else { "DOES NOT match the recording" }, r.filmstrip.display());
+    Ok(if r.matches { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+fn serve_cmd(args: &[String]) -> anyhow::Result<ExitCode> {
+    let c = parse_cli(args, &[], &["listen", "addr-file", "token-file", "tls-cert", "tls-key", "client-ca"])?;
+    if !c.pos.is_empty() {
+        bail!("serve takes no positional arguments");
+    }
+    let listen: std::net::SocketAddr = c.flags.get("listen").map(|s| s.as_str()).unwrap_or("127.0.0.1:50061").parse().context("--listen: expected HOST:PORT")?;
+    let auth = match (c.flags.get("tls-cert"), c.flags.get("tls-key"), c.flags.get("client-ca")) {
+        (Some(cert), Some(key), Some(ca)) => AuthConfig::MutualTls(ServerTls::from_files(Path::new(cert), Path::new(key), Path::new(ca))?),
+        (None, None, None) => match Token::from_file_or_env(c.flags.get("token-file").map(Path::new))? {
+            Some(t) => AuthConfig::Token(t),
+            None => AuthConfig::None,
+        },
+        _ => bail!("mutual TLS needs all of --tls-cert, --tls-key and --client-ca"),
+    };
+    auth.check_bind(&listen)?;
+    let daemon = Daemon::new(Arc::new(LocalLauncher::beside_current_exe()), JobOptions::default());
+    let rt = runtime()?;
+    let listener = rt.block_on(tokio::net::TcpListener::bind(listen)).with_context(|| format!("binding {listen}"))?;
+    let addr = listener.local_addr()?;
+    if let Some(f) = c.flags.get("addr-file") {
+        devvfs_orchestrator::job::write_atomic(Path::new(f), addr.to_string().as_bytes())?;
+    }
+    eprintln!("orchestrator serving on {addr}");
+    let stop = Arc::new(AtomicBool::new(false));
+    on_signal(stop.clone());
+    let shutdown = {
+        let stop = stop.clone();
+        async move {
+            while !stop.load(Ordering::SeqCst) {
+                tokio::time::sleep(Duration::from_millis(100)).await;
+            }
+        }
+    };
+    let d = daemon.clone();
+    rt.block_on(serve(d, listener, &auth, shutdown))?;
+    eprintln!("orchestrator: stopping (cancelling running jobs)");
+    daemon.shutdown();
+    rt.shutdown_timeout(Duration::from_secs(1));
+    Ok(ExitCode::SUCCESS)
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into())).with_writer(std::io::stderr).init();
+    let argv: Vec<String> = std::env::args().skip(1).collect();
+    let Some(cmd) = argv.first() else {
+        eprintln!("{USAGE}");
+        return ExitCode::from(2);
+    };
+    let rest = &argv[1..];
+    let res = match cmd.as_str() {
+        "submit" => submit(rest),
+        "serve" => serve_cmd(rest),
+        "status" => status(rest),
+        "cancel" => cancel(rest),
+        "logs" => logs(rest),
+        "replay" => replay(rest),
+        "-h" | "--help" | "help" => {
+            println!("{USAGE}");
+            Ok(ExitCode::SUCCESS)
+        }
+        other => {
+            eprintln!("orchestrator: unknown command {other:?}\n{USAGE}");
+            return ExitCode::from(2);
+        }
+    };
+    match res {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("orchestrator: {e:#}");
+            ExitCode::from(2)
+        }
+    }
 }

@@ -1,1 +1,381 @@
-//! (plan: being written for issue 5.)
+//! The planner: a validated [`JobSpec`] becomes a [`Plan`], a DAG of runs in topological
+//! order (skill runs per seed; selector runs per algorithm x T_option x seed, after that seed's
+//! skill runs; baseline runs on their own), each with a stable fingerprint for resuming.
+
+use std::collections::{BTreeMap, HashMap, HashSet};
+use std::path::PathBuf;
+
+use devvfs_actor::options::OptionConfig;
+use devvfs_learner::{DdqnConfig, HiroConfig, PpoConfig, RunConfig};
+use serde::{Deserialize, Serialize};
+
+use crate::spec::{BaselineAlgo, JobSpec, SelectorAlgorithm};
+
+/// The whole job: every run, in an order where each run comes after all it depends on.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Plan {
+    pub job_name: String,
+    /// The job folder (the spec's `output` joined with the job's name).
+    pub out_dir: PathBuf,
+    /// Topological order: a run's `depends_on` are all earlier in the list.
+    pub runs: Vec<RunPlan>,
+}
+
+/// What a run is in the curriculum.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RunKind {
+    Skill,
+    Selector,
+    Baseline,
+}
+
+impl RunKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RunKind::Skill => "skill",
+            RunKind::Selector => "selector",
+            RunKind::Baseline => "baseline",
+        }
+    }
+}
+
+/// What one run may use: `actors` actor processes of `envs_per_actor` environments each, and
+/// `cores` CPU cores (what the launcher counts against its `max_cores`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Resources {
+    pub actors: u32,
+    pub envs_per_actor: u32,
+    pub cores: u32,
+}
+
+impl Resources {
+    /// Environments stepped by the whole run (`actors * envs_per_actor`), i.e. `RunConfig::num_envs`.
+    pub fn num_envs(&self) -> usize {
+        self.actors as usize * self.envs_per_actor as usize
+    }
+}
+
+/// One frozen skill a selector run uses: the skill run whose final checkpoint it loads.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SelectorSkill {
+    /// The skill's name in the spec (the option's name).
+    pub name: String,
+    /// The skill run (same seed) whose checkpoint is loaded.
+    pub run_id: String,
+    /// Goal vector appended to the task observation (goal-conditioned skills).
+    pub goal: Option<Vec<f32>>,
+}
+
+/// A selector's learner: DDQN (thesis Tables C.3/D.3/E.3) or PPO with SMDP GAE (C.2/D.2/E.2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SelectorLearner {
+    Ddqn(DdqnConfig),
+    Ppo(PpoConfig),
+}
+
+impl SelectorLearner {
+    pub fn algorithm(&self) -> SelectorAlgorithm {
+        match self {
+            SelectorLearner::Ddqn(_) => SelectorAlgorithm::Ddqn,
+            SelectorLearner::Ppo(_) => SelectorAlgorithm::Ppo,
+        }
+    }
+}
+
+/// What a run trains, fully resolved (presets applied, overrides merged, seed and budget set).
+/// `env_config` is the environment's keyword arguments as JSON ([`crate::spec::make_env`]
+/// builds the environment from `env_id` and it).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum RunWork {
+    /// PPO on one environment: a skill, or a flat PPO / RND baseline (`ppo.rnd` set).
+    Ppo { env_id: String, env_config: serde_json::Value, ppo: PpoConfig, run: RunConfig },
+    /// HIRO-PPO baseline.
+    Hiro { env_id: String, env_config: serde_json::Value, hiro: HiroConfig, run: RunConfig },
+    /// A VFS selector over frozen skills (actor/src/options.rs `OptionEnv`): `run`'s budget and
+    /// environments count decisions (options), `options.t_option` task steps each.
+    Selector {
+        env_id: String,
+        env_config: serde_json::Value,
+        t_option: u32,
+        skills: Vec<SelectorSkill>,
+        learner: SelectorLearner,
+        run: RunConfig,
+        options: OptionConfig,
+    },
+}
+
+impl RunWork {
+    pub fn env_id(&self) -> &str {
+        match self {
+            RunWork::Ppo { env_id, .. } | RunWork::Hiro { env_id, .. } | RunWork::Selector { env_id, .. } => env_id,
+        }
+    }
+    pub fn run_config(&self) -> &RunConfig {
+        match self {
+            RunWork::Ppo { run, .. } | RunWork::Hiro { run, .. } | RunWork::Selector { run, .. } => run,
+        }
+    }
+    /// A short name of the algorithm, for tables: `ppo`, `ppo+rnd`, `hiro-ppo`, `ddqn`, `ppo`.
+    pub fn algorithm(&self) -> &'static str {
+        match self {
+            RunWork::Ppo { ppo, .. } if ppo.rnd.is_some() => "ppo+rnd",
+            RunWork::Ppo { .. } => "ppo",
+            RunWork::Hiro { .. } => "hiro-ppo",
+            RunWork::Selector { learner: SelectorLearner::Ddqn(_), .. } => "ddqn",
+            RunWork::Selector { learner: SelectorLearner::Ppo(_), .. } => "ppo",
+        }
+    }
+}
+
+/// One run of the DAG: one learner with its actors.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunPlan {
+    /// Stable and path-safe: `skill/NAME/seed-S`, `selector/NAME/ALGO-tT/seed-S`,
+    /// `baseline/NAME/seed-S` (names are `[A-Za-z0-9_-]`).
+    pub id: String,
+    pub kind: RunKind,
+    /// Run ids that must finish first (for a selector: its skills' runs of the same seed).
+    pub depends_on: Vec<String>,
+    pub resources: Resources,
+    pub seed: u64,
+    /// Environment steps (selectors: decisions) the run trains for (`work`'s `total_timesteps`).
+    pub budget_steps: u64,
+    pub work: RunWork,
+    /// Hash of everything that decides what the run learns (id, kind, seed, budget, work, and
+    /// the fingerprints of the runs it depends on); resources are left out. An unchanged spec
+    /// gives the same fingerprint; a finished run with the same fingerprint can be skipped.
+    pub fingerprint: String,
+}
+
+impl RunPlan {
+    /// The fingerprint of this run given its dependencies' fingerprints (see the field).
+    pub fn compute_fingerprint(&self, dep_fingerprints: &[&str]) -> String {
+        let v = serde_json::json!({
+            "id": self.id,
+            "kind": self.kind,
+            "seed": self.seed,
+            "budget_steps": self.budget_steps,
+            "work": self.work,
+            "depends_on": self.depends_on.iter().zip(dep_fingerprints).map(|(d, f)| format!("{d}@{f}")).collect::<Vec<_>>(),
+        });
+        let mut text = String::new();
+        canonical_json(&v, &mut text);
+        format!("{:016x}", fnv1a64(text.as_bytes()))
+    }
+}
+
+/// JSON with object keys sorted, so the text (and the hash) does not depend on map order.
+fn canonical_json(v: &serde_json::Value, out: &mut String) {
+    match v {
+        serde_json::Value::Object(m) => {
+            let mut keys: Vec<&String> = m.keys().collect();
+            keys.sort();
+            out.push('{');
+            for (i, k) in keys.iter().enumerate() {
+                if i > 0 {
+                    out.push(',');
+                }
+                out.push_str(&serde_json::Value::String((*k).clone()).to_string());
+                out.push(':');
+                canonical_json(&m[*k], out);
+            }
+            out.push('}');
+        }
+        serde_json::Value::Array(a) => {
+            out.push('[');
+            for (i, x) in a.iter().enumerate() {
+                if i > 0 {
+                    out.push(',');
+                }
+                canonical_json(x, out);
+            }
+            out.push(']');
+        }
+        other => out.push_str(&other.to_string()),
+    }
+}
+
+/// FNV-1a, 64 bits: stable across platforms and Rust versions (std's hasher is not).
+fn fnv1a64(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+pub fn skill_run_id(skill: &str, seed: u64) -> String {
+    format!("skill/{skill}/seed-{seed}")
+}
+pub fn selector_run_id(selector: &str, algorithm: SelectorAlgorithm, t_option: u32, seed: u64) -> String {
+    format!("selector/{selector}/{}-t{t_option}/seed-{seed}", algorithm.as_str())
+}
+pub fn baseline_run_id(baseline: &str, seed: u64) -> String {
+    format!("baseline/{baseline}/seed-{seed}")
+}
+
+impl Plan {
+    /// Expands a validated spec. Skills come in dependency order (the spec checked for
+    /// cycles), then selectors, then baselines; within each, seed by seed.
+    pub fn from_spec(spec: &JobSpec) -> Plan {
+        let mut runs = Vec::new();
+        let order = spec.skill_order();
+        for &seed in &spec.seeds {
+            for &i in &order {
+                let s = &spec.skills[i];
+                let run = RunConfig { seed, total_timesteps: s.steps, num_envs: s.resources.num_envs(), ..s.run.clone() };
+                runs.push(RunPlan {
+                    id: skill_run_id(&s.name, seed),
+                    kind: RunKind::Skill,
+                    depends_on: s.after.iter().map(|d| skill_run_id(d, seed)).collect(),
+                    resources: s.resources,
+                    seed,
+                    budget_steps: s.steps,
+                    work: RunWork::Ppo { env_id: s.env_id.clone(), env_config: s.env_config.clone(), ppo: s.ppo.clone(), run },
+                    fingerprint: String::new(),
+                });
+            }
+        }
+        for sel in &spec.selectors {
+            for &algorithm in &sel.algorithms {
+                for &t_option in &sel.t_options {
+                    for &seed in &spec.seeds {
+                        let learner = match algorithm {
+                            SelectorAlgorithm::Ddqn => SelectorLearner::Ddqn(sel.ddqn.clone()),
+                            SelectorAlgorithm::Ppo => SelectorLearner::Ppo(sel.ppo.clone()),
+                        };
+                        let gamma = match &learner {
+                            SelectorLearner::Ddqn(d) => d.gamma,
+                            SelectorLearner::Ppo(p) => p.gamma,
+                        };
+                        let skills: Vec<SelectorSkill> = sel
+                            .skills
+                            .iter()
+                            .map(|name| SelectorSkill { name: name.clone(), run_id: skill_run_id(name, seed), goal: spec.skill(name).and_then(|s| s.goal.clone()) })
+                            .collect();
+                        let run = RunConfig { seed, total_timesteps: sel.steps, num_envs: sel.resources.num_envs(), ..sel.run.clone() };
+                        let options = OptionConfig { t_option, gamma, deterministic: sel.deterministic_skills, seed };
+                        runs.push(RunPlan {
+                            id: selector_run_id(&sel.name, algorithm, t_option, seed),
+                            kind: RunKind::Selector,
+                            depends_on: skills.iter().map(|s| s.run_id.clone()).collect(),
+                            resources: sel.resources,
+                            seed,
+                            budget_steps: sel.steps,
+                            work: RunWork::Selector { env_id: sel.env_id.clone(), env_config: sel.env_config.clone(), t_option, skills, learner, run, options },
+                            fingerprint: String::new(),
+                        });
+                    }
+                }
+            }
+        }
+        for b in &spec.baselines {
+            for &seed in &spec.seeds {
+                let run = RunConfig { seed, total_timesteps: b.steps, num_envs: b.resources.num_envs(), ..b.run.clone() };
+                let work = match &b.algo {
+                    BaselineAlgo::Ppo(ppo) => RunWork::Ppo { env_id: b.env_id.clone(), env_config: b.env_config.clone(), ppo: ppo.clone(), run },
+                    BaselineAlgo::Hiro(hiro) => RunWork::Hiro { env_id: b.env_id.clone(), env_config: b.env_config.clone(), hiro: hiro.clone(), run },
+                };
+                runs.push(RunPlan {
+                    id: baseline_run_id(&b.name, seed),
+                    kind: RunKind::Baseline,
+                    depends_on: Vec::new(),
+                    resources: b.resources,
+                    seed,
+                    budget_steps: b.steps,
+                    work,
+                    fingerprint: String::new(),
+                });
+            }
+        }
+        let mut fps: HashMap<String, String> = HashMap::new();
+        for r in &mut runs {
+            let deps: Vec<&str> = r.depends_on.iter().map(|d| fps.get(d).map(String::as_str).unwrap_or("")).collect();
+            r.fingerprint = r.compute_fingerprint(&deps);
+            fps.insert(r.id.clone(), r.fingerprint.clone());
+        }
+        Plan { job_name: spec.name.clone(), out_dir: spec.output.join(&spec.name), runs }
+    }
+
+    pub fn get(&self, id: &str) -> Option<&RunPlan> {
+        self.runs.iter().find(|r| r.id == id)
+    }
+
+    /// Runs not in `done` whose dependencies are all in `done`, in plan order.
+    pub fn ready<'a>(&'a self, done: &HashSet<String>) -> Vec<&'a RunPlan> {
+        self.runs.iter().filter(|r| !done.contains(&r.id) && r.depends_on.iter().all(|d| done.contains(d))).collect()
+    }
+
+    /// Each run's level: 0 without dependencies, else one more than its deepest dependency.
+    /// Runs of one level may all run at once.
+    pub fn levels(&self) -> BTreeMap<String, usize> {
+        let mut level: BTreeMap<String, usize> = BTreeMap::new();
+        for r in &self.runs {
+            let l = r.depends_on.iter().filter_map(|d| level.get(d)).map(|l| l + 1).max().unwrap_or(0);
+            level.insert(r.id.clone(), l);
+        }
+        level
+    }
+
+    /// The `--dry-run` table: one line per run (order, level, id, kind, algorithm, env,
+    /// budget, resources, dependencies), then the levels.
+    pub fn render_table(&self) -> String {
+        use std::fmt::Write;
+        let levels = self.levels();
+        let mut rows: Vec<[String; 9]> = vec![[
+            "#".into(),
+            "level".into(),
+            "run".into(),
+            "kind".into(),
+            "algorithm".into(),
+            "env".into(),
+            "budget".into(),
+            "resources".into(),
+            "depends on".into(),
+        ]];
+        for (i, r) in self.runs.iter().enumerate() {
+            let algo = match &r.work {
+                RunWork::Selector { t_option, .. } => format!("{} T={t_option}", r.work.algorithm()),
+                w => w.algorithm().to_string(),
+            };
+            rows.push([
+                (i + 1).to_string(),
+                levels[&r.id].to_string(),
+                r.id.clone(),
+                r.kind.as_str().into(),
+                algo,
+                r.work.env_id().into(),
+                format!("{} {}", r.budget_steps, if r.kind == RunKind::Selector { "decisions" } else { "steps" }),
+                format!("{}x{} envs, {} cores", r.resources.actors, r.resources.envs_per_actor, r.resources.cores),
+                if r.depends_on.is_empty() { "-".into() } else { r.depends_on.join(", ") },
+            ]);
+        }
+        let widths: Vec<usize> = (0..9).map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0)).collect();
+        let mut out = String::new();
+        let _ = writeln!(out, "job {}: {} runs, folder {}", self.job_name, self.runs.len(), self.out_dir.display());
+        for row in &rows {
+            let mut line = String::new();
+            for (c, cell) in row.iter().enumerate() {
+                if c + 1 < row.len() {
+                    let _ = write!(line, "{cell:<w$}  ", w = widths[c]);
+                } else {
+                    line.push_str(cell);
+                }
+            }
+            let _ = writeln!(out, "{}", line.trim_end());
+        }
+        let max = levels.values().copied().max();
+        if let Some(max) = max {
+            for l in 0..=max {
+                let ids: Vec<&str> = self.runs.iter().filter(|r| levels[&r.id] == l).map(|r| r.id.as_str()).collect();
+                let _ = writeln!(out, "level {l} ({} runs, may run together): {}", ids.len(), ids.join(", "));
+            }
+        }
+        out
+    }
+}

@@ -1,5 +1,5 @@
 //! devvfs-proto: the wire contract between learner and actors (package `devvfs.v1`, see
-//! `proto/devvfs/v1/runtime.proto`), generated with prost (messages) and tonic (service).
+//! `proto/devvfs/v1/runtime.proto`; the orchestrator's status API in `orchestrator.proto`), generated with prost (messages) and tonic (service).
 
 /// Generated types of `devvfs.v1`.
 pub mod v1 {

@@ -115,3 +115,74 @@ impl StatusClient {
 pub fn progress(out: &Path) -> Vec<serde_json::Value> {
     std::fs::read_to_string(out.join("progress.jsonl")).unwrap_or_default().lines().filter_map(|l| serde_json::from_str(l).ok()).collect()
 }
+
+/// A status client for a learner that wants credentials.
+impl StatusClient {
+    pub fn with_auth(url: &str, auth: &devvfs_transport::ClientAuth) -> StatusClient {
+        StatusClient(GrpcCarrier::with_auth(url, auth).unwrap())
+    }
+}
+
+impl Proc {
+    /// Spawns `program args` (any program, e.g. `ip netns exec NS <binary>`), stdout and
+    /// stderr into `log_dir/<label>.{out,err}`; killed when dropped like [`Proc::spawn`].
+    pub fn spawn_cmd(program: &Path, label: &str, args: &[&str], log_dir: &Path) -> Proc {
+        let out = std::fs::File::create(log_dir.join(format!("{label}.out"))).unwrap();
+        let err = std::fs::File::create(log_dir.join(format!("{label}.err"))).unwrap();
+        let child = Command::new(program).args(args).stdin(Stdio::null()).stdout(out).stderr(err).spawn().unwrap();
+        Proc { name: label.to_string(), child: Some(child) }
+    }
+}
+
+/// Writes a fresh random token (hex, 32 characters) to `dir/token`, readable by the owner
+/// only; returns the file and the token.
+pub fn write_token(dir: &Path) -> (PathBuf, String) {
+    use std::hash::{BuildHasher, Hasher};
+    let mut token = String::new();
+    for i in 0..2u64 {
+        let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+        h.write_u64(i ^ std::process::id() as u64);
+        token.push_str(&format!("{:016x}", h.finish()));
+    }
+    let path = dir.join("token");
+    std::fs::write(&path, format!("{token}\n")).unwrap();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600)).unwrap();
+    }
+    (path, token)
+}
+
+/// Resident memory of process `pid` in KiB (VmRSS in /proc/PID/status); `None` once it is gone.
+pub fn vm_rss_kib(pid: u32) -> Option<u64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    s.lines().find_map(|l| l.strip_prefix("VmRSS:")).and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+}
+
+/// A TCP port on 127.0.0.1 that was free a moment ago (for a learner that must come back on
+/// the same address after a crash).
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").and_then(|l| l.local_addr()).map(|a| a.port()).expect("a free port")
+}
+
+/// What a process spawned with label `label` wrote to stderr so far.
+pub fn stderr_of(log_dir: &Path, label: &str) -> String {
+    std::fs::read_to_string(log_dir.join(format!("{label}.err"))).unwrap_or_default()
+}
+
+/// The unsigned number after `key` (e.g. `"seed="`) in a log line.
+pub fn log_field(line: &str, key: &str) -> Option<u64> {
+    let rest = &line[line.find(key)? + key.len()..];
+    rest[..rest.find(|c: char| !c.is_ascii_digit()).unwrap_or(rest.len())].parse().ok()
+}
+
+impl Proc {
+    /// True while the process has not exited.
+    pub fn running(&mut self) -> bool {
+        match self.child.as_mut() {
+            Some(c) => matches!(c.try_wait(), Ok(None)),
+            None => false,
+        }
+    }
+}

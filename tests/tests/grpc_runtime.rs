@@ -22,15 +22,17 @@ fn two_actors_train_over_grpc_and_survive_a_kill() {
         &out,
     );
     let url = learner_url(&out, 20 * S);
-    let mut a = Proc::spawn("actor", "actor-a", &["--learner", &url, "--name", "a"], &out);
-    let _b = Proc::spawn("actor", "actor-b", &["--learner", &url, "--name", "b"], &out);
+    let mut a = Proc::spawn("actor", "actor-a", &["--learner", &url, "--transport", "grpc", "--name", "a"], &out);
+    let _b = Proc::spawn("actor", "actor-b", &["--learner", &url, "--transport", "grpc", "--name", "b"], &out);
     let mut st = StatusClient::new(&url);
     let v0 = wait_until(60 * S, "5 updates with both actors", || st.get().ok().filter(|s| s.policy_version >= 5 && s.last_round_actors == 2).map(|s| s.policy_version));
+    let s = st.get().unwrap();
+    assert!(s.rollouts_grpc >= 10 && s.rollouts_shm == 0, "rollouts by carrier: grpc {} shm {}", s.rollouts_grpc, s.rollouts_shm);
     a.kill();
     let v1 = wait_until(30 * S, "the learner to drop the killed actor and carry on", || {
         st.get().ok().filter(|s| s.live_actors == 1 && s.actors_timed_out >= 1 && s.policy_version >= v0 + 3 && s.last_round_actors == 1).map(|s| s.policy_version)
     });
-    let _a2 = Proc::spawn("actor", "actor-a2", &["--learner", &url, "--name", "a2"], &out);
+    let _a2 = Proc::spawn("actor", "actor-a2", &["--learner", &url, "--transport", "grpc", "--name", "a2"], &out);
     wait_until(30 * S, "the restarted actor to be taken back", || st.get().ok().filter(|s| s.live_actors == 2 && s.last_round_actors == 2 && s.policy_version > v1))
         .policy_version;
     let status = learner.wait_exit(120 * S).expect("the learner finishes its step budget");
@@ -57,7 +59,7 @@ fn sigterm_checkpoints_and_resume_continues() {
     let o = out.to_str().unwrap();
     let mut learner = Proc::spawn("learner", "learner", &["--env", "CartPole-v1", "--seed", "2", "--steps", "10000000", "--out", o, "--listen", "127.0.0.1:0", "--checkpoint-every", "1000"], &out);
     let url = learner_url(&out, 20 * S);
-    let mut actor = Proc::spawn("actor", "actor", &["--learner", &url], &out);
+    let mut actor = Proc::spawn("actor", "actor", &["--learner", &url, "--transport", "grpc"], &out);
     let mut st = StatusClient::new(&url);
     wait_until(60 * S, "3 updates", || st.get().ok().filter(|s| s.policy_version >= 3));
     learner.terminate();
@@ -72,7 +74,7 @@ fn sigterm_checkpoints_and_resume_continues() {
     let budget = (steps + 3 * 256).to_string();
     let mut learner = Proc::spawn("learner", "learner-resumed", &["--resume", "--out", o, "--steps", &budget, "--listen", "127.0.0.1:0"], &out);
     let url = learner_url(&out, 20 * S);
-    let mut actor = Proc::spawn("actor", "actor-resumed", &["--learner", &url], &out);
+    let mut actor = Proc::spawn("actor", "actor-resumed", &["--learner", &url, "--transport", "grpc"], &out);
     let status = learner.wait_exit(60 * S).expect("the resumed learner finishes");
     assert!(status.success(), "resumed learner exit {status:?}");
     let lines = progress(&out);

@@ -13,6 +13,8 @@ use devvfs_learner::{LearnerError, Rollout};
 use devvfs_nets::{param_infos, set_param_values, ActorCritic, NetsError};
 use devvfs_transport::{ActorCarrier, Delivery, RejectKind, TransportError, WeightsReply};
 
+mod ddqn;
+
 /// How an actor behaves towards its learner.
 #[derive(Clone, Debug)]
 pub struct ActorOptions {
@@ -152,7 +154,21 @@ pub fn run_actor<C: ActorCarrier>(carrier: &mut C, opts: &ActorOptions, stop: &A
         };
         backoff.reset();
         summary.registrations += 1;
-        tracing::info!(actor = a.actor_id, run = %a.run_id, env = %a.env_id, num_envs = a.num_envs, version = a.policy_version, "registered");
+        // Everything this registration does is logged under its run and actor id.
+        let span = tracing::info_span!("actor", run = %a.run_id, actor = a.actor_id);
+        let _registration = span.enter();
+        tracing::info!(env = %a.env_id, num_envs = a.num_envs, seed = a.seed, version = a.policy_version, "registered");
+        if let Some(o) = a.off_policy.clone() {
+            match ddqn::run_off_policy(carrier, &a, &o, opts, stop, &mut summary, &mut backoff)? {
+                ddqn::OffPolicyEnd::Finished => {
+                    summary.finished = true;
+                    tracing::info!(delivered = summary.delivered, "the run is over");
+                    return Ok(summary);
+                }
+                ddqn::OffPolicyEnd::Stopped => return Ok(summary),
+                ddqn::OffPolicyEnd::Reregister => continue 'register,
+            }
+        }
         let env_id = a.env_id.clone();
         let run = RunConfig { num_envs: a.num_envs, seed: a.seed, ..RunConfig::default() };
         let mut collector = Collector::new(|| registry::make(&env_id), run, 0.99)?;
@@ -193,6 +209,8 @@ pub fn run_actor<C: ActorCarrier>(carrier: &mut C, opts: &ActorOptions, stop: &A
                 return Err(ActorError::WeightsMismatch(format!("{} parameters received, the network has {}", policy.infos.len(), infos.len())));
             }
             model = set_param_values(model, &policy.params, &device)?;
+            let rollout_span = tracing::info_span!("rollout", version = policy.version);
+            let _rollout = rollout_span.enter();
             let rollout = collector.collect(&model, a.rollout_length, policy.version)?;
             let returns = tracker.finished_in(&rollout);
             match carrier.deliver(&rollout, &returns) {

@@ -14,6 +14,8 @@ use devvfs_nets::{param_infos, Checkpoint, NetsError};
 use devvfs_transport::{HubInit, LearnerHub, PolicySnapshot};
 use serde::{Deserialize, Serialize};
 
+pub mod ddqn;
+
 /// Errors of the learner role.
 #[derive(Debug, thiserror::Error)]
 pub enum RuntimeError {
@@ -50,17 +52,7 @@ pub struct RunState {
 /// optional JSON overrides of its PpoConfig / RunConfig fields.
 pub fn new_run(env_id: &str, preset: &str, seed: u64, ppo_json: Option<&str>, run_json: Option<&str>) -> Result<(Ppo, RunState)> {
     let (mut ppo, mut run) = presets::named(env_id, preset, seed)?;
-    let merge = |base: serde_json::Value, patch: Option<&str>, what: &str| -> Result<serde_json::Value> {
-        let Some(p) = patch else { return Ok(base) };
-        let patch: serde_json::Value = serde_json::from_str(p).map_err(|e| RuntimeError::Unsupported(format!("{what}: {e}")))?;
-        let (mut b, serde_json::Value::Object(p)) = (base, patch) else {
-            return Err(RuntimeError::Unsupported(format!("{what} must be a JSON object")));
-        };
-        for (k, v) in p {
-            b[k] = v;
-        }
-        Ok(b)
-    };
+    let merge = merge_json;
     if ppo_json.is_some() {
         let v = merge(serde_json::to_value(&ppo).map_err(|e| RuntimeError::Unsupported(e.to_string()))?, ppo_json, "--ppo-json")?;
         ppo = serde_json::from_value::<PpoConfig>(v).map_err(|e| RuntimeError::Unsupported(format!("--ppo-json: {e}")))?;
@@ -85,6 +77,19 @@ pub fn new_run(env_id: &str, preset: &str, seed: u64, ppo_json: Option<&str>, ru
     Ok((learner, RunState { run_id, env_id: env_id.to_string(), run, steps: 0, episodes: 0, recent_returns: Vec::new(), next_actor_id: 0 }))
 }
 
+/// `base` with the top-level fields of the JSON object `patch` (a command-line override) set.
+pub(crate) fn merge_json(base: serde_json::Value, patch: Option<&str>, what: &str) -> Result<serde_json::Value> {
+    let Some(p) = patch else { return Ok(base) };
+    let patch: serde_json::Value = serde_json::from_str(p).map_err(|e| RuntimeError::Unsupported(format!("{what}: {e}")))?;
+    let (mut b, serde_json::Value::Object(p)) = (base, patch) else {
+        return Err(RuntimeError::Unsupported(format!("{what} must be a JSON object")));
+    };
+    for (k, v) in p {
+        b[k] = v;
+    }
+    Ok(b)
+}
+
 /// The policy to publish.
 pub fn snapshot(ppo: &Ppo) -> PolicySnapshot {
     PolicySnapshot { version: ppo.state().policy_version, infos: ppo.param_infos().to_vec(), params: ppo.params().to_vec() }
@@ -102,9 +107,14 @@ pub const KEEP_CHECKPOINTS: usize = 3;
 /// Saves `out/checkpoints/update-NNNNNNNN/` (complete before it gets its name) and prunes old ones.
 pub fn save_checkpoint(out: &Path, ppo: &Ppo, s: &RunState) -> Result<PathBuf> {
     let runner = serde_json::json!({ "distributed": s });
-    let ck = ppo.checkpoint(runner)?;
+    save_checkpoint_dir(out, ppo.state().updates, &ppo.checkpoint(runner)?)
+}
+
+/// Saves any algorithm's checkpoint as `out/checkpoints/update-NNNNNNNN/` (complete before
+/// it gets its name) and prunes old ones.
+pub fn save_checkpoint_dir(out: &Path, updates: u64, ck: &Checkpoint) -> Result<PathBuf> {
     let root = out.join(CHECKPOINTS);
-    let name = format!("update-{:08}", ppo.state().updates);
+    let name = format!("update-{updates:08}");
     let tmp = root.join(format!(".{name}.tmp"));
     let dir = root.join(&name);
     let io = |path: &Path| {
@@ -147,11 +157,7 @@ fn list_checkpoints(root: &Path) -> Result<Vec<PathBuf>> {
 
 /// The newest checkpoint under `out`, as a learner and its run state.
 pub fn load_newest(out: &Path) -> Result<(Ppo, RunState, PathBuf)> {
-    let root = out.join(CHECKPOINTS);
-    let Some(dir) = list_checkpoints(&root)?.pop() else {
-        return Err(RuntimeError::Checkpoint { path: root, detail: "no checkpoint to resume from".into() });
-    };
-    let ck = Checkpoint::load(&dir)?;
+    let (ck, dir) = load_newest_checkpoint(out)?;
     let (ppo, runner) = Ppo::from_checkpoint(&ck)?;
     let s: RunState = serde_json::from_value(runner["distributed"].clone())
         .map_err(|e| RuntimeError::Checkpoint { path: dir.clone(), detail: format!("runner.distributed: {e} (not a distributed run's checkpoint?)") })?;
@@ -159,6 +165,15 @@ pub fn load_newest(out: &Path) -> Result<(Ppo, RunState, PathBuf)> {
         return Err(RuntimeError::Checkpoint { path: dir, detail: "parameter layout differs from the network".into() });
     }
     Ok((ppo, s, dir))
+}
+
+/// The newest checkpoint under `out` (any algorithm's) and its folder.
+pub fn load_newest_checkpoint(out: &Path) -> Result<(Checkpoint, PathBuf)> {
+    let root = out.join(CHECKPOINTS);
+    let Some(dir) = list_checkpoints(&root)?.pop() else {
+        return Err(RuntimeError::Checkpoint { path: root, detail: "no checkpoint to resume from".into() });
+    };
+    Ok((Checkpoint::load(&dir)?, dir))
 }
 
 /// One line of progress, after each update.
@@ -197,10 +212,14 @@ pub fn run_rounds(
 ) -> Result<RoundsEnd> {
     let t0 = Instant::now();
     while state.steps < state.run.total_timesteps {
+        // One span per round: collecting for `version`, then the update that publishes version + 1.
+        let span = tracing::info_span!("round", run = %state.run_id, version = ppo.state().policy_version);
+        let _round = span.enter();
         let Some(round) = hub.wait_round(stop) else {
             return Ok(RoundsEnd::Stopped);
         };
         let actors: Vec<u64> = round.rollouts.iter().map(|(id, _)| *id).collect();
+        tracing::debug!(?actors, "round complete; updating");
         let parts: Vec<Rollout> = round.rollouts.into_iter().map(|(_, r)| r).collect();
         let batch = Rollout::concat_envs(&parts)?;
         if ppo.config.anneal_lr {
@@ -225,4 +244,102 @@ pub fn run_rounds(
         }
     }
     Ok(RoundsEnd::Done)
+}
+
+/// Makes `path` (a progress.jsonl) end at update `last_update`: lines of later updates
+/// describe work a crash lost (they came after the checkpoint a resume starts from), so they
+/// are dropped, keeping the curve free of duplicates. Rewritten atomically (a temporary file
+/// renamed over it); lines that do not parse are kept. Returns how many lines were dropped.
+pub fn trim_progress(path: &Path, last_update: u64) -> Result<usize> {
+    let io = |source| RuntimeError::Io { path: path.to_path_buf(), source };
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
+        Err(e) => return Err(io(e)),
+    };
+    let mut kept = String::with_capacity(text.len());
+    let mut dropped = 0;
+    for line in text.lines() {
+        let update = serde_json::from_str::<serde_json::Value>(line).ok().and_then(|v| v["update"].as_u64());
+        if update.is_some_and(|u| u > last_update) {
+            dropped += 1;
+        } else if !line.trim().is_empty() {
+            kept.push_str(line);
+            kept.push('\n');
+        }
+    }
+    if dropped > 0 {
+        let tmp = path.with_extension("jsonl.tmp");
+        std::fs::write(&tmp, kept).map_err(io)?;
+        std::fs::rename(&tmp, path).map_err(io)?;
+    }
+    Ok(dropped)
+}
+
+/// A learner's status as one JSON object (what `learner --status-of URL` prints).
+pub fn status_json(s: &devvfs_transport::grpc::LearnerStatus) -> serde_json::Value {
+    let rejections: serde_json::Map<String, serde_json::Value> = s
+        .rejections
+        .iter()
+        .map(|r| {
+            let name = reject_name(r.reason);
+            (name, serde_json::Value::from(r.count))
+        })
+        .collect();
+    serde_json::json!({
+        "run_id": s.run_id,
+        "env_id": s.env_id,
+        "policy_version": s.policy_version,
+        "updates": s.updates,
+        "steps": s.steps,
+        "live_actors": s.live_actors,
+        "mean_return": s.mean_return.is_finite().then_some(s.mean_return),
+        "episodes": s.episodes,
+        "last_round_actors": s.last_round_actors,
+        "actors_timed_out": s.actors_timed_out,
+        "rejections": rejections,
+        "finished": s.finished,
+        "env_steps_per_s": s.env_steps_per_s,
+        "updates_per_s": s.updates_per_s,
+        "inbox_depth": s.inbox_depth,
+        "max_inbox_depth": s.max_inbox_depth,
+        "assembling_streams": s.assembling_streams,
+        "max_assembling_streams": s.max_assembling_streams,
+        "inflight_pushes": s.inflight_pushes,
+        "max_inflight_pushes": s.max_inflight_pushes,
+        "last_policy_lag": s.last_policy_lag,
+        "max_policy_lag": s.max_policy_lag,
+        "allowed_policy_lag": s.allowed_policy_lag,
+        "rollouts_accepted": s.rollouts_accepted,
+        "bytes_received": s.bytes_received,
+    })
+}
+
+/// `REJECT_REASON_BAD_SHAPE` -> `bad_shape`; unknown numbers as they are.
+fn reject_name(reason: i32) -> String {
+    match devvfs_transport::RejectKind::ALL.into_iter().find(|k| k.to_proto() as i32 == reason) {
+        Some(k) => k.to_proto().as_str_name().trim_start_matches("REJECT_REASON_").to_ascii_lowercase(),
+        None => reason.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trim_progress_drops_lines_after_the_checkpoint() {
+        let dir = std::env::temp_dir().join(format!("devvfs-trim-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("progress.jsonl");
+        assert_eq!(trim_progress(&p, 3).unwrap(), 0, "no file: nothing to do");
+        let lines: Vec<String> = (1..=7).map(|u| format!("{{\"update\":{u},\"steps\":{}}}", u * 10)).collect();
+        std::fs::write(&p, lines.join("\n") + "\nnot json\n").unwrap();
+        assert_eq!(trim_progress(&p, 4).unwrap(), 3);
+        let kept = std::fs::read_to_string(&p).unwrap();
+        assert_eq!(kept, lines[..4].join("\n") + "\nnot json\n");
+        assert_eq!(trim_progress(&p, 4).unwrap(), 0, "idempotent");
+        assert!(!p.with_extension("jsonl.tmp").exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

@@ -12,6 +12,7 @@ use devvfs_nets::ActorCriticConfig;
 use crate::codec::PolicySnapshot;
 use crate::error::{Rejection, TransportError};
 use crate::hub::LearnerHub;
+use crate::transitions::{OffPolicyAssignment, TransitionBatch};
 
 /// What an actor needs to act for a run (the learner's answer to `register`).
 #[derive(Clone, Debug, PartialEq)]
@@ -26,6 +27,22 @@ pub struct Assignment {
     pub max_chunk_bytes: usize,
     pub heartbeat_interval: Duration,
     pub policy_version: u64,
+    /// Set for off-policy runs (DDQN): act epsilon-greedily with a Q-network and deliver
+    /// transitions ([`ActorCarrier::deliver_transitions`]); `net` then only describes the spaces.
+    pub off_policy: Option<OffPolicyAssignment>,
+}
+
+/// The learner's answer to delivered transitions.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TransitionAck {
+    /// `Err` when the learner refused the batch (counted there).
+    pub result: Result<(), Rejection>,
+    /// The newest published Q-network version.
+    pub current_version: u64,
+    /// The epsilon to act with from now on.
+    pub epsilon: f64,
+    /// The run is over: stop.
+    pub finished: bool,
 }
 
 /// The answer to a request for weights.
@@ -55,6 +72,11 @@ pub trait ActorCarrier {
     fn deliver(&mut self, rollout: &Rollout, episode_returns: &[f64]) -> Result<Delivery, TransportError>;
     /// False once the learner said (by heartbeat) that it no longer knows this actor.
     fn known(&self) -> bool;
+    /// Off-policy runs: hands over transitions (waits while the learner's ingestion queue is
+    /// full). Carriers without support answer [`TransportError::Refused`].
+    fn deliver_transitions(&mut self, _batch: &TransitionBatch) -> Result<TransitionAck, TransportError> {
+        Err(TransportError::Refused("transitions are unsupported by this carrier".into()))
+    }
 }
 
 /// How long a weights request waits for a new policy before answering `NotYet`.
@@ -138,5 +160,11 @@ impl ActorCarrier for InProcCarrier {
 
     fn known(&self) -> bool {
         self.known.load(Ordering::SeqCst)
+    }
+
+    fn deliver_transitions(&mut self, batch: &TransitionBatch) -> Result<TransitionAck, TransportError> {
+        let id = self.actor_id.ok_or(TransportError::NotRegistered)?;
+        let run = self.hub.config().run_id.clone();
+        self.hub.accept_transitions(&run, id, batch.clone())
     }
 }

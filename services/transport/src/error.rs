@@ -105,7 +105,8 @@ impl TransportError {
         use tonic::Code;
         match s.code() {
             Code::NotFound => TransportError::UnknownActor,
-            Code::InvalidArgument | Code::FailedPrecondition | Code::PermissionDenied | Code::Unimplemented | Code::OutOfRange => {
+            // Unauthenticated: wrong or missing credentials, which retrying will not fix.
+            Code::InvalidArgument | Code::FailedPrecondition | Code::PermissionDenied | Code::Unauthenticated | Code::Unimplemented | Code::OutOfRange => {
                 TransportError::Refused(format!("{:?}: {}", s.code(), s.message()))
             }
             _ => TransportError::Unavailable(format!("{:?}: {}", s.code(), s.message())),

@@ -17,13 +17,16 @@ use devvfs_proto::v1::{
     WeightsRequest,
 };
 use tokio_stream::Stream;
-use tonic::transport::{Channel, Endpoint, Server};
 use tonic::{Request, Response, Status, Streaming};
 
+use crate::auth::{AuthChannel, AuthConfig, ClientAuth};
 use crate::carrier::{ActorCarrier, Assignment, Delivery, WeightsReply, LONG_POLL};
 use crate::codec::{rollout_to_chunks, ChunkAssembler, ChunkHeader, WeightsAssembler};
 use crate::error::{RejectKind, Rejection, TransportError};
 use crate::hub::LearnerHub;
+use crate::carrier::TransitionAck;
+use crate::transitions::{chunk_to_transitions, transitions_to_chunks, OffPolicyAssignment, TransitionBatch};
+use devvfs_proto::v1::{Algorithm, TransitionChunk};
 
 /// Most concurrent requests one connection may have in flight at the learner.
 const CONCURRENCY_PER_CONNECTION: usize = 16;
@@ -59,6 +62,17 @@ impl Learner for Service {
             max_chunk_bytes: a.max_chunk_bytes as u64,
             heartbeat_interval_ms: a.heartbeat_interval.as_millis().min(u32::MAX as u128) as u32,
             policy_version: a.policy_version,
+            shm_service: self.hub.shm_offer().map(|o| o.0).unwrap_or_default(),
+            host_id: self.hub.shm_offer().map(|o| o.1).unwrap_or_default(),
+            algorithm: if a.off_policy.is_some() { Algorithm::Ddqn as i32 } else { Algorithm::Ppo as i32 },
+            q_net_config_json: match &a.off_policy {
+                Some(o) => serde_json::to_string(&o.q_net).map_err(|e| Status::internal(e.to_string()))?,
+                None => String::new(),
+            },
+            acting_epsilon: a.off_policy.as_ref().map_or(0.0, |o| o.epsilon),
+            push_steps: a.off_policy.as_ref().map_or(0, |o| o.push_steps.min(u32::MAX as usize) as u32),
+            max_policy_lag: a.off_policy.as_ref().map_or(0, |o| o.max_policy_lag),
+            ..Default::default()
         }))
     }
 
@@ -101,43 +115,98 @@ impl Learner for Service {
         let ack = |result: Result<u64, Rejection>| {
             let current_version = hub.policy().0.version;
             match result {
-                Ok(_) => PushAck { accepted: true, reason: RejectReason::Unspecified as i32, detail: String::new(), current_version },
-                Err(r) => PushAck { accepted: false, reason: r.kind.to_proto() as i32, detail: r.detail, current_version },
+                Ok(_) => PushAck { accepted: true, reason: RejectReason::Unspecified as i32, detail: String::new(), current_version, ..Default::default() },
+                Err(r) => PushAck { accepted: false, reason: r.kind.to_proto() as i32, detail: r.detail, current_version, ..Default::default() },
             }
         };
+        // Counted in the status while it runs; holds the actor's assembly slot once opened.
+        let mut push = hub.push_started();
+        let span = tracing::info_span!("push", actor = tracing::field::Empty, name = tracing::field::Empty, version = tracing::field::Empty);
         let mut first = true;
         loop {
             let chunk = match stream.message().await {
                 Ok(Some(c)) => c,
                 Ok(None) => {
                     let r = asm.finish().err().unwrap_or_else(|| Rejection::new(RejectKind::Incomplete, "empty stream"));
-                    return Ok(Response::new(ack(Err(hub.record_rejection(r)))));
+                    return Ok(Response::new(ack(Err(span.in_scope(|| hub.record_rejection(r))))));
                 }
                 // The actor went away mid-rollout: its partial rollout is dropped here.
                 Err(s) => {
-                    tracing::warn!(status = %s, "a rollout stream broke off; dropping the partial rollout");
+                    span.in_scope(|| tracing::warn!(status = %s, "a rollout stream broke off; dropping the partial rollout"));
                     return Err(s);
                 }
             };
+            hub.note_bytes(prost::Message::encoded_len(&chunk));
             if first {
                 first = false;
-                if let Err(r) = hub.precheck(&chunk.run_id, chunk.actor_id, chunk.policy_version) {
+                span.record("actor", chunk.actor_id).record("version", chunk.policy_version);
+                span.record("name", hub.actor_name(chunk.actor_id).as_deref().unwrap_or("?"));
+                if let Err(r) = span.in_scope(|| push.open_stream(&chunk.run_id, chunk.actor_id, chunk.policy_version)) {
                     return Ok(Response::new(ack(Err(r))));
                 }
             }
             match asm.push(chunk) {
-                Err(r) => return Ok(Response::new(ack(Err(hub.record_rejection(r))))),
+                Err(r) => return Ok(Response::new(ack(Err(span.in_scope(|| hub.record_rejection(r)))))),
                 Ok(None) => {}
                 Ok(Some((rollout, returns))) => {
                     let Some((run, actor, _)) = asm.identity() else {
                         return Err(Status::internal("assembled rollout without identity"));
                     };
                     let (run, actor) = (run.to_string(), actor);
-                    let result = hub.accept(&run, actor, rollout, returns);
+                    let result = span.in_scope(|| hub.accept_via(crate::hub::Via::Grpc, &run, actor, rollout, returns));
                     return Ok(Response::new(ack(result)));
                 }
             }
         }
+    }
+
+    async fn push_transitions(&self, req: Request<Streaming<TransitionChunk>>) -> Result<Response<PushAck>, Status> {
+        let Some(o) = self.hub.off_policy() else {
+            return Err(Status::failed_precondition("this learner's run takes rollouts, not transitions"));
+        };
+        let spec = o.spec.clone();
+        let epsilon = o.epsilon();
+        let mut stream = req.into_inner();
+        let hub = &self.hub;
+        let refused = |r: Rejection| {
+            let r = hub.record_rejection(r);
+            PushAck { accepted: false, reason: r.kind.to_proto() as i32, detail: r.detail, current_version: hub.policy().0.version, acting_epsilon: epsilon, ..Default::default() }
+        };
+        let mut last: Option<TransitionAck> = None;
+        loop {
+            let c = match stream.message().await {
+                Ok(Some(c)) => c,
+                Ok(None) => break,
+                Err(s) => {
+                    tracing::warn!(status = %s, "a transition stream broke off");
+                    return Err(s);
+                }
+            };
+            if let Err(r) = hub.precheck_transitions(&c.run_id, c.actor_id, c.policy_version) {
+                let current_version = hub.policy().0.version;
+                return Ok(Response::new(PushAck { accepted: false, reason: r.kind.to_proto() as i32, detail: r.detail, current_version, acting_epsilon: epsilon, ..Default::default() }));
+            }
+            let batch = match chunk_to_transitions(&spec, &c) {
+                Ok(b) => b,
+                Err(r) => return Ok(Response::new(refused(r))),
+            };
+            // A full ingestion queue makes this wait (backpressure), off the async workers.
+            let (h, run, actor) = (hub.clone(), c.run_id, c.actor_id);
+            let ack = tokio::task::spawn_blocking(move || h.accept_transitions(&run, actor, batch)).await.map_err(|e| Status::internal(e.to_string()))?.map_err(refuse)?;
+            let stop = ack.result.is_err() || ack.finished;
+            last = Some(ack);
+            if stop {
+                break;
+            }
+        }
+        let Some(ack) = last else {
+            return Ok(Response::new(refused(Rejection::new(RejectKind::Incomplete, "an empty transition stream"))));
+        };
+        let (accepted, reason, detail) = match ack.result {
+            Ok(()) => (true, RejectReason::Unspecified as i32, String::new()),
+            Err(r) => (false, r.kind.to_proto() as i32, r.detail),
+        };
+        Ok(Response::new(PushAck { accepted, reason, detail, current_version: ack.current_version, acting_epsilon: ack.epsilon, run_finished: ack.finished }))
     }
 
     async fn heartbeat(&self, req: Request<HeartbeatRequest>) -> Result<Response<HeartbeatResponse>, Status> {
@@ -152,10 +221,25 @@ impl Learner for Service {
 }
 
 /// Serves the learner's gRPC service on `listener` until `shutdown` completes.
+/// No credentials: for loopback listeners (see [`serve_with_auth`]).
 pub async fn serve(hub: Arc<LearnerHub>, listener: tokio::net::TcpListener, shutdown: impl Future<Output = ()> + Send) -> Result<(), TransportError> {
+    serve_with_auth(hub, listener, AuthConfig::None, shutdown).await
+}
+
+/// [`serve`], with every call's credentials checked against `auth` (see [`crate::auth`]);
+/// a non-loopback listener without credentials is refused.
+pub async fn serve_with_auth(
+    hub: Arc<LearnerHub>,
+    listener: tokio::net::TcpListener,
+    auth: AuthConfig,
+    shutdown: impl Future<Output = ()> + Send,
+) -> Result<(), TransportError> {
+    let server_err = |e: crate::auth::AuthError| TransportError::Server(e.to_string());
+    auth.check_bind(&listener.local_addr()?).map_err(server_err)?;
     let limit = hub.config().max_chunk_bytes * 2 + 64 * 1024;
     let svc = LearnerServer::new(Service { hub }).max_decoding_message_size(limit).max_encoding_message_size(limit);
-    Server::builder()
+    auth.server()
+        .map_err(server_err)?
         .concurrency_limit_per_connection(CONCURRENCY_PER_CONNECTION)
         .http2_keepalive_interval(Some(Duration::from_secs(10)))
         .http2_keepalive_timeout(Some(Duration::from_secs(5)))
@@ -170,11 +254,13 @@ pub async fn serve(hub: Arc<LearnerHub>, listener: tokio::net::TcpListener, shut
 /// by itself, and every failure to reach the learner is [`TransportError::Unavailable`].
 pub struct GrpcCarrier {
     rt: tokio::runtime::Runtime,
-    client: LearnerClient<Channel>,
+    client: LearnerClient<AuthChannel>,
     assignment: Option<Assignment>,
     known: Arc<AtomicBool>,
     beat: Option<tokio::task::JoinHandle<()>>,
     seq: u64,
+    /// The learner's same-host offer from the last assignment: (shm service prefix, host id).
+    shm_offer: Option<(String, String)>,
 }
 
 /// Most bytes of one message an actor accepts from the learner.
@@ -183,9 +269,16 @@ const CLIENT_MAX_MESSAGE: usize = 64 << 20;
 impl GrpcCarrier {
     /// A carrier for the learner at `url` (`http://HOST:PORT`); connects on first use.
     pub fn new(url: &str) -> Result<Self, TransportError> {
+        Self::with_auth(url, &ClientAuth::None)
+    }
+
+    /// A carrier that sends `auth`'s credentials with every call (`https://` URLs for mutual
+    /// TLS; see [`crate::auth`]).
+    pub fn with_auth(url: &str, auth: &ClientAuth) -> Result<Self, TransportError> {
         let bad = |detail: String| TransportError::BadAddress { url: url.to_string(), detail };
         let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().thread_name("devvfs-grpc").build()?;
-        let endpoint = Endpoint::from_shared(url.to_string())
+        let endpoint = auth
+            .endpoint(url)
             .map_err(|e| bad(e.to_string()))?
             .connect_timeout(Duration::from_secs(2))
             .tcp_nodelay(true)
@@ -195,8 +288,14 @@ impl GrpcCarrier {
             let _guard = rt.enter();
             endpoint.connect_lazy()
         };
-        let client = LearnerClient::new(channel).max_decoding_message_size(CLIENT_MAX_MESSAGE).max_encoding_message_size(CLIENT_MAX_MESSAGE);
-        Ok(GrpcCarrier { rt, client, assignment: None, known: Arc::new(AtomicBool::new(false)), beat: None, seq: 0 })
+        let client = LearnerClient::new(auth.wrap(channel)).max_decoding_message_size(CLIENT_MAX_MESSAGE).max_encoding_message_size(CLIENT_MAX_MESSAGE);
+        Ok(GrpcCarrier { rt, client, assignment: None, known: Arc::new(AtomicBool::new(false)), beat: None, seq: 0, shm_offer: None })
+    }
+
+    /// The learner's same-host shared-memory offer in the last assignment: (service prefix,
+    /// host id), if it made one.
+    pub fn shm_offer(&self) -> Option<&(String, String)> {
+        self.shm_offer.as_ref()
     }
 
     /// The learner's status (for tools and tests).
@@ -225,7 +324,19 @@ impl ActorCarrier for GrpcCarrier {
         let mut req = Request::new(RegisterRequest { run_id: String::new(), actor_name: name.to_string(), protocol_version: devvfs_proto::PROTOCOL_VERSION });
         req.set_timeout(Duration::from_secs(5));
         let a = self.rt.block_on(async move { client.register(req).await }).map_err(|s| TransportError::from_status(&s))?.into_inner();
+        self.shm_offer = (!a.shm_service.is_empty()).then(|| (a.shm_service.clone(), a.host_id.clone()));
         let net = serde_json::from_str(&a.net_config_json).map_err(|e| TransportError::Protocol(format!("net_config_json: {e}")))?;
+        let off_policy = match Algorithm::try_from(a.algorithm) {
+            Ok(Algorithm::Ppo) => None,
+            Ok(Algorithm::Ddqn) => {
+                let q_net = serde_json::from_str(&a.q_net_config_json).map_err(|e| TransportError::Protocol(format!("q_net_config_json: {e}")))?;
+                if a.push_steps == 0 || !(0.0..=1.0).contains(&a.acting_epsilon) {
+                    return Err(TransportError::Protocol(format!("off-policy assignment with push_steps {} and epsilon {}", a.push_steps, a.acting_epsilon)));
+                }
+                Some(OffPolicyAssignment { q_net, epsilon: a.acting_epsilon, push_steps: a.push_steps as usize, max_policy_lag: a.max_policy_lag })
+            }
+            Err(_) => return Err(TransportError::Refused(format!("algorithm {} is unknown to this actor (a newer learner?)", a.algorithm))),
+        };
         if a.num_envs == 0 || a.rollout_length == 0 || a.heartbeat_interval_ms == 0 {
             return Err(TransportError::Protocol(format!("assignment of {} envs x {} steps, heartbeat {} ms", a.num_envs, a.rollout_length, a.heartbeat_interval_ms)));
         }
@@ -240,6 +351,7 @@ impl ActorCarrier for GrpcCarrier {
             max_chunk_bytes: (a.max_chunk_bytes as usize).clamp(4096, CLIENT_MAX_MESSAGE),
             heartbeat_interval: Duration::from_millis(a.heartbeat_interval_ms as u64),
             policy_version: a.policy_version,
+            off_policy,
         };
         self.known.store(true, Ordering::SeqCst);
         let (mut client, known, interval) = (self.client.clone(), self.known.clone(), assignment.heartbeat_interval);
@@ -316,5 +428,26 @@ impl ActorCarrier for GrpcCarrier {
 
     fn known(&self) -> bool {
         self.known.load(Ordering::SeqCst)
+    }
+
+    fn deliver_transitions(&mut self, batch: &TransitionBatch) -> Result<TransitionAck, TransportError> {
+        let a = self.assignment.as_ref().ok_or(TransportError::NotRegistered)?;
+        let chunks = transitions_to_chunks(batch, &a.run_id, a.actor_id, self.seq, a.max_chunk_bytes);
+        self.seq += chunks.len() as u64;
+        let mut client = self.client.clone();
+        let mut req = Request::new(tokio_stream::iter(chunks));
+        // Long enough for a full ingestion queue's wait on the learner.
+        req.set_timeout(Duration::from_secs(60));
+        let ack = self.rt.block_on(async move { client.push_transitions(req).await }).map_err(|s| TransportError::from_status(&s))?.into_inner();
+        let result = if ack.accepted {
+            Ok(())
+        } else {
+            let kind = RejectReason::try_from(ack.reason)
+                .ok()
+                .and_then(RejectKind::from_proto)
+                .ok_or_else(|| TransportError::Protocol(format!("rejection with unknown reason {}", ack.reason)))?;
+            Err(Rejection::new(kind, ack.detail))
+        };
+        Ok(TransitionAck { result, current_version: ack.current_version, epsilon: ack.acting_epsilon, finished: ack.run_finished })
     }
 }

@@ -2,8 +2,8 @@
 //! policy, the bounded inbox of rollouts for the policy version being collected, counters,
 //! and the synchronous round ([`LearnerHub::wait_round`]) the PPO loop waits on.
 
-use std::collections::{BTreeMap, VecDeque};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
@@ -12,9 +12,10 @@ use devvfs_nets::ActorCriticConfig;
 use devvfs_proto::v1::{LearnerStatus, RejectionCount, WeightsChunk};
 use tokio::sync::watch;
 
-use crate::carrier::Assignment;
+use crate::carrier::{Assignment, TransitionAck};
 use crate::codec::{check_rollout, weights_to_chunks, PolicySnapshot, RolloutSpec};
 use crate::error::{RejectKind, Rejection, TransportError};
+use crate::transitions::{check_transitions, Ingested, OffPolicyConfig, OffPolicyIngest, QueueError, TransitionBatch};
 
 /// The run a hub serves.
 #[derive(Clone, Debug)]
@@ -81,6 +82,71 @@ struct State {
     last_round_actors: u32,
     finished: bool,
     mean_return: Option<f64>,
+    /// Actors with a rollout stream open (being assembled by a carrier): at most one each.
+    assembling: BTreeSet<u64>,
+    metrics: Metrics,
+}
+
+/// Window of the rates in the status.
+const RATE_WINDOW: Duration = Duration::from_secs(10);
+
+/// Synchronous rounds accept only rollouts of the version being collected for (off-policy
+/// runs: their `max_policy_lag`).
+pub const ALLOWED_POLICY_LAG: u64 = 0;
+
+/// Observability counters kept under the state lock (updated where the state changes anyway).
+struct Metrics {
+    /// (when, steps, updates): the hub's start and every publish within [`RATE_WINDOW`].
+    samples: VecDeque<(Instant, u64, u64)>,
+    accepted: u64,
+    last_lag: u64,
+    max_lag: u64,
+    max_inbox: u32,
+    max_assembling: u32,
+}
+
+/// Lock-free counters of the carriers' I/O.
+#[derive(Default)]
+struct IoMetrics {
+    bytes_received: AtomicU64,
+    inflight_pushes: AtomicU32,
+    max_inflight_pushes: AtomicU32,
+}
+
+/// One push (a PushRollout call) in progress at a carrier, counted in the status while it
+/// lives; [`PushGuard::open_stream`] claims the sending actor's single assembly slot.
+pub struct PushGuard<'a> {
+    hub: &'a LearnerHub,
+    stream_of: Option<u64>,
+}
+
+impl PushGuard<'_> {
+    /// The checks of [`LearnerHub::precheck`], then claims the actor's one rollout stream: a
+    /// second concurrent stream of the same actor is refused (`Duplicate`) before its data is
+    /// read, so at most one rollout per registered actor is ever under assembly.
+    pub fn open_stream(&mut self, run_id: &str, actor_id: u64, version: u64) -> Result<(), Rejection> {
+        if self.stream_of.is_some() {
+            return Err(self.hub.record_rejection(Rejection::new(RejectKind::OutOfOrder, "a second rollout in one stream")));
+        }
+        self.hub.precheck(run_id, actor_id, version)?;
+        let mut s = self.hub.lock();
+        if !s.assembling.insert(actor_id) {
+            let r = Rejection::new(RejectKind::Duplicate, format!("actor {actor_id} already has a rollout stream open"));
+            return Err(self.hub.count(&mut s, r));
+        }
+        s.metrics.max_assembling = s.metrics.max_assembling.max(s.assembling.len() as u32);
+        self.stream_of = Some(actor_id);
+        Ok(())
+    }
+}
+
+impl Drop for PushGuard<'_> {
+    fn drop(&mut self) {
+        self.hub.io.inflight_pushes.fetch_sub(1, Ordering::Relaxed);
+        if let Some(id) = self.stream_of.take() {
+            self.hub.lock().assembling.remove(&id);
+        }
+    }
 }
 
 /// The rollouts of one synchronous round.
@@ -108,6 +174,21 @@ pub struct LearnerHub {
     /// (published version, finished) for async waiters.
     watch: watch::Sender<(u64, bool)>,
     returns_pending: Mutex<Vec<f64>>,
+    io: IoMetrics,
+    /// Accepted rollouts by carrier, indexed by [`Via`].
+    via: [AtomicU64; 3],
+    /// The same-host shared-memory offer advertised in assignments (service prefix, host id).
+    shm_offer: Mutex<Option<(String, String)>>,
+    /// Set (once, before serving) for off-policy runs: transitions instead of rollouts.
+    off_policy: std::sync::OnceLock<OffPolicyIngest>,
+}
+
+/// Which carrier brought a rollout (counted per carrier in the status).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Via {
+    InProc = 0,
+    Grpc = 1,
+    Shm = 2,
 }
 
 impl LearnerHub {
@@ -133,9 +214,29 @@ impl LearnerHub {
             steps: init.steps,
             last_round_actors: 0,
             finished: false,
+            assembling: BTreeSet::new(),
+            metrics: Metrics {
+                samples: VecDeque::from([(Instant::now(), init.steps, init.updates)]),
+                accepted: 0,
+                last_lag: 0,
+                max_lag: 0,
+                max_inbox: 0,
+                max_assembling: 0,
+            },
         };
         let (watch, _) = watch::channel((version, false));
-        Arc::new(LearnerHub { spec: config.spec(), config, state: Mutex::new(state), changed: Condvar::new(), watch, returns_pending: Mutex::new(Vec::new()) })
+        Arc::new(LearnerHub {
+            spec: config.spec(),
+            config,
+            state: Mutex::new(state),
+            changed: Condvar::new(),
+            watch,
+            returns_pending: Mutex::new(Vec::new()),
+            io: IoMetrics::default(),
+            via: Default::default(),
+            shm_offer: Mutex::new(None),
+            off_policy: std::sync::OnceLock::new(),
+        })
     }
 
     pub fn config(&self) -> &HubConfig {
@@ -164,6 +265,23 @@ impl LearnerHub {
         *s.rejections.entry(r.kind).or_insert(0) += 1;
         tracing::warn!(kind = ?r.kind, detail = %r.detail, "rejected a rollout");
         r
+    }
+
+    /// Starts counting one push in progress (until the guard drops).
+    pub fn push_started(&self) -> PushGuard<'_> {
+        let n = self.io.inflight_pushes.fetch_add(1, Ordering::Relaxed) + 1;
+        self.io.max_inflight_pushes.fetch_max(n, Ordering::Relaxed);
+        PushGuard { hub: self, stream_of: None }
+    }
+
+    /// Counts bytes a carrier received (encoded chunks, refused ones included).
+    pub fn note_bytes(&self, n: usize) {
+        self.io.bytes_received.fetch_add(n as u64, Ordering::Relaxed);
+    }
+
+    /// The name a registered actor gave (for logs).
+    pub fn actor_name(&self, actor_id: u64) -> Option<String> {
+        self.lock().actors.get(&actor_id).map(|a| a.name.clone())
     }
 
     /// Counts a rejection found outside the hub (by a carrier's decoder).
@@ -200,6 +318,7 @@ impl LearnerHub {
             max_chunk_bytes: c.max_chunk_bytes,
             heartbeat_interval: c.heartbeat_interval,
             policy_version: s.policy.version,
+            off_policy: self.off_policy.get().map(|o| o.assignment()),
         };
         drop(s);
         self.changed.notify_all();
@@ -280,9 +399,86 @@ impl LearnerHub {
         Err(self.count(&mut s, r))
     }
 
-    /// Takes a complete rollout (every check again, whichever carrier brought it); returns
-    /// the policy version being collected for.
+    /// [`LearnerHub::accept_via`] for the in-process carrier.
     pub fn accept(&self, run_id: &str, actor_id: u64, rollout: Rollout, episode_returns: Vec<f64>) -> Result<u64, Rejection> {
+        self.accept_via(Via::InProc, run_id, actor_id, rollout, episode_returns)
+    }
+
+    /// Advertises (or, with `None`, withdraws) same-host shared memory: (service prefix, host id).
+    pub fn set_shm_offer(&self, offer: Option<(String, String)>) {
+        *self.shm_offer.lock().unwrap_or_else(|e| e.into_inner()) = offer;
+    }
+
+    /// Makes this an off-policy run's hub (DDQN): actors deliver transitions into a bounded
+    /// ingestion queue instead of rollouts. Call once, before serving; `epsilon` is the first
+    /// one actors are told.
+    pub fn set_off_policy(&self, config: OffPolicyConfig, epsilon: f64) -> Result<(), TransportError> {
+        let ingest = OffPolicyIngest::new(config, self.config.net.obs_dim, self.config.max_chunk_bytes, epsilon);
+        self.off_policy.set(ingest).map_err(|_| TransportError::Refused("the hub is already an off-policy hub".into()))
+    }
+
+    /// The off-policy part (queue, epsilon, counts), if this is an off-policy run.
+    pub fn off_policy(&self) -> Option<&OffPolicyIngest> {
+        self.off_policy.get()
+    }
+
+    /// Cheap checks before transitions are read: run, actor, policy lag.
+    pub fn precheck_transitions(&self, run_id: &str, actor_id: u64, version: u64) -> Result<(), Rejection> {
+        let max_lag = self.off_policy.get().map(|o| o.config.max_policy_lag).unwrap_or(0);
+        let mut s = self.lock();
+        let current = s.policy.version;
+        let r = if run_id != self.config.run_id {
+            Rejection::new(RejectKind::UnknownRun, format!("run {run_id:?}; this learner serves {:?}", self.config.run_id))
+        } else if let Some(a) = s.actors.get_mut(&actor_id) {
+            a.last_seen = Instant::now();
+            if version > current {
+                Rejection::new(RejectKind::StaleVersion, format!("policy {version} was never published (newest {current})"))
+            } else if current - version > max_lag {
+                Rejection::new(RejectKind::StaleVersion, format!("collected under policy {version}, {} behind the newest {current} (limit {max_lag})", current - version))
+            } else {
+                return Ok(());
+            }
+        } else {
+            Rejection::new(RejectKind::UnknownActor, format!("actor {actor_id} is not registered (timed out?)"))
+        };
+        Err(self.count(&mut s, r))
+    }
+
+    /// Takes transitions into the ingestion queue (every check, whichever carrier brought
+    /// them), waiting up to the configured time while it is full ([`TransportError::Unavailable`]
+    /// after that: retry later).
+    pub fn accept_transitions(&self, run_id: &str, actor_id: u64, batch: TransitionBatch) -> Result<TransitionAck, TransportError> {
+        let o = self.off_policy.get().ok_or_else(|| TransportError::Refused("this learner's run takes rollouts, not transitions".into()))?;
+        let ack = |result: Result<(), Rejection>, finished: bool| TransitionAck { result, current_version: self.policy().0.version, epsilon: o.epsilon(), finished };
+        if self.finished() {
+            return Ok(ack(Ok(()), true));
+        }
+        if let Err(r) = self.precheck_transitions(run_id, actor_id, batch.policy_version) {
+            return Ok(ack(Err(r), false));
+        }
+        if let Err(r) = check_transitions(&o.spec, &batch) {
+            return Ok(ack(Err(self.record_rejection(r)), false));
+        }
+        match o.queue.push(Ingested { actor_id, batch }, o.config.push_wait) {
+            Ok(()) => Ok(ack(Ok(()), false)),
+            Err(QueueError::Closed) => Ok(ack(Ok(()), true)),
+            Err(QueueError::Full) => Err(TransportError::Unavailable(format!("the learner's ingestion queue stayed full for {:?}", o.config.push_wait))),
+        }
+    }
+
+    /// The shared-memory offer for assignments, if any.
+    pub fn shm_offer(&self) -> Option<(String, String)> {
+        self.shm_offer.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+
+    /// Accepted rollouts brought by `via`.
+    pub fn rollouts_via(&self, via: Via) -> u64 {
+        self.via[via as usize].load(Ordering::Relaxed)
+    }
+
+    /// Takes a complete rollout (every check again, whichever carrier brought it); returns
+    /// the policy version being collected for. Counted for carrier `via` when accepted.
+    pub fn accept_via(&self, via: Via, run_id: &str, actor_id: u64, rollout: Rollout, episode_returns: Vec<f64>) -> Result<u64, Rejection> {
         self.precheck(run_id, actor_id, rollout.policy_version)?;
         if let Err(r) = check_rollout(&self.spec, &rollout, &episode_returns) {
             return Err(self.record_rejection(r));
@@ -302,10 +498,18 @@ impl LearnerHub {
             return Err(self.count(&mut s, r));
         }
         a.delivered = Some(rollout.policy_version);
+        let lag = s.policy.version.saturating_sub(rollout.policy_version);
+        tracing::debug!(actor = actor_id, version = rollout.policy_version, lag, "accepted a rollout");
         s.inbox.push((actor_id, rollout));
-        let v = s.policy.version;
+        let (v, depth) = (s.policy.version, s.inbox.len() as u32);
+        let m = &mut s.metrics;
+        m.accepted += 1;
+        m.last_lag = lag;
+        m.max_lag = m.max_lag.max(lag);
+        m.max_inbox = m.max_inbox.max(depth);
         drop(s);
         self.returns_pending.lock().unwrap_or_else(|e| e.into_inner()).extend(episode_returns);
+        self.via[via as usize].fetch_add(1, Ordering::Relaxed);
         self.changed.notify_all();
         Ok(v)
     }
@@ -358,6 +562,12 @@ impl LearnerHub {
             }
         }
         s.mean_return = mean(&s.recent);
+        let now = Instant::now();
+        let samples = &mut s.metrics.samples;
+        samples.push_back((now, steps, updates));
+        while samples.len() > 2 && (now.duration_since(samples[1].0) > RATE_WINDOW || samples.len() > 4096) {
+            samples.pop_front();
+        }
         drop(s);
         self.watch.send_replace((v, false));
         self.changed.notify_all();
@@ -428,8 +638,35 @@ impl LearnerHub {
             actors_timed_out: s.timed_out,
             rejections: s.rejections.iter().map(|(k, &count)| RejectionCount { reason: k.to_proto() as i32, count }).collect(),
             finished: s.finished,
+            env_steps_per_s: rate(s.steps, s.metrics.samples.front().map(|x| (x.0, x.1))),
+            updates_per_s: rate(s.updates, s.metrics.samples.front().map(|x| (x.0, x.2))),
+            inbox_depth: s.inbox.len() as u32,
+            assembling_streams: s.assembling.len() as u32,
+            inflight_pushes: self.io.inflight_pushes.load(Ordering::Relaxed),
+            last_policy_lag: s.metrics.last_lag,
+            max_policy_lag: s.metrics.max_lag,
+            allowed_policy_lag: self.off_policy.get().map_or(ALLOWED_POLICY_LAG, |o| o.config.max_policy_lag),
+            bytes_received: self.io.bytes_received.load(Ordering::Relaxed),
+            rollouts_accepted: s.metrics.accepted,
+            max_inbox_depth: s.metrics.max_inbox,
+            max_assembling_streams: s.metrics.max_assembling,
+            max_inflight_pushes: self.io.max_inflight_pushes.load(Ordering::Relaxed),
+            rollouts_inproc: self.rollouts_via(Via::InProc),
+            rollouts_grpc: self.rollouts_via(Via::Grpc),
+            rollouts_shm: self.rollouts_via(Via::Shm),
+            ..Default::default()
         }
     }
+}
+
+/// Per second from `base` (when, count) until now; 0 without a base or time.
+fn rate(now_count: u64, base: Option<(Instant, u64)>) -> f64 {
+    let Some((t, c)) = base else { return 0.0 };
+    let dt = t.elapsed().as_secs_f64();
+    if dt <= 0.0 {
+        return 0.0;
+    }
+    now_count.saturating_sub(c) as f64 / dt
 }
 
 fn mean(xs: &VecDeque<f64>) -> Option<f64> {

@@ -8,14 +8,22 @@
 //! kind in the learner's status. Queues are bounded: a learner holds at most one rollout per
 //! live actor for the policy version it collects for, and at most `max_actors` actors.
 
+pub mod auth;
 pub mod carrier;
 pub mod codec;
 pub mod error;
 pub mod grpc;
 pub mod hub;
+pub mod shm;
+pub mod transitions;
 
+pub use auth::{AuthConfig, AuthError, ClientAuth, ClientTls, ServerTls, Token};
 pub use carrier::{ActorCarrier, Assignment, Delivery, InProcCarrier, WeightsReply};
 pub use codec::{PolicySnapshot, RolloutSpec};
 pub use error::{RejectKind, Rejection, TransportError};
 pub use grpc::{serve, GrpcCarrier};
 pub use hub::{HubConfig, HubInit, LearnerHub, Round};
+pub use hub::Via;
+pub use shm::{serve_shm, ShmCarrier, ShmMode, ShmServer};
+pub use carrier::TransitionAck;
+pub use transitions::{OffPolicyAssignment, OffPolicyConfig, TransitionBatch};

@@ -14,6 +14,30 @@
 //!   end of the run, and on SIGTERM / SIGINT (then exits 0).
 //! - `--resume` continues from the newest checkpoint in DIR (its env, preset and counters).
 //! - `--steps` is the whole run's budget of environment steps, all actors together.
+//! - `--algo ddqn` (default `ppo`): an off-policy run. Actors step epsilon-greedily with the
+//!   newest Q-network and push transitions (PushTransitions) into a bounded ingestion queue
+//!   (`--queue-transitions`, default 8192; a full queue makes pushes wait); the learner feeds
+//!   them to DDQN's replay and trains on the preset's schedule (`--preset cartpole|default`,
+//!   `--ddqn-json` overrides), publishing weights every `--publish-every` updates (default 1)
+//!   and telling actors the epsilon of its global transition count in every ack. Actors push
+//!   every `--push-steps` env steps (default 32); transitions of a policy more than
+//!   `--max-policy-lag` versions old are refused (counted). `--eval-episodes N` writes the
+//!   final greedy policy's returns to `DIR/eval.json`. gRPC only (no shared memory). `--resume`
+//!   recognises a DDQN checkpoint (which holds the replay buffer).
+//! - `--resume` after a crash drops the progress lines of updates after the checkpoint (they
+//!   were lost), so `progress.jsonl` has one line per update of the run that counts.
+//! - `--update-delay-ms N` (fault injection, for tests and experiments): sleep N ms after each
+//!   update, i.e. a slow learner; actors are held back by the synchronous rounds.
+//! - `learner --status-of URL` prints the status of a running learner as one JSON object
+//!   (counters, env steps/s and updates/s over ~10 s, queue depths, policy lag, bytes).
+//! - Same host: the learner also serves weights and rollouts over iceoryx2 shared memory and
+//!   advertises it (service prefix, boot id) in every assignment; actors on this host switch
+//!   their data path to it (devvfs_transport::shm). `--no-shm`: gRPC only.
+//! - Security: `--listen` binds loopback by default; any other address needs credentials, else
+//!   the learner refuses to start (exit 2): a shared token (`--token-file F`, or the
+//!   environment variable DEVVFS_TOKEN) or mutual TLS (`--tls-cert F --tls-key F
+//!   --tls-client-ca F`, PEM). Calls without them get UNAUTHENTICATED
+//!   (devvfs_transport::auth).
 
 use std::io::Write;
 use std::net::SocketAddr;
@@ -24,13 +48,19 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
-use devvfs_learner_runtime::{hub_init, load_newest, new_run, run_rounds, save_checkpoint, snapshot, RoundsEnd};
-use devvfs_transport::{serve, HubConfig, LearnerHub};
+use devvfs_learner_runtime::{hub_init, load_newest, new_run, run_rounds, save_checkpoint, snapshot, status_json, trim_progress, RoundsEnd};
+use devvfs_learner_runtime::ddqn;
+use devvfs_transport::grpc::serve_with_auth;
+use devvfs_transport::{AuthConfig, HubConfig, LearnerHub, ServerTls, Token};
 
 const USAGE: &str = "usage: learner --env ID [--preset NAME] [--seed S] [--steps N] --out DIR [--listen ADDR]
                [--checkpoint-every N] [--actor-timeout-s S] [--min-actors K] [--max-actors K]
-               [--ppo-json JSON] [--run-json JSON]
-       learner --resume --out DIR [--steps N] [--listen ADDR] [...]";
+               [--ppo-json JSON] [--run-json JSON] [--no-shm] [--update-delay-ms N]
+               [--token-file F | --tls-cert F --tls-key F --tls-client-ca F]
+       learner --algo ddqn --env ID [--preset cartpole|default] [--ddqn-json JSON] [--publish-every N]
+               [--push-steps N] [--max-policy-lag N] [--queue-transitions N] [--eval-episodes N] [...]
+       learner --resume --out DIR [--steps N] [--listen ADDR] [...]
+       learner --status-of URL";
 
 struct Args {
     env: Option<String>,
@@ -46,6 +76,23 @@ struct Args {
     resume: bool,
     ppo_json: Option<String>,
     run_json: Option<String>,
+    /// Fault injection (tests, experiments): sleep this long after each update.
+    update_delay: Duration,
+    auth: AuthConfig,
+    no_shm: bool,
+    /// `ppo` (synchronous rounds) or `ddqn` (asynchronous transitions into replay).
+    algo: String,
+    ddqn: DdqnArgs,
+}
+
+/// The off-policy (`--algo ddqn`) settings.
+struct DdqnArgs {
+    json: Option<String>,
+    publish_every: u64,
+    push_steps: usize,
+    max_policy_lag: u64,
+    queue_transitions: usize,
+    eval_episodes: usize,
 }
 
 fn parse(argv: &[String]) -> anyhow::Result<Args> {
@@ -63,12 +110,22 @@ fn parse(argv: &[String]) -> anyhow::Result<Args> {
         resume: false,
         ppo_json: None,
         run_json: None,
+        update_delay: Duration::ZERO,
+        auth: AuthConfig::None,
+        no_shm: false,
+        algo: "ppo".into(),
+        ddqn: DdqnArgs { json: None, publish_every: 1, push_steps: 32, max_policy_lag: 1000, queue_transitions: 8192, eval_episodes: 0 },
     };
     let mut out = None;
+    let (mut token_file, mut tls_cert, mut tls_key, mut tls_client_ca) = (None, None, None, None);
     let mut it = argv.iter();
     while let Some(flag) = it.next() {
         if flag == "--resume" {
             a.resume = true;
+            continue;
+        }
+        if flag == "--no-shm" {
+            a.no_shm = true;
             continue;
         }
         let v = it.next().with_context(|| format!("{flag} needs a value"))?;
@@ -92,6 +149,21 @@ fn parse(argv: &[String]) -> anyhow::Result<Args> {
             "--max-actors" => a.max_actors = num("a count")?.clamp(1, 4096) as usize,
             "--ppo-json" => a.ppo_json = Some(v.clone()),
             "--run-json" => a.run_json = Some(v.clone()),
+            "--algo" => match v.as_str() {
+                "ppo" | "ddqn" => a.algo = v.clone(),
+                other => bail!("--algo {other:?}: expected ppo or ddqn"),
+            },
+            "--ddqn-json" => a.ddqn.json = Some(v.clone()),
+            "--publish-every" => a.ddqn.publish_every = num("a number of updates")?.clamp(1, 1 << 20),
+            "--push-steps" => a.ddqn.push_steps = num("a number of steps")?.clamp(1, 1 << 16) as usize,
+            "--max-policy-lag" => a.ddqn.max_policy_lag = num("a number of versions")?,
+            "--queue-transitions" => a.ddqn.queue_transitions = num("a number of transitions")?.clamp(1, 1 << 24) as usize,
+            "--eval-episodes" => a.ddqn.eval_episodes = num("a number of episodes")?.min(10_000) as usize,
+            "--update-delay-ms" => a.update_delay = Duration::from_millis(num("a number of milliseconds")?.min(600_000)),
+            "--token-file" => token_file = Some(PathBuf::from(v)),
+            "--tls-cert" => tls_cert = Some(PathBuf::from(v)),
+            "--tls-key" => tls_key = Some(PathBuf::from(v)),
+            "--tls-client-ca" => tls_client_ca = Some(PathBuf::from(v)),
             other => bail!("unknown argument {other:?}"),
         }
     }
@@ -99,11 +171,28 @@ fn parse(argv: &[String]) -> anyhow::Result<Args> {
     if !a.resume && a.env.is_none() {
         bail!("missing --env ID (or --resume)");
     }
+    a.auth = match (tls_cert, tls_key, tls_client_ca) {
+        (None, None, None) => match Token::from_file_or_env(token_file.as_deref())? {
+            Some(t) => AuthConfig::Token(t),
+            None => AuthConfig::None,
+        },
+        (Some(c), Some(k), Some(ca)) if token_file.is_none() => AuthConfig::MutualTls(ServerTls::from_files(&c, &k, &ca)?),
+        (Some(_), Some(_), Some(_)) => bail!("choose one of --token-file and mutual TLS (--tls-cert, --tls-key, --tls-client-ca)"),
+        _ => bail!("--tls-cert, --tls-key and --tls-client-ca go together"),
+    };
+    // Bad certificates or keys stop the learner here, before it trains.
+    a.auth.server()?;
+    a.auth.check_bind(&a.listen).map_err(|e| {
+        anyhow::anyhow!("{e}: pass --token-file FILE (or set DEVVFS_TOKEN), or --tls-cert FILE --tls-key FILE --tls-client-ca FILE")
+    })?;
     Ok(a)
 }
 
 fn run(a: Args) -> anyhow::Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    if a.algo == "ddqn" || (a.resume && ddqn::newest_is_ddqn(&a.out)) {
+        return run_ddqn(a);
+    }
     let (mut ppo, mut state) = if a.resume {
         let (ppo, state, dir) = load_newest(&a.out)?;
         if let Some(env) = &a.env {
@@ -112,6 +201,11 @@ fn run(a: Args) -> anyhow::Result<()> {
             }
         }
         tracing::info!(path = %dir.display(), update = ppo.state().updates, steps = state.steps, "resuming");
+        // Progress lines after the checkpoint describe updates the crash lost: drop them.
+        let dropped = trim_progress(&a.out.join("progress.jsonl"), ppo.state().updates)?;
+        if dropped > 0 {
+            tracing::warn!(dropped, checkpoint_update = ppo.state().updates, "dropped progress lines of updates lost since the checkpoint");
+        }
         (ppo, state)
     } else {
         let env = a.env.as_deref().unwrap_or_default();
@@ -143,7 +237,19 @@ fn run(a: Args) -> anyhow::Result<()> {
     tracing::info!(%addr, run = %state.run_id, env = %state.env_id, "learner listening");
     let stop = Arc::new(AtomicBool::new(false));
     let (shutdown_tx, shutdown_rx) = tokio::sync::oneshot::channel::<()>();
-    let server = rt.spawn(serve(hub.clone(), listener, async move {
+    // Before gRPC answers anyone, so that every assignment carries the offer.
+    let shm = if a.no_shm {
+        None
+    } else {
+        match devvfs_transport::serve_shm(hub.clone()) {
+            Ok(s) => Some(s),
+            Err(e) => {
+                tracing::warn!(error = %e, "no iceoryx2 shared memory; actors use gRPC");
+                None
+            }
+        }
+    };
+    let server = rt.spawn(serve_with_auth(hub.clone(), listener, a.auth.clone(), async move {
         let _ = shutdown_rx.await;
     }));
     {
@@ -167,6 +273,9 @@ fn run(a: Args) -> anyhow::Result<()> {
             println!("{line}");
             let _ = writeln!(progress, "{line}");
         }
+        if !a.update_delay.is_zero() {
+            std::thread::sleep(a.update_delay);
+        }
     })?;
     let dir = save_checkpoint(&a.out, &ppo, &state)?;
     tracing::info!(path = %dir.display(), ?end, update = ppo.state().updates, steps = state.steps, "final checkpoint");
@@ -178,18 +287,142 @@ fn run(a: Args) -> anyhow::Result<()> {
             std::thread::sleep(Duration::from_millis(50));
         }
     }
+    drop(shm);
     let _ = shutdown_tx.send(());
     let _ = rt.block_on(async { tokio::time::timeout(Duration::from_secs(3), server).await });
     rt.shutdown_timeout(Duration::from_secs(1));
     Ok(())
 }
 
+/// `--algo ddqn`: serves an off-policy run over gRPC (no shared memory: the iceoryx2 carrier
+/// carries rollouts only) and trains asynchronously on the transitions actors push.
+fn run_ddqn(a: Args) -> anyhow::Result<()> {
+    let (mut d, mut state) = if a.resume {
+        let (d, state, dir) = ddqn::load_newest_ddqn(&a.out)?;
+        if a.env.as_ref().is_some_and(|env| *env != state.env_id) {
+            bail!("--env {} but the checkpoint is of {}", a.env.as_deref().unwrap_or_default(), state.env_id);
+        }
+        tracing::info!(path = %dir.display(), update = d.state().updates, transitions = d.state().steps, "resuming");
+        let dropped = trim_progress(&a.out.join("progress.jsonl"), d.state().updates)?;
+        if dropped > 0 {
+            tracing::warn!(dropped, "dropped progress lines of updates lost since the checkpoint");
+        }
+        (d, state)
+    } else {
+        let preset = if a.preset == "zoo" { "cartpole" } else { a.preset.as_str() };
+        ddqn::new_ddqn_run(a.env.as_deref().unwrap_or_default(), preset, a.seed, a.ddqn.json.as_deref(), a.run_json.as_deref())?
+    };
+    if let Some(s) = a.steps {
+        state.run.total_timesteps = s;
+    }
+    let heartbeat = (a.actor_timeout / 4).clamp(Duration::from_millis(50), Duration::from_secs(2));
+    let cfg = HubConfig {
+        run_id: state.run_id.clone(),
+        env_id: state.env_id.clone(),
+        num_envs: state.run.num_envs,
+        rollout_length: a.ddqn.push_steps,
+        seed: state.run.seed,
+        net: ddqn::spaces_config(&d),
+        max_chunk_bytes: 1 << 20,
+        heartbeat_interval: heartbeat,
+        actor_timeout: a.actor_timeout,
+        max_actors: a.max_actors,
+        min_actors: a.min_actors,
+    };
+    let hub = LearnerHub::new(cfg, ddqn::ddqn_snapshot(&d), ddqn::ddqn_hub_init(&d, &state));
+    hub.set_off_policy(ddqn::off_policy_config(&d, a.ddqn.push_steps, a.ddqn.max_policy_lag, a.ddqn.queue_transitions), d.acting_epsilon())?;
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().thread_name("devvfs-learner-io").build()?;
+    let listener = rt.block_on(tokio::net::TcpListener::bind(a.listen)).with_context(|| format!("binding {}", a.listen))?;
+    let addr = listener.local_addr()?;
+    let addr_file = a.out.join("learner.addr");
+    std::fs::write(addr_file.with_extension("addr.tmp"), addr.to_string()).and_then(|_| std::fs::rename(addr_file.with_extension("addr.tmp"), &addr_file))?;
+    tracing::info!(%addr, run = %state.run_id, env = %state.env_id, "DDQN learner listening");
+    let stop = Arc::new(AtomicBool::new(false));
+    let (shutdown_tx, shutdown_rx) = tokio::sync::oneshot::channel::<()>();
+    let server = rt.spawn(serve_with_auth(hub.clone(), listener, a.auth.clone(), async move {
+        let _ = shutdown_rx.await;
+    }));
+    {
+        let stop = stop.clone();
+        rt.spawn(async move {
+            use tokio::signal::unix::{signal, SignalKind};
+            let (Ok(mut term), Ok(mut int)) = (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) else {
+                tracing::error!("cannot install signal handlers");
+                return;
+            };
+            tokio::select! { _ = term.recv() => {}, _ = int.recv() => {} }
+            tracing::info!("signal received: checkpointing and stopping");
+            stop.store(true, Ordering::SeqCst);
+        });
+    }
+    let progress_path = a.out.join("progress.jsonl");
+    let mut progress = std::fs::OpenOptions::new().create(true).append(true).open(&progress_path).with_context(|| format!("opening {}", progress_path.display()))?;
+    let schedule = ddqn::DdqnSchedule { publish_every: a.ddqn.publish_every, checkpoint_every: a.checkpoint_every };
+    let end = ddqn::run_ddqn(&mut d, &mut state, &hub, Some(&a.out), schedule, &stop, |r| {
+        if let Ok(line) = serde_json::to_string(r) {
+            println!("{line}");
+            let _ = writeln!(progress, "{line}");
+        }
+    })?;
+    if let Some(o) = hub.off_policy() {
+        o.queue.close();
+    }
+    let dir = ddqn::save_ddqn_checkpoint(&a.out, &d, &state)?;
+    tracing::info!(path = %dir.display(), ?end, update = d.state().updates, transitions = d.state().steps, "final checkpoint");
+    if end == RoundsEnd::Done {
+        hub.finish();
+        if a.ddqn.eval_episodes > 0 {
+            let env_id = state.env_id.clone();
+            let returns = devvfs_learner::evaluate_greedy(&d.policy(), || devvfs_actor::envs::registry::make(&env_id), a.ddqn.eval_episodes, 10_000)?;
+            let mean = returns.iter().sum::<f64>() / returns.len() as f64;
+            tracing::info!(mean, episodes = returns.len(), "greedy evaluation");
+            std::fs::write(a.out.join("eval.json"), serde_json::json!({ "greedy_mean_return": mean, "returns": returns }).to_string())?;
+        }
+        let t = Instant::now();
+        while t.elapsed() < Duration::from_secs(3) && hub.untold_actors() > 0 {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+    let _ = shutdown_tx.send(());
+    let _ = rt.block_on(async { tokio::time::timeout(Duration::from_secs(3), server).await });
+    rt.shutdown_timeout(Duration::from_secs(1));
+    Ok(())
+}
+
+/// `learner --status-of URL`: the status of the learner at URL as one JSON object on stdout
+/// (with the token in DEVVFS_TOKEN, if set, for a learner that wants one).
+fn print_status(url: &str) -> anyhow::Result<()> {
+    let auth = match Token::from_file_or_env(None)? {
+        Some(t) => devvfs_transport::ClientAuth::Token(t),
+        None => devvfs_transport::ClientAuth::None,
+    };
+    let status = devvfs_transport::GrpcCarrier::with_auth(url, &auth)?.status().with_context(|| format!("status of {url}"))?;
+    println!("{}", status_json(&status));
+    Ok(())
+}
+
 fn main() -> ExitCode {
-    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into())).with_writer(std::io::stderr).init();
+    use std::io::IsTerminal;
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .init();
     let argv: Vec<String> = std::env::args().skip(1).collect();
     if argv.iter().any(|a| a == "--help" || a == "-h") {
         println!("{USAGE}");
         return ExitCode::SUCCESS;
+    }
+    if let [flag, url] = argv.as_slice() {
+        if flag == "--status-of" {
+            return match print_status(url) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("learner: {e:#}");
+                    ExitCode::FAILURE
+                }
+            };
+        }
     }
     let args = match parse(&argv) {
         Ok(a) => a,

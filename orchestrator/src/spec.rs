@@ -1,1 +1,0 @@
-//! (spec: being written for issue 5.)

@@ -1,0 +1,823 @@
+//! The job spec: a YAML file (schema in docs/spec.md) checked against what exists (environment
+//! ids and kwargs, the learner's configs and presets, skill names, dependencies) into a
+//! [`JobSpec`]; every problem is reported as `file:line:column: field path: message`.
+
+mod entries;
+pub mod envs;
+pub mod yaml;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use devvfs_actor::envs::registry;
+use devvfs_learner::runner::presets;
+use devvfs_learner::selector::Domain;
+use devvfs_learner::{DdqnConfig, HiroConfig, LearnerError, PpoConfig, RunConfig};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+pub use envs::make_env;
+use yaml::{Key, Mark, Node, Value};
+
+use crate::plan::Resources;
+
+/// One problem in a spec.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{file}:{line}:{column}: {path}: {message}")]
+pub struct SpecError {
+    pub file: String,
+    pub line: usize,
+    pub column: usize,
+    /// Dotted field path, e.g. `skills.balance.ppo.gamma` (`(file)` for the whole file).
+    pub path: String,
+    pub message: String,
+}
+
+/// Every problem found in a spec (at least one), in file order.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SpecErrors(pub Vec<SpecError>);
+
+impl std::fmt::Display for SpecErrors {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        for e in &self.0 {
+            writeln!(f, "{e}")?;
+        }
+        write!(f, "{} error{} in the job spec; nothing was started", self.0.len(), if self.0.len() == 1 { "" } else { "s" })
+    }
+}
+
+impl std::error::Error for SpecErrors {}
+
+/// A selector's algorithm.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SelectorAlgorithm {
+    Ddqn,
+    Ppo,
+}
+
+impl SelectorAlgorithm {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SelectorAlgorithm::Ddqn => "ddqn",
+            SelectorAlgorithm::Ppo => "ppo",
+        }
+    }
+}
+
+/// Where runs are started. Only local processes exist; cluster launchers come later.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LauncherKind {
+    Local,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LauncherSpec {
+    pub kind: LauncherKind,
+    /// Cores the launcher may use at once (the sum of running runs' `resources.cores`).
+    pub max_cores: u32,
+}
+
+/// A task: an environment id with its kwargs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TaskSpec {
+    pub name: String,
+    pub env_id: String,
+    /// All the environment's kwargs (defaults filled in).
+    pub env_config: serde_json::Value,
+}
+
+/// A PPO skill, resolved (seed and budget are set per run by the planner).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SkillEntry {
+    pub name: String,
+    pub task: String,
+    pub env_id: String,
+    /// The task's kwargs with the skill's reward weights and initial-state noise applied.
+    pub env_config: serde_json::Value,
+    /// Skills (same seed) that must finish before this one.
+    pub after: Vec<String>,
+    pub steps: u64,
+    pub resources: Resources,
+    pub ppo: PpoConfig,
+    pub run: RunConfig,
+    pub goal: Option<Vec<f32>>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SelectorEntry {
+    pub name: String,
+    pub task: String,
+    pub env_id: String,
+    pub env_config: serde_json::Value,
+    pub skills: Vec<String>,
+    pub algorithms: Vec<SelectorAlgorithm>,
+    pub t_options: Vec<u32>,
+    /// Decisions (options) per run.
+    pub steps: u64,
+    pub resources: Resources,
+    pub ddqn: DdqnConfig,
+    pub ppo: PpoConfig,
+    pub run: RunConfig,
+    pub deterministic_skills: bool,
+}
+
+/// A baseline's learner.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BaselineAlgo {
+    /// Flat PPO; with `rnd` set, the RND baseline.
+    Ppo(PpoConfig),
+    Hiro(HiroConfig),
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BaselineEntry {
+    pub name: String,
+    pub task: String,
+    pub env_id: String,
+    pub env_config: serde_json::Value,
+    pub steps: u64,
+    pub resources: Resources,
+    pub algo: BaselineAlgo,
+    pub run: RunConfig,
+}
+
+/// A valid job spec, every default resolved.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct JobSpec {
+    pub name: String,
+    /// Folder under which the job folder `output/name` is made.
+    pub output: PathBuf,
+    pub seeds: Vec<u64>,
+    pub launcher: LauncherSpec,
+    pub tasks: BTreeMap<String, TaskSpec>,
+    /// In file order.
+    pub skills: Vec<SkillEntry>,
+    pub selectors: Vec<SelectorEntry>,
+    pub baselines: Vec<BaselineEntry>,
+}
+
+impl JobSpec {
+    pub fn skill(&self, name: &str) -> Option<&SkillEntry> {
+        self.skills.iter().find(|s| s.name == name)
+    }
+
+    /// Skill indices with every skill after those in its `after` (file order otherwise).
+    pub fn skill_order(&self) -> Vec<usize> {
+        let mut done: Vec<bool> = vec![false; self.skills.len()];
+        let mut order = Vec::with_capacity(self.skills.len());
+        while order.len() < self.skills.len() {
+            let before = order.len();
+            for (i, s) in self.skills.iter().enumerate() {
+                if !done[i] && s.after.iter().all(|a| self.skills.iter().position(|x| &x.name == a).is_none_or(|j| done[j])) {
+                    done[i] = true;
+                    order.push(i);
+                }
+            }
+            if order.len() == before {
+                // a cycle (refused by validation); keep the rest in file order
+                order.extend((0..self.skills.len()).filter(|&i| !done[i]));
+                break;
+            }
+        }
+        order
+    }
+}
+
+/// Reads and checks the spec at `path`.
+pub fn load(path: &Path) -> Result<JobSpec, SpecErrors> {
+    let file = path.display().to_string();
+    match std::fs::read_to_string(path) {
+        Ok(text) => parse_str(&text, &file),
+        Err(e) => Err(SpecErrors(vec![SpecError { file, line: 0, column: 0, path: "(file)".into(), message: format!("cannot read the spec: {e}") }])),
+    }
+}
+
+/// Checks the spec text `text`; `file` names it in errors.
+pub fn parse_str(text: &str, file: &str) -> Result<JobSpec, SpecErrors> {
+    let mut ck = Ck { file: file.to_string(), errors: Vec::new() };
+    let root = match yaml::parse(text) {
+        Ok(Some(n)) => n,
+        Ok(None) => {
+            ck.err(Mark { line: 1, column: 1 }, "(file)", "the spec is empty (expected a mapping with `name`, `seeds`, `tasks`, ...)");
+            return Err(SpecErrors(ck.errors));
+        }
+        Err(e) => {
+            ck.err(e.mark, "(file)", format!("YAML syntax: {}", e.message));
+            return Err(SpecErrors(ck.errors));
+        }
+    };
+    let spec = ck.job(&root);
+    match spec {
+        Some(s) if ck.errors.is_empty() => Ok(s),
+        _ => {
+            ck.errors.sort_by_key(|e| (e.line, e.column));
+            ck.errors.dedup();
+            Err(SpecErrors(ck.errors))
+        }
+    }
+}
+
+/// Levenshtein distance (for "did you mean").
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1; b.len() + 1];
+        for (j, &cb) in b.iter().enumerate() {
+            cur[j + 1] = (prev[j] + usize::from(ca != cb)).min(prev[j + 1] + 1).min(cur[j] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+/// The closest of `options` to `word`, if close enough to be a likely misspelling.
+pub fn suggest<'a>(word: &str, options: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    let lw = word.to_lowercase();
+    options
+        .into_iter()
+        .map(|o| (edit_distance(&lw, &o.to_lowercase()), o))
+        .filter(|&(d, o)| d <= (o.chars().count().max(word.chars().count()) / 3).max(1))
+        .min_by_key(|&(d, _)| d)
+        .map(|(_, o)| o)
+}
+
+fn did_you_mean<'a>(word: &str, options: impl IntoIterator<Item = &'a str>) -> String {
+    suggest(word, options).map(|s| format!("; did you mean `{s}`?")).unwrap_or_default()
+}
+
+fn join(path: &str, key: &str) -> String {
+    if path.is_empty() {
+        key.to_string()
+    } else {
+        format!("{path}.{key}")
+    }
+}
+
+fn quoted(names: &[&str]) -> String {
+    names.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
+}
+
+/// A mapping's entries, with its path.
+struct Fields<'n> {
+    node: &'n Node,
+    path: String,
+    items: &'n [(Key, Node)],
+}
+
+impl<'n> Fields<'n> {
+    fn get(&self, key: &str) -> Option<&'n Node> {
+        self.items.iter().find(|(k, _)| k.name == key).map(|(_, v)| v)
+    }
+    fn p(&self, key: &str) -> String {
+        join(&self.path, key)
+    }
+}
+
+/// Resources as written (any field may be left to the defaults).
+#[derive(Clone, Copy, Default)]
+struct PartialResources {
+    actors: Option<u32>,
+    envs_per_actor: Option<u32>,
+    cores: Option<u32>,
+}
+
+fn domain_of(env_id: &str) -> Domain {
+    if env_id.starts_with("BipedalWalker") {
+        Domain::BipedalWalker
+    } else if env_id.starts_with("Humanoid") {
+        Domain::Humanoid
+    } else {
+        Domain::LunarLander
+    }
+}
+
+/// The thesis's appendix tables that are PPO configs, by id.
+const PPO_TABLES: [(&str, &str); 9] = [
+    ("C.1", "LunarLander skill"),
+    ("C.2", "LunarLander selector"),
+    ("C.4", "LunarLander baseline"),
+    ("D.1", "BipedalWalker skill"),
+    ("D.2", "BipedalWalker selector"),
+    ("D.4", "BipedalWalker baseline"),
+    ("E.1", "Humanoid goal-conditioned skill"),
+    ("E.2", "Humanoid selector"),
+    ("E.4", "Humanoid baseline"),
+];
+
+/// The PPO preset `name` for `env_id`: a thesis table id, or a runner preset (`zoo`,
+/// `thesis`), which also gives a `RunConfig` with a step budget.
+fn ppo_preset(env_id: &str, name: &str, goal_dim: usize) -> Option<(PpoConfig, Option<RunConfig>)> {
+    let table = match name {
+        "C.1" => PpoConfig::lunar_lander_skill(),
+        "C.2" => PpoConfig::lunar_lander_selector(),
+        "C.4" => PpoConfig::lunar_lander_baseline(),
+        "D.1" | "D.4" => PpoConfig::bipedal_walker_skill(),
+        "D.2" | "E.2" => PpoConfig::bipedal_walker_selector(),
+        "E.1" => PpoConfig::humanoid_skill(goal_dim.max(1)),
+        "E.4" => PpoConfig::humanoid_baseline(),
+        _ => return presets::named(env_id, name, 0).ok().map(|(p, r)| (p, Some(r))),
+    };
+    Some((table, None))
+}
+
+fn ppo_preset_names(env_id: &str) -> Vec<&'static str> {
+    let mut v: Vec<&'static str> = presets::NAMES.iter().filter(|(e, _)| *e == env_id).flat_map(|(_, n)| n.iter().copied()).collect();
+    v.extend(PPO_TABLES.iter().map(|(t, _)| *t));
+    v
+}
+
+fn default_skill_preset(env_id: &str) -> &'static str {
+    match domain_of(env_id) {
+        _ if env_id == "CartPole-v1" || env_id == "Pendulum-v1" => "zoo",
+        Domain::LunarLander => "C.1",
+        Domain::BipedalWalker => "D.1",
+        Domain::Humanoid => "E.1",
+    }
+}
+
+fn default_baseline_preset(env_id: &str) -> &'static str {
+    match domain_of(env_id) {
+        _ if env_id == "CartPole-v1" || env_id == "Pendulum-v1" => "zoo",
+        Domain::LunarLander => "C.4",
+        Domain::BipedalWalker => "D.4",
+        Domain::Humanoid => "E.4",
+    }
+}
+
+/// `RunConfig` fields the planner sets from the spec's other keys.
+const RUN_SET_ELSEWHERE: [(&str, &str); 3] =
+    [("num_envs", "resources.actors x resources.envs_per_actor"), ("total_timesteps", "`steps`"), ("seed", "the job's `seeds`")];
+
+struct Ck {
+    file: String,
+    errors: Vec<SpecError>,
+}
+
+impl Ck {
+    fn err(&mut self, mark: Mark, path: &str, message: impl Into<String>) {
+        self.errors.push(SpecError { file: self.file.clone(), line: mark.line, column: mark.column, path: path.to_string(), message: message.into() });
+    }
+    fn expected(&mut self, n: &Node, path: &str, what: &str) {
+        self.err(n.mark, path, format!("expected {what} (got {})", n.describe()));
+    }
+    fn missing(&mut self, f: &Fields, key: &str, why: &str) {
+        self.err(f.node.mark, &f.path, format!("missing field `{key}`{why}"));
+    }
+
+    /// The mapping at `n`; unknown keys are reported with a suggestion. `null` is an empty mapping.
+    fn map<'n>(&mut self, n: &'n Node, path: &str, known: &[&str]) -> Option<Fields<'n>> {
+        match &n.value {
+            Value::Map(items) => {
+                for (k, _) in items {
+                    if !known.contains(&k.name.as_str()) {
+                        self.unknown_key(k, path, known);
+                    }
+                }
+                Some(Fields { node: n, path: path.to_string(), items })
+            }
+            Value::Null => Some(Fields { node: n, path: path.to_string(), items: &[] }),
+            _ => {
+                self.expected(n, path, "a mapping");
+                None
+            }
+        }
+    }
+    fn unknown_key(&mut self, k: &Key, path: &str, known: &[&str]) {
+        let hint = did_you_mean(&k.name, known.iter().copied());
+        let expected = if known.is_empty() { "no fields here".to_string() } else { format!("expected one of {}", quoted(known)) };
+        self.err(k.mark, &join(path, &k.name), format!("unknown field `{}`{hint} ({expected})", k.name));
+    }
+    fn string(&mut self, n: &Node, path: &str) -> Option<String> {
+        match &n.value {
+            Value::Str(s) => Some(s.clone()),
+            _ => {
+                self.expected(n, path, "a string");
+                None
+            }
+        }
+    }
+    /// A name usable in run ids and paths: `[A-Za-z0-9_-]`, 1 to 64 characters.
+    fn check_name(&mut self, name: &str, mark: Mark, path: &str, what: &str) -> bool {
+        let ok = !name.is_empty() && name.len() <= 64 && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+        if !ok {
+            self.err(mark, path, format!("expected a {what} name of 1 to 64 letters, digits, `_` or `-` (it becomes part of run ids and paths) (got {name:?})"));
+        }
+        ok
+    }
+    fn uint(&mut self, n: &Node, path: &str, min: u64, max: u64) -> Option<u64> {
+        match n.value {
+            Value::Int(i) if i >= 0 && (i as u64) >= min && (i as u64) <= max => Some(i as u64),
+            _ => {
+                self.expected(n, path, &format!("an integer in {min}..={max}"));
+                None
+            }
+        }
+    }
+    fn number(&mut self, n: &Node, path: &str, what: &str, ok: impl Fn(f64) -> bool) -> Option<f64> {
+        let v = match n.value {
+            Value::Int(i) => Some(i as f64),
+            Value::Float(f) => Some(f),
+            _ => None,
+        };
+        match v {
+            Some(v) if v.is_finite() && ok(v) => Some(v),
+            _ => {
+                self.expected(n, path, what);
+                None
+            }
+        }
+    }
+    fn boolean(&mut self, n: &Node, path: &str) -> Option<bool> {
+        match n.value {
+            Value::Bool(b) => Some(b),
+            _ => {
+                self.expected(n, path, "true or false");
+                None
+            }
+        }
+    }
+    fn seq<'n>(&mut self, n: &'n Node, path: &str, what: &str) -> Option<&'n [Node]> {
+        match &n.value {
+            Value::Seq(v) => Some(v),
+            _ => {
+                self.expected(n, path, what);
+                None
+            }
+        }
+    }
+    /// One of `options` (a misspelling gets a suggestion).
+    fn choice(&mut self, n: &Node, path: &str, options: &[&str]) -> Option<String> {
+        let s = self.string(n, path)?;
+        if options.contains(&s.as_str()) {
+            return Some(s);
+        }
+        let hint = did_you_mean(&s, options.iter().copied());
+        self.err(n.mark, path, format!("expected one of {} (got {s:?}){hint}", quoted(options)));
+        None
+    }
+
+    /// `base` with the fields of the mapping `n` merged in (nested mappings merge field by
+    /// field); `check` deserializes a candidate and returns serde's complaint. Each override is
+    /// tried alone on `base`, so each bad one is reported at its own line.
+    fn overlay_json(
+        &mut self,
+        base: serde_json::Value,
+        n: &Node,
+        path: &str,
+        forbidden: &[(&str, &str)],
+        check: &dyn Fn(&serde_json::Value) -> Option<String>,
+    ) -> Option<serde_json::Value> {
+        match &n.value {
+            Value::Null => return Some(base),
+            Value::Map(_) => {}
+            _ => {
+                self.expected(n, path, "a mapping of field overrides");
+                return None;
+            }
+        }
+        let before = self.errors.len();
+        let mut merged = base.clone();
+        self.merge(&mut merged, &base, n, path, &mut Vec::new(), forbidden, check);
+        if self.errors.len() > before {
+            return None;
+        }
+        if let Some(msg) = check(&merged) {
+            self.err(n.mark, path, msg);
+            return None;
+        }
+        Some(merged)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn merge(
+        &mut self,
+        target: &mut serde_json::Value,
+        base: &serde_json::Value,
+        n: &Node,
+        path: &str,
+        rel: &mut Vec<String>,
+        forbidden: &[(&str, &str)],
+        check: &dyn Fn(&serde_json::Value) -> Option<String>,
+    ) {
+        let Value::Map(items) = &n.value else { return };
+        for (k, v) in items {
+            let kpath = join(path, &k.name);
+            if rel.is_empty() {
+                if let Some((_, by)) = forbidden.iter().find(|(f, _)| *f == k.name) {
+                    self.err(k.mark, &kpath, format!("`{}` is set by {by}, not here", k.name));
+                    continue;
+                }
+            }
+            let Some(obj) = target.as_object_mut() else { return };
+            let Some(slot) = obj.get_mut(&k.name) else {
+                let known: Vec<String> = obj.keys().cloned().collect();
+                let known: Vec<&str> = known.iter().map(String::as_str).collect();
+                self.unknown_key(k, path, &known);
+                continue;
+            };
+            rel.push(k.name.clone());
+            if slot.is_object() && matches!(v.value, Value::Map(_)) {
+                self.merge(slot, base, v, &kpath, rel, forbidden, check);
+            } else {
+                match v.to_json() {
+                    Err(msg) => self.err(v.mark, &kpath, msg),
+                    Ok(json) => {
+                        let mut trial = base.clone();
+                        let mut at = &mut trial;
+                        for part in rel.iter() {
+                            at = &mut at[part.as_str()];
+                        }
+                        *at = json.clone();
+                        if let Some(msg) = check(&trial) {
+                            self.err(v.mark, &kpath, nicer_serde(&msg, v));
+                        } else {
+                            *slot = json;
+                        }
+                    }
+                }
+            }
+            rel.pop();
+        }
+    }
+
+    /// `base` with the overrides at `n` (if any), deserialized as `T`.
+    fn overlay<T: Serialize + DeserializeOwned>(&mut self, base: &T, n: Option<&Node>, path: &str, forbidden: &[(&str, &str)]) -> Option<T> {
+        let base_json = serde_json::to_value(base).ok()?;
+        let Some(n) = n else { return serde_json::from_value(base_json).ok() };
+        let check = |v: &serde_json::Value| serde_json::from_value::<T>(v.clone()).err().map(|e| e.to_string());
+        let merged = self.overlay_json(base_json, n, path, forbidden, &check)?;
+        serde_json::from_value(merged).ok()
+    }
+
+    /// Reports a learner config's validation error at the override that caused it (or at
+    /// `fallback` when the offending value came from a preset).
+    fn learner_error(&mut self, e: LearnerError, overrides: Option<&Node>, fallback: Mark, path: &str) {
+        match e {
+            LearnerError::Config { field, value, allowed } => {
+                let mark = match overrides.map(|o| o.locate(field)) {
+                    Some((n, true)) => n.mark,
+                    _ => fallback,
+                };
+                self.err(mark, &join(path, field), format!("expected {allowed} (got {value})"));
+            }
+            other => self.err(fallback, path, other.to_string()),
+        }
+    }
+
+    fn resources(&mut self, n: Option<&Node>, path: &str) -> PartialResources {
+        let Some(n) = n else { return PartialResources::default() };
+        let Some(f) = self.map(n, path, &["actors", "envs_per_actor", "cores"]) else { return PartialResources::default() };
+        let mut r = PartialResources::default();
+        if let Some(v) = f.get("actors") {
+            r.actors = self.uint(v, &f.p("actors"), 1, 256).map(|x| x as u32);
+        }
+        if let Some(v) = f.get("envs_per_actor") {
+            r.envs_per_actor = self.uint(v, &f.p("envs_per_actor"), 1, 4096).map(|x| x as u32);
+        }
+        if let Some(v) = f.get("cores") {
+            r.cores = self.uint(v, &f.p("cores"), 1, 1024).map(|x| x as u32);
+        }
+        r
+    }
+
+    fn job(&mut self, root: &Node) -> Option<JobSpec> {
+        const TOP: [&str; 10] = ["name", "description", "output", "seeds", "resources", "launcher", "tasks", "skills", "selectors", "baselines"];
+        let f = self.map(root, "", &TOP)?;
+        let name = match f.get("name") {
+            Some(n) => self.string(n, "name").filter(|s| self.check_name(s, n.mark, "name", "job")),
+            None => {
+                self.err(root.mark, "name", "missing field `name` (the job's name, also its folder's)");
+                None
+            }
+        };
+        let output = match f.get("output") {
+            Some(n) => self.string(n, "output").map(PathBuf::from),
+            None => Some(PathBuf::from("out/jobs")),
+        };
+        let seeds = match f.get("seeds") {
+            Some(n) => self.seeds(n),
+            None => {
+                self.err(root.mark, "seeds", "missing field `seeds` (a list of training seeds, e.g. [1, 2, 3])");
+                None
+            }
+        };
+        let top_res = self.resources(f.get("resources"), "resources");
+        let launcher = self.launcher(f.get("launcher"));
+        let tasks = self.tasks(f.get("tasks"));
+        let mut skills = Vec::new();
+        let mut selectors = Vec::new();
+        let mut baselines = Vec::new();
+        let mut core_checks: Vec<(String, u32, Mark)> = Vec::new();
+        let skills_node = f.get("skills");
+        if let Some(n) = skills_node {
+            if let Some(sf) = self.named_entries(n, "skills") {
+                for (k, v) in sf {
+                    if let Some(s) = self.skill(k, v, &tasks, &top_res) {
+                        core_checks.push((format!("skills.{}", s.name), s.resources.cores, v.mark));
+                        skills.push(s);
+                    }
+                }
+            }
+        }
+        // names of all declared skills (also those with errors), for reference checks
+        let declared: Vec<String> = match skills_node.map(|n| &n.value) {
+            Some(Value::Map(items)) => items.iter().map(|(k, _)| k.name.clone()).collect(),
+            _ => Vec::new(),
+        };
+        if let Some(n) = skills_node {
+            self.skill_dependencies(n, &declared);
+        }
+        if let Some(n) = f.get("selectors") {
+            if let Some(sf) = self.named_entries(n, "selectors") {
+                for (k, v) in sf {
+                    if let Some(s) = self.selector(k, v, &tasks, &top_res, &declared, skills_node) {
+                        core_checks.push((format!("selectors.{}", s.name), s.resources.cores, v.mark));
+                        selectors.push(s);
+                    }
+                }
+            }
+        }
+        if let Some(n) = f.get("baselines") {
+            if let Some(sf) = self.named_entries(n, "baselines") {
+                for (k, v) in sf {
+                    if let Some(b) = self.baseline(k, v, &tasks, &top_res) {
+                        core_checks.push((format!("baselines.{}", b.name), b.resources.cores, v.mark));
+                        baselines.push(b);
+                    }
+                }
+            }
+        }
+        if f.get("skills").is_none() && f.get("selectors").is_none() && f.get("baselines").is_none() {
+            self.err(root.mark, "(file)", "the job has no runs: expected `skills`, `selectors` or `baselines`");
+        }
+        if let Some(l) = &launcher {
+            for (path, cores, mark) in core_checks {
+                if cores > l.max_cores {
+                    self.err(mark, &join(&path, "resources.cores"), format!("expected at most launcher.max_cores = {} cores (got {cores}): the run could never start", l.max_cores));
+                }
+            }
+        }
+        Some(JobSpec { name: name?, output: output?, seeds: seeds?, launcher: launcher?, tasks: tasks?, skills, selectors, baselines })
+    }
+
+    fn seeds(&mut self, n: &Node) -> Option<Vec<u64>> {
+        let items = self.seq(n, "seeds", "a list of seeds (integers >= 0)")?;
+        if items.is_empty() {
+            self.err(n.mark, "seeds", "expected at least one seed (got an empty list)");
+            return None;
+        }
+        let mut out = Vec::new();
+        let mut ok = true;
+        for (i, s) in items.iter().enumerate() {
+            match self.uint(s, &format!("seeds[{i}]"), 0, u32::MAX as u64) {
+                Some(v) if out.contains(&v) => {
+                    self.err(s.mark, &format!("seeds[{i}]"), format!("seed {v} is listed twice"));
+                    ok = false;
+                }
+                Some(v) => out.push(v),
+                None => ok = false,
+            }
+        }
+        ok.then_some(out)
+    }
+
+    fn launcher(&mut self, n: Option<&Node>) -> Option<LauncherSpec> {
+        let machine = std::thread::available_parallelism().map(|c| c.get() as u32).unwrap_or(1);
+        let Some(n) = n else { return Some(LauncherSpec { kind: LauncherKind::Local, max_cores: machine }) };
+        let f = self.map(n, "launcher", &["kind", "max_cores"])?;
+        let kind = match f.get("kind") {
+            None => Some(LauncherKind::Local),
+            Some(k) => match self.string(k, "launcher.kind")?.as_str() {
+                "local" => Some(LauncherKind::Local),
+                s @ ("slurm" | "kubernetes") => {
+                    self.err(k.mark, "launcher.kind", format!("the `{s}` launcher does not exist yet (only `local` is built)"));
+                    None
+                }
+                s => {
+                    let hint = did_you_mean(s, ["local", "slurm", "kubernetes"]);
+                    self.err(k.mark, "launcher.kind", format!("expected `local` (got {s:?}){hint}"));
+                    None
+                }
+            },
+        };
+        let max_cores = match f.get("max_cores") {
+            Some(v) => self.uint(v, "launcher.max_cores", 1, 4096).map(|x| x as u32),
+            None => Some(machine),
+        };
+        Some(LauncherSpec { kind: kind?, max_cores: max_cores? })
+    }
+
+    /// A mapping of named entries (skills, selectors, ...), names checked.
+    fn named_entries<'n>(&mut self, n: &'n Node, path: &str) -> Option<Vec<(&'n Key, &'n Node)>> {
+        match &n.value {
+            Value::Map(items) => {
+                let mut out = Vec::new();
+                for (k, v) in items {
+                    if self.check_name(&k.name, k.mark, &join(path, &k.name), path.trim_end_matches('s')) {
+                        out.push((k, v));
+                    }
+                }
+                Some(out)
+            }
+            Value::Null => Some(Vec::new()),
+            _ => {
+                self.expected(n, path, "a mapping of names to entries");
+                None
+            }
+        }
+    }
+
+    fn tasks(&mut self, n: Option<&Node>) -> Option<BTreeMap<String, TaskSpec>> {
+        let Some(n) = n else {
+            self.err(Mark { line: 1, column: 1 }, "tasks", "missing field `tasks` (the environments the runs train on)");
+            return None;
+        };
+        let mut out = BTreeMap::new();
+        let mut ok = true;
+        for (k, v) in self.named_entries(n, "tasks")? {
+            let path = join("tasks", &k.name);
+            match self.task(&k.name, v, &path) {
+                Some(t) => {
+                    out.insert(k.name.clone(), t);
+                }
+                None => ok = false,
+            }
+        }
+        // a task with errors is still known by name (with an empty env id), so references to
+        // it are not reported again
+        if !ok {
+            if let Value::Map(items) = &n.value {
+                for (k, _) in items {
+                    out.entry(k.name.clone()).or_insert(TaskSpec { name: k.name.clone(), env_id: String::new(), env_config: serde_json::Value::Null });
+                }
+            }
+        }
+        Some(out)
+    }
+
+    fn task(&mut self, name: &str, n: &Node, path: &str) -> Option<TaskSpec> {
+        let f = self.map(n, path, &["env", "description", "config", "initial_state", "reward"])?;
+        let env_id = match f.get("env") {
+            Some(e) => self.choice(e, &f.p("env"), &registry::ENV_IDS),
+            None => {
+                self.missing(&f, "env", &format!(" (one of {})", quoted(&registry::ENV_IDS)));
+                None
+            }
+        };
+        let mut ok = true;
+        for (key, what) in [("initial_state", "initial-state distribution"), ("reward", "reward")] {
+            if let Some(v) = f.get(key) {
+                if let Some(s) = self.string(v, &f.p(key)) {
+                    if s != "default" {
+                        self.err(
+                            v.mark,
+                            &f.p(key),
+                            format!(
+                                "task `{name}`: {key} `{s}` does not exist yet: only `default` (the environment's own {what}) is built in actor/src/envs; the thesis's custom skill tasks are not implemented"
+                            ),
+                        );
+                        ok = false;
+                    }
+                } else {
+                    ok = false;
+                }
+            }
+        }
+        let env_id = env_id?;
+        let env_config = self.kwargs(&env_id, f.get("config"), &f.p("config"), serde_json::Value::Object(envs::kwargs_defaults(&env_id)))?;
+        ok.then(|| TaskSpec { name: name.to_string(), env_id, env_config })
+    }
+
+    /// `base` kwargs with the overrides at `n`, checked against the environment's own rules.
+    fn kwargs(&mut self, env_id: &str, n: Option<&Node>, path: &str, base: serde_json::Value) -> Option<serde_json::Value> {
+        let Some(n) = n else { return Some(base) };
+        if base.as_object().is_some_and(|m| m.is_empty()) && !matches!(&n.value, Value::Null) {
+            if let Value::Map(items) = &n.value {
+                if let Some((k, _)) = items.first() {
+                    self.err(k.mark, &join(path, &k.name), format!("{env_id} takes no keyword arguments"));
+                    return None;
+                }
+                return Some(base);
+            }
+        }
+        let id = env_id.to_string();
+        let check = move |v: &serde_json::Value| envs::check_kwargs(&id, v).err().map(|e| e.to_string());
+        self.overlay_json(base, n, path, &[], &check)
+    }
+}
+
+/// "invalid type: string "x", expected f64" -> "expected f64 (got string "x")".
+fn nicer_serde(msg: &str, n: &Node) -> String {
+    for prefix in ["invalid type: ", "invalid value: "] {
+        if let Some(rest) = msg.strip_prefix(prefix) {
+            if let Some((got, exp)) = rest.split_once(", expected ") {
+                return format!("expected {exp} (got {got})");
+            }
+        }
+    }
+    format!("{msg} (got {})", n.describe())
+}

@@ -1,0 +1,173 @@
+//! Bad job specs and the exact messages they get (file:line:column, field path, what was
+//! expected, a suggestion for a misspelling), several per spec; the shipped configs check.
+
+use devvfs_orchestrator::spec::{parse_str, SpecErrors};
+
+/// A valid spec that the cases below alter.
+const GOOD: &str = "name: t
+seeds: [1, 2]
+launcher:
+  max_cores: 2
+tasks:
+  cartpole:
+    env: CartPole-v1
+skills:
+  balance:
+    task: cartpole
+    steps: 2000
+selectors:
+  vfs:
+    task: cartpole
+    skills: [balance]
+    algorithm: ddqn
+    t_option: 10
+    steps: 100
+";
+
+fn errors(text: &str) -> Vec<String> {
+    match parse_str(text, "bad.yaml") {
+        Ok(_) => panic!("spec was accepted:\n{text}"),
+        Err(SpecErrors(v)) => v.iter().map(|e| e.to_string()).collect(),
+    }
+}
+
+fn replace(from: &str, to: &str) -> String {
+    assert!(GOOD.contains(from), "{from:?}");
+    GOOD.replacen(from, to, 1)
+}
+
+#[test]
+fn the_base_spec_and_the_shipped_cartpole_config_are_valid() {
+    let s = parse_str(GOOD, "good.yaml").unwrap();
+    assert_eq!(s.seeds, vec![1, 2]);
+    assert_eq!(s.skills[0].ppo.gamma, 0.98, "CartPole's default preset is the Zoo's");
+    assert_eq!(s.selectors[0].ddqn.batch_size, 256, "Table C.3");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/cartpole-vfs.yaml");
+    let s = devvfs_orchestrator::spec::load(std::path::Path::new(path)).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.name, "cartpole-vfs");
+    assert_eq!(s.skills.len(), 2);
+    assert_eq!(s.skills[1].ppo.gamma, 0.9);
+}
+
+#[test]
+fn each_bad_spec_gets_its_message() {
+    // (the altered spec, the expected error lines: each must appear among the errors)
+    let cases: Vec<(String, Vec<&str>)> = vec![
+        // misspelt keys, with a suggestion
+        (replace("seeds: [1, 2]", "seed: [1, 2]"), vec!["bad.yaml:2:1: seed: unknown field `seed`; did you mean `seeds`?", "bad.yaml:1:1: seeds: missing field `seeds`"]),
+        (replace("    steps: 2000\n", "    steps: 2000\n    ppo:\n      gama: 0.9\n"), vec!["bad.yaml:13:7: skills.balance.ppo.gama: unknown field `gama`; did you mean `gamma`?"]),
+        (replace("    steps: 2000\n", "    steps: 2000\n    ppo:\n      network:\n        hiden: [8]\n"), vec!["bad.yaml:14:9: skills.balance.ppo.network.hiden: unknown field `hiden`; did you mean `hidden`?"]),
+        (replace("    algorithm: ddqn\n", "    algoritm: ddqn\n"), vec!["bad.yaml:16:5: selectors.vfs.algoritm: unknown field `algoritm`; did you mean `algorithm`?"]),
+        // wrong types
+        (replace("steps: 2000", "steps: lots"), vec!["bad.yaml:11:12: skills.balance.steps: expected an integer in 1..=1000000000000 (got string \"lots\")"]),
+        (replace("    steps: 2000\n", "    steps: 2000\n    ppo:\n      gamma: high\n"), vec!["bad.yaml:13:14: skills.balance.ppo.gamma: expected f64 (got string \"high\")"]),
+        (replace("    steps: 2000\n", "    steps: 2000\n    ppo:\n      network:\n        activation: tanhh\n"), vec!["bad.yaml:14:21: skills.balance.ppo.network.activation: unknown variant `tanhh`"]),
+        (replace("  cartpole:\n    env: CartPole-v1\n", "  cartpole: CartPole-v1\n"), vec!["bad.yaml:6:13: tasks.cartpole: expected a mapping (got string \"CartPole-v1\")"]),
+        // out of range (the learner's own validation, at the override's line)
+        (replace("    steps: 2000\n", "    steps: 2000\n    ppo:\n      gamma: 1.5\n"), vec!["bad.yaml:13:14: skills.balance.ppo.gamma: expected 0 < value <= 1 (got 1.5)"]),
+        (replace("    steps: 100\n", "    steps: 100\n    ddqn:\n      epsilon_end: 2\n"), vec!["bad.yaml:20:20: selectors.vfs.ddqn.epsilon_end: expected 0 <= value <= 1 (got 2)"]),
+        (replace("t_option: 10", "t_option: 0"), vec!["bad.yaml:17:15: selectors.vfs.t_option: expected an integer in 1..=1000000 (got integer 0)"]),
+        // unknown names
+        (replace("    task: cartpole\n    steps", "    task: cartpol\n    steps"), vec!["bad.yaml:10:11: skills.balance.task: unknown task `cartpol`; did you mean `cartpole`? (tasks: `cartpole`)"]),
+        (replace("env: CartPole-v1", "env: CartPole-v0"), vec!["bad.yaml:7:10: tasks.cartpole.env: expected one of `CartPole-v1`, `Pendulum-v1`", "did you mean `CartPole-v1`?"]),
+        (replace("skills: [balance]", "skills: [balanse]"), vec!["bad.yaml:15:14: selectors.vfs.skills[0]: unknown skill `balanse`; did you mean `balance`? (skills: balance)"]),
+        (replace("algorithm: ddqn", "algorithm: dqn"), vec!["bad.yaml:16:16: selectors.vfs.algorithm: expected one of `ddqn`, `ppo` (got \"dqn\"); did you mean `ddqn`?"]),
+        (replace("    steps: 2000\n", "    steps: 2000\n    preset: fast\n"), vec!["bad.yaml:12:13: skills.balance.preset: expected one of `zoo`, `C.1`"]),
+        // dependencies: missing and cyclic
+        (replace("    steps: 2000\n", "    steps: 2000\n    after: [ghost]\n"), vec!["bad.yaml:12:13: skills.balance.after[0]: unknown skill `ghost` (missing dependency)"]),
+        (
+            replace("    steps: 2000\n", "    steps: 2000\n    after: [b]\n  b:\n    task: cartpole\n    steps: 2000\n    after: [balance]\n"),
+            vec!["bad.yaml:16:12: skills.b.after: dependency cycle: balance -> b -> balance"],
+        ),
+        (replace("    steps: 2000\n", "    steps: 2000\n    after: [balance]\n"), vec!["bad.yaml:12:12: skills.balance.after: dependency cycle: balance -> balance"]),
+        // seeds and resources
+        (replace("seeds: [1, 2]", "seeds: []"), vec!["bad.yaml:2:8: seeds: expected at least one seed (got an empty list)"]),
+        (replace("seeds: [1, 2]", "seeds: [1, 1]"), vec!["bad.yaml:2:12: seeds[1]: seed 1 is listed twice"]),
+        (replace("seeds: [1, 2]", "seeds: [-1]"), vec!["bad.yaml:2:9: seeds[0]: expected an integer in 0..=4294967295 (got integer -1)"]),
+        (replace("    steps: 2000\n", "    steps: 2000\n    resources:\n      actors: 0\n"), vec!["bad.yaml:13:15: skills.balance.resources.actors: expected an integer in 1..=256 (got integer 0)"]),
+        (replace("    steps: 2000\n", "    steps: 2000\n    resources: {cores: 4}\n"), vec!["bad.yaml:10:5: skills.balance.resources.cores: expected at most launcher.max_cores = 2 cores (got 4)"]),
+        (replace("    steps: 2000\n", "    steps: 2000\n    run: {seed: 3}\n"), vec!["bad.yaml:12:11: skills.balance.run.seed: `seed` is set by the job's `seeds`, not here"]),
+        (replace("  max_cores: 2\n", "  max_cores: 2\n  kind: slurm\n"), vec!["bad.yaml:5:9: launcher.kind: the `slurm` launcher does not exist yet (only `local` is built)"]),
+        // environment kwargs
+        (replace("    env: CartPole-v1\n", "    env: CartPole-v1\n    config: {length: 2}\n"), vec!["bad.yaml:8:14: tasks.cartpole.config.length: CartPole-v1 takes no keyword arguments"]),
+        (
+            replace("    env: CartPole-v1\n", "    env: CartPole-v1\n  lander:\n    env: LunarLander-v3\n    config:\n      gravty: -5\n      wind_power: fast\n"),
+            vec![
+                "bad.yaml:11:7: tasks.lander.config.gravty: unknown field `gravty`; did you mean `gravity`?",
+                "bad.yaml:12:19: tasks.lander.config.wind_power: expected f64 (got string \"fast\")",
+            ],
+        ),
+        (replace("    env: CartPole-v1\n", "    env: CartPole-v1\n  lander:\n    env: LunarLander-v3\n    config: {gravity: 3}\n"), vec!["bad.yaml:10:23: tasks.lander.config.gravity:"]),
+        (replace("    steps: 2000\n", "    steps: 2000\n    reward_weights: {forward_reward_weight: 1}\n"), vec!["bad.yaml:12:21: skills.balance.reward_weights: CartPole-v1's reward has no weights to set"]),
+        // what does not exist yet is named
+        (replace("    env: CartPole-v1\n", "    env: CartPole-v1\n    initial_state: upside_down\n"), vec!["bad.yaml:8:20: tasks.cartpole.initial_state: task `cartpole`: initial_state `upside_down` does not exist yet"]),
+        (replace("skills:\n", "baselines:\n  b:\n    kind: ppo\n    task: cartpole\n    preset: zoo\n    hiro: {}\nskills:\n"), vec!["bad.yaml:13:11: baselines.b.hiro: `hiro` settings belong to a baseline of kind `hiro`"]),
+        // YAML itself
+        ("name: t\nseeds: [1, 2\n".to_string(), vec!["bad.yaml:3:1: (file): YAML syntax:"]),
+        ("name: t\nname: u\n".to_string(), vec!["bad.yaml:2:1: (file): YAML syntax: duplicate key `name` (first at line 1 column 1)"]),
+    ];
+    let mut failures = Vec::new();
+    for (text, expected) in &cases {
+        let got = errors(text);
+        for want in expected {
+            if !got.iter().any(|g| g.starts_with(want) || g.contains(want)) {
+                failures.push(format!("expected {want:?}\n  among {got:#?}\n  for spec:\n{text}"));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{} of {} cases failed:\n{}", failures.len(), cases.len(), failures.join("\n"));
+}
+
+#[test]
+fn several_errors_are_reported_together_in_file_order() {
+    let text = replace("seeds: [1, 2]", "seeds: []").replacen("task: cartpole\n    steps", "task: nope\n    steps", 1).replacen("skills: [balance]", "skills: [balance, ghost]", 1);
+    let got = errors(&text);
+    assert_eq!(got.len(), 3, "{got:#?}");
+    assert!(got[0].starts_with("bad.yaml:2:8: seeds:"), "{got:#?}");
+    assert!(got[1].starts_with("bad.yaml:10:11: skills.balance.task: unknown task `nope`"), "{got:#?}");
+    assert!(got[2].starts_with("bad.yaml:15:23: selectors.vfs.skills[1]: unknown skill `ghost`"), "{got:#?}");
+    let all = parse_str(&text, "bad.yaml").unwrap_err().to_string();
+    assert!(all.ends_with("3 errors in the job spec; nothing was started"), "{all}");
+}
+
+#[test]
+fn humanoid_kwargs_reward_weights_and_noise_resolve() {
+    let text = "name: h
+seeds: [0]
+tasks:
+  walk:
+    env: Humanoid-v5
+    config: {healthy_z_range: [0.8, 2.0]}
+skills:
+  s:
+    task: walk
+    preset: E.4
+    steps: 1000
+    reward_weights: {forward_reward_weight: 0, healthy_reward: 2}
+    init_noise: 0.1
+";
+    let s = parse_str(text, "h.yaml").unwrap_or_else(|e| panic!("{e}"));
+    let c = &s.skills[0].env_config;
+    assert_eq!(c["forward_reward_weight"], 0.0);
+    assert_eq!(c["healthy_reward"], 2.0);
+    assert_eq!(c["reset_noise_scale"], 0.1);
+    assert_eq!(c["healthy_z_range"], serde_json::json!([0.8, 2.0]));
+    assert_eq!(s.skills[0].ppo.network.hidden, vec![256, 256], "Table E.4");
+    let bad = text.replace("healthy_reward: 2", "helthy_reward: 2").replace("init_noise: 0.1", "init_noise: -1");
+    let got = errors(&bad);
+    assert!(got.iter().any(|g| g.starts_with("bad.yaml:12:48: skills.s.reward_weights.helthy_reward: unknown field `helthy_reward`; did you mean `healthy_reward`?")), "{got:#?}");
+    assert!(got.iter().any(|g| g.starts_with("bad.yaml:13:17: skills.s.init_noise: expected a finite number >= 0 (got integer -1)")), "{got:#?}");
+}
+
+#[test]
+fn the_thesis_humanoid_curriculum_names_exactly_what_is_not_built() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/humanoid-devvfs.yaml");
+    let e = devvfs_orchestrator::spec::load(std::path::Path::new(path)).unwrap_err();
+    let lines: Vec<String> = e.0.iter().map(|e| e.to_string()).collect();
+    for missing in ["initial_state `crawl`", "initial_state `kneel`", "initial_state `lunge`", "initial_state `stand`", "reward `posture_kneel`", "reward `walk`", "reward `sparse_height`", "reward `intermediate_goals`"] {
+        assert!(lines.iter().any(|l| l.contains(missing) && l.contains("does not exist yet")), "{missing}: {lines:#?}");
+    }
+    assert_eq!(lines.iter().filter(|l| l.contains(".goal: goal-conditioned skills cannot be trained yet")).count(), 4, "{lines:#?}");
+    // nothing else is wrong with it: no unknown fields, skills or tasks
+    assert!(lines.iter().all(|l| l.contains("does not exist yet") || l.contains("cannot be trained yet")), "{lines:#?}");
+}

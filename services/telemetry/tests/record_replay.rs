@@ -1,0 +1,238 @@
+//! Record -> replay round trips on real environments with real PPO checkpoints: CartPole-v1
+//! (briefly trained), LunarLander-v3 and Humanoid-v5 (freshly initialised policies), a
+//! selector-style episode through `EpisodeRecorder`, tampered and damaged recordings.
+
+use std::path::{Path, PathBuf};
+
+use devvfs_actor::envs::registry;
+use devvfs_actor::options::Skill;
+use devvfs_learner::runner::presets;
+use devvfs_learner::{NetworkConfig, PpoConfig, RunConfig, Trainer};
+use devvfs_nets::Rng;
+use devvfs_telemetry::record::{read_recording, record_episode, write_recording, EpisodeRecorder, RecordEpisode, RecordingMeta, StepExtra};
+use devvfs_telemetry::replay::{filmstrip_size, replay, ReplayOptions, ReplayStart};
+use devvfs_telemetry::TelemetryError;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("devvfs-replay-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A PPO checkpoint of `env_id` after `updates` updates.
+fn checkpoint(env_id: &str, ppo: PpoConfig, run: RunConfig, updates: usize, dir: &Path) -> PathBuf {
+    let id = env_id.to_string();
+    let mut t = Trainer::new(move || registry::make(&id), ppo, run).unwrap();
+    for _ in 0..updates {
+        t.step().unwrap();
+    }
+    let ck = dir.join("ck");
+    t.checkpoint().unwrap().save(&ck).unwrap();
+    ck
+}
+
+fn png_size(path: &Path) -> (usize, usize) {
+    let b = std::fs::read(path).unwrap();
+    assert_eq!(&b[..8], b"\x89PNG\r\n\x1a\n", "{} is a PNG", path.display());
+    let be = |i: usize| u32::from_be_bytes(b[i..i + 4].try_into().unwrap()) as usize;
+    (be(16), be(20))
+}
+
+fn no_video() -> ReplayOptions {
+    ReplayOptions { video: false, ..ReplayOptions::default() }
+}
+
+#[test]
+fn cartpole_round_trip_and_tampering() {
+    let dir = tmp("cartpole");
+    let (ppo, run) = presets::cartpole(0);
+    let ck = checkpoint("CartPole-v1", ppo, run, 3, &dir);
+    let mcap = dir.join("ep.mcap");
+    let s = record_episode(&RecordEpisode { checkpoint: ck.clone(), env_id: "CartPole-v1".into(), seed: 3, out: mcap.clone(), max_steps: None, goal: None }).unwrap();
+    assert!(s.steps >= 8 && s.terminated != s.truncated, "{s:?}");
+    let rec = read_recording(&mcap).unwrap();
+    assert_eq!(rec.meta.env_id, "CartPole-v1");
+    assert_eq!(rec.meta.reset_seed, Some(3));
+    assert_eq!(rec.meta.policy.as_deref(), Some(ck.display().to_string().as_str()));
+    assert_eq!(rec.steps.len() as u64, s.steps);
+    assert_eq!(rec.summary.episode_return, rec.steps.iter().map(|x| x.reward).sum::<f64>());
+    assert!(rec.steps.iter().all(|x| x.state.is_some() && x.value.is_some()));
+
+    let out = dir.join("replay");
+    let r = replay(&mcap, &out, no_video()).unwrap();
+    assert!(r.matches, "{r:?}");
+    assert_eq!((r.steps, r.max_obs_diff, r.max_reward_diff, r.max_state_diff), (s.steps, 0.0, 0.0, Some(0.0)));
+    assert_eq!(r.start, ReplayStart::RecordedState);
+    assert_eq!(r.replayed_return, s.episode_return);
+    assert_eq!(png_size(&r.filmstrip), filmstrip_size(8, 4, 600, 400));
+    for p in &r.plots {
+        assert_eq!(png_size(p), (800, 450), "{}", p.display());
+    }
+    let names: Vec<_> = r.plots.iter().map(|p| p.file_name().unwrap().to_str().unwrap().to_string()).collect();
+    for want in ["reward.png", "return.png", "actions.png", "value.png"] {
+        assert!(names.iter().any(|n| n == want), "{names:?}");
+    }
+    assert!(r.video.is_none());
+
+    // A changed reward, then a changed observation, no longer match, at that step.
+    let mut bad = rec.clone();
+    bad.steps[4].reward += 0.5;
+    let p = dir.join("reward.mcap");
+    write_recording(&p, &bad).unwrap();
+    let r = replay(&p, &dir.join("r1"), no_video()).unwrap();
+    assert!(!r.matches);
+    assert_eq!((r.first_mismatch, r.max_reward_diff, r.max_obs_diff), (Some(5), 0.5, 0.0));
+    let mut bad = rec.clone();
+    bad.steps[6].obs[2] += 1e-3;
+    let p = dir.join("obs.mcap");
+    write_recording(&p, &bad).unwrap();
+    let r = replay(&p, &dir.join("r2"), no_video()).unwrap();
+    assert!(!r.matches && r.first_mismatch == Some(7) && (r.max_obs_diff - 1e-3).abs() < 1e-6, "{r:?}");
+    // A different recorded action changes what follows.
+    let mut bad = rec.clone();
+    bad.steps[0].action[0] = 1.0 - bad.steps[0].action[0];
+    let p = dir.join("action.mcap");
+    write_recording(&p, &bad).unwrap();
+    assert!(!replay(&p, &dir.join("r3"), no_video()).unwrap().matches);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn lunar_lander_replays_from_its_seed() {
+    let dir = tmp("lunar");
+    let (ppo, run) = presets::lunar_lander(0);
+    let ck = checkpoint("LunarLander-v3", ppo, run, 0, &dir);
+    let mcap = dir.join("ep.mcap");
+    let s = record_episode(&RecordEpisode { checkpoint: ck, env_id: "LunarLander-v3".into(), seed: 11, out: mcap.clone(), max_steps: Some(400), goal: None }).unwrap();
+    assert!(s.steps > 20, "{s:?}");
+    let r = replay(&mcap, &dir.join("replay"), ReplayOptions { filmstrip_frames: 6, per_row: 3, video: false, ..ReplayOptions::default() }).unwrap();
+    assert!(r.matches, "{r:?}");
+    assert_eq!(r.start, ReplayStart::ResetSeed(11));
+    assert_eq!((r.max_obs_diff, r.max_reward_diff, r.max_state_diff), (0.0, 0.0, Some(0.0)));
+    assert_eq!(png_size(&r.filmstrip), filmstrip_size(6, 3, 600, 400));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn humanoid_replays_from_its_recorded_state() {
+    let dir = tmp("humanoid");
+    let ppo = PpoConfig {
+        network: NetworkConfig { hidden: vec![64, 64], critic_hidden: None, activation: devvfs_nets::Activation::Tanh, goal: None, log_std_init: 0.0 },
+        ..PpoConfig::default()
+    };
+    let ck = checkpoint("Humanoid-v5", ppo, RunConfig { num_envs: 1, seed: 2, ..RunConfig::default() }, 0, &dir);
+    let mcap = dir.join("ep.mcap");
+    let s = record_episode(&RecordEpisode { checkpoint: ck, env_id: "Humanoid-v5".into(), seed: 5, out: mcap.clone(), max_steps: Some(30), goal: None }).unwrap();
+    assert!(s.steps > 5, "{s:?}");
+    let rec = read_recording(&mcap).unwrap();
+    assert!(rec.steps[0].info.contains_key("x_position"), "{:?}", rec.steps[0].info.keys());
+    assert_eq!(rec.meta.action_space.flat_dim(), 17);
+    let r = replay(&mcap, &dir.join("replay"), ReplayOptions { filmstrip_frames: 4, video: false, ..ReplayOptions::default() }).unwrap();
+    assert!(r.matches, "{r:?}");
+    assert_eq!(r.start, ReplayStart::RecordedState);
+    assert_eq!((r.max_obs_diff, r.max_reward_diff, r.max_state_diff), (0.0, 0.0, Some(0.0)));
+    assert_eq!(png_size(&r.filmstrip), filmstrip_size(4, 4, 400, 400));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A selector's loop (skills chosen on Z(s) every T_option steps) recorded per task step.
+#[test]
+fn selector_episode_through_the_recorder() {
+    let dir = tmp("selector");
+    let (ppo, run) = presets::cartpole(1);
+    let ck = checkpoint("CartPole-v1", ppo, run, 2, &dir);
+    let mut env = registry::make("CartPole-v1").unwrap();
+    let mut skills: Vec<Skill> = ["balance", "copy"].iter().map(|n| Skill::load_dir(n, &ck, None).unwrap()).collect();
+    for s in &mut skills {
+        s.bind(env.as_ref()).unwrap();
+    }
+    let mut meta = RecordingMeta::new(env.as_ref(), Some(4), None);
+    meta.kind = "selector".into();
+    meta.skills = vec!["balance".into(), "copy".into()];
+    meta.t_option = Some(5);
+    meta.state_every = 3;
+    let mcap = dir.join("sel.mcap");
+    let mut rec = EpisodeRecorder::create(&mcap, meta).unwrap();
+    let mut obs = vec![0.0f32; 4];
+    env.reset(Some(4), &mut obs).unwrap();
+    rec.reset(env.as_ref(), &obs).unwrap();
+    let mut rng = Rng::new(0);
+    let (mut t, mut k) = (0u32, 0usize);
+    loop {
+        let z: Vec<f32> = skills.iter_mut().map(|s| s.value(&obs).unwrap()).collect();
+        if t % 5 == 0 {
+            k = (t / 5 % 2) as usize; // alternate skills, as a selector might
+        }
+        let a = skills[k].act(&obs, &mut rng, true).unwrap();
+        let step = env.step(a, &mut obs).unwrap();
+        rec.step(env.as_ref(), a, step, &obs, StepExtra { skill: Some(k as u32), vfs: &z, value: None }).unwrap();
+        t += 1;
+        if step.terminated || step.truncated || t >= 60 {
+            break;
+        }
+    }
+    rec.finish().unwrap();
+    let back = read_recording(&mcap).unwrap();
+    assert_eq!(back.steps[0].vfs.len(), 2);
+    assert_eq!(back.steps[5].skill, Some(1));
+    assert!(back.steps[0].state.is_none() && back.steps[2].state.is_some());
+    let r = replay(&mcap, &dir.join("replay"), no_video()).unwrap();
+    assert!(r.matches, "{r:?}");
+    let names: Vec<_> = r.plots.iter().map(|p| p.file_name().unwrap().to_str().unwrap().to_string()).collect();
+    assert!(names.contains(&"vfs.png".to_string()) && names.contains(&"skill.png".to_string()), "{names:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn damaged_recordings_are_clear_errors() {
+    let dir = tmp("damaged");
+    let (ppo, run) = presets::cartpole(2);
+    let ck = checkpoint("CartPole-v1", ppo, run, 0, &dir);
+    let mcap = dir.join("ep.mcap");
+    record_episode(&RecordEpisode { checkpoint: ck, env_id: "CartPole-v1".into(), seed: 0, out: mcap.clone(), max_steps: Some(50), goal: None }).unwrap();
+    let bytes = std::fs::read(&mcap).unwrap();
+    let out = dir.join("out");
+    let mut cases: Vec<(String, Vec<u8>)> = vec![
+        ("empty".into(), vec![]),
+        ("not mcap".into(), b"hello, this is not an MCAP file at all".to_vec()),
+        ("first 20 bytes".into(), bytes[..20].to_vec()),
+    ];
+    for frac in [0.25, 0.5, 0.9] {
+        cases.push((format!("truncated to {frac}"), bytes[..(bytes.len() as f64 * frac) as usize].to_vec()));
+    }
+    for at in [bytes.len() / 3, bytes.len() / 2] {
+        let mut b = bytes.clone();
+        b[at] ^= 0xff;
+        b[at + 1] ^= 0x55;
+        cases.push((format!("bytes flipped at {at}"), b));
+    }
+    for (what, b) in cases {
+        let p = dir.join("bad.mcap");
+        std::fs::write(&p, &b).unwrap();
+        let e = replay(&p, &out, no_video()).expect_err(&what);
+        assert!(matches!(e, TelemetryError::Mcap { .. } | TelemetryError::Recording { .. }), "{what}: {e}");
+        assert!(e.to_string().contains("bad.mcap"), "{what}: the error names the file: {e}");
+    }
+    // Any flipped byte: an error or (where no CRC covers it) the same episode, never a panic.
+    let mut errors = 0;
+    for at in (0..bytes.len()).step_by((bytes.len() / 300).max(1)) {
+        let mut b = bytes.clone();
+        b[at] ^= 0xa5;
+        let p = dir.join("flip.mcap");
+        std::fs::write(&p, &b).unwrap();
+        match read_recording(&p) {
+            Err(_) => errors += 1,
+            Ok(r) => assert_eq!(r.steps.len(), 50, "byte {at}"),
+        }
+    }
+    assert!(errors > 200, "{errors} of ~300 flips were errors");
+    // A valid MCAP that is not a finished devvfs recording.
+    let mut r = EpisodeRecorder::create(&dir.join("open.mcap"), RecordingMeta::new(registry::make("CartPole-v1").unwrap().as_ref(), Some(0), None)).unwrap();
+    let env = registry::make("CartPole-v1").unwrap();
+    assert!(r.step(env.as_ref(), devvfs_actor::envs::Action::Discrete(0), devvfs_actor::envs::Step { reward: 1.0, terminated: false, truncated: false }, &[0.0; 4], StepExtra::default()).is_err());
+    drop(r);
+    let e = read_recording(&dir.join("open.mcap")).unwrap_err();
+    assert!(matches!(e, TelemetryError::Recording { .. }) && e.to_string().contains("reset"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

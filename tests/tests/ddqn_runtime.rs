@@ -1,0 +1,129 @@
+//! End to end over the real binaries on 127.0.0.1: a DDQN learner (`learner --algo ddqn`) and
+//! two actor processes train CartPole-v1 over gRPC asynchronously (actors push transitions
+//! into the learner's bounded ingestion queue while it trains on its own schedule); a
+//! malformed transition batch is refused and counted; SIGTERM checkpoints (with the replay
+//! buffer) and `--resume` continues the run. Every wait is bounded; processes die with the test.
+
+use std::time::Duration;
+
+use devvfs_e2e::{learner_url, progress, test_dir, wait_until, Proc, StatusClient};
+use devvfs_proto::v1::RejectReason;
+use devvfs_transport::{ActorCarrier, GrpcCarrier, RejectKind, TransitionBatch};
+
+const S: Duration = Duration::from_secs(1);
+
+/// A smaller Q-network than the in-process preset's [256, 256], so the CI run stays short.
+const DDQN_JSON: &str = r#"{"network":{"hidden":[64,64],"activation":"relu","init":"torch"}}"#;
+
+fn ingested(line: &serde_json::Value) -> Vec<(String, u64)> {
+    line["ingested"].as_object().map(|m| m.iter().map(|(k, v)| (k.clone(), v.as_u64().unwrap_or(0))).collect()).unwrap_or_default()
+}
+
+#[test]
+fn two_actors_train_ddqn_asynchronously_over_grpc() {
+    let t0 = std::time::Instant::now();
+    let out = test_dir("ddqn");
+    let o = out.to_str().unwrap();
+    let mut learner = Proc::spawn(
+        "learner",
+        "learner",
+        &["--algo", "ddqn", "--env", "CartPole-v1", "--seed", "1", "--steps", "20000", "--out", o, "--listen", "127.0.0.1:0", "--ddqn-json", DDQN_JSON, "--eval-episodes", "10", "--checkpoint-every", "1000"],
+        &out,
+    );
+    let url = learner_url(&out, 20 * S);
+    // A malformed batch (a NaN observation) from a registered client: refused, typed, counted.
+    let mut bad = GrpcCarrier::new(&url).unwrap();
+    let a = bad.register("malformed").unwrap();
+    assert!(a.off_policy.is_some(), "the assignment says DDQN: {a:?}");
+    let mut b = TransitionBatch::new(4, 0);
+    b.obs = vec![0.0, f32::NAN, 0.0, 0.0];
+    b.next_obs = vec![0.0; 4];
+    b.actions = vec![1];
+    b.rewards = vec![1.0];
+    b.terminated = vec![false];
+    b.truncated = vec![false];
+    b.taus = vec![1];
+    let ack = bad.deliver_transitions(&b).unwrap();
+    assert_eq!(ack.result.unwrap_err().kind, RejectKind::NonFinite);
+    b.obs[1] = 0.0;
+    b.actions = vec![7];
+    assert_eq!(bad.deliver_transitions(&b).unwrap().result.unwrap_err().kind, RejectKind::BadShape);
+    let mut st = StatusClient::new(&url);
+    let count = |s: &devvfs_transport::grpc::LearnerStatus, r: RejectReason| s.rejections.iter().find(|c| c.reason == r as i32).map_or(0, |c| c.count);
+    let s = st.get().unwrap();
+    assert_eq!((count(&s, RejectReason::NonFinite), count(&s, RejectReason::BadShape)), (1, 1), "{s:?}");
+    drop(bad);
+
+    let mut actor_a = Proc::spawn("actor", "actor-a", &["--learner", &url, "--name", "a", "--transport", "grpc"], &out);
+    let mut actor_b = Proc::spawn("actor", "actor-b", &["--learner", &url, "--name", "b", "--transport", "grpc"], &out);
+    let status = learner.wait_exit(120 * S).expect("the learner finishes its transition budget");
+    assert!(status.success(), "learner exit {status:?}");
+    for (p, name) in [(&mut actor_a, "a"), (&mut actor_b, "b")] {
+        let s = p.wait_exit(20 * S).unwrap_or_else(|| panic!("actor {name} stops when the run ends"));
+        assert!(s.success(), "actor {name} exit {s:?}");
+    }
+    let lines = progress(&out);
+    assert!(lines.len() >= 20, "{} progress lines", lines.len());
+    let (first, last) = (&lines[0], lines.last().unwrap());
+    // An update every 256 transitions: the last one within 256 of the budget.
+    assert!(last["transitions"].as_u64().unwrap() > 20000 - 256, "{last}");
+    // Both actors' transitions went into replay ...
+    let (i0, i1) = (ingested(first), ingested(last));
+    assert_eq!(i1.len(), 2, "two actors ingested: {i1:?}");
+    assert!(i1.iter().all(|(_, n)| *n > 1000), "{i1:?}");
+    // ... and kept arriving after the first update: updates and ingestion interleave.
+    for (id, n) in &i1 {
+        let before = i0.iter().find(|(k, _)| k == id).map_or(0, |(_, n)| *n);
+        assert!(*n > before + 1000, "actor {id}: {before} ingested at update {}, {n} at the end", first["update"]);
+    }
+    let updates: Vec<u64> = lines.iter().map(|l| l["update"].as_u64().unwrap()).collect();
+    assert!(updates.windows(2).all(|w| w[1] > w[0]), "{updates:?}");
+    let eps: Vec<f64> = lines.iter().map(|l| l["epsilon"].as_f64().unwrap()).collect();
+    assert!(eps[0] > 0.5 && *eps.last().unwrap() < 0.05, "epsilon follows the learner's schedule: {eps:?}");
+    let eval: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("eval.json")).unwrap()).unwrap();
+    let mean = eval["greedy_mean_return"].as_f64().unwrap();
+    eprintln!("gRPC DDQN CartPole: {} updates, greedy mean {mean:.1} ({}), ingested {i1:?}, {:.1}s", updates.last().unwrap(), eval["returns"], t0.elapsed().as_secs_f64());
+    // A random policy averages about 22 on CartPole-v1.
+    // Measured (8 runs, 20000 transitions): 51.9 to 183.7; the async ingestion order varies the
+    // result from run to run, and the final greedy policy of a short run swings.
+    assert!(mean > 40.0, "greedy mean return {mean}");
+    assert!(out.join("checkpoints").read_dir().unwrap().count() >= 1);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn ddqn_sigterm_checkpoints_and_resume_continues() {
+    let out = test_dir("ddqn-resume");
+    let o = out.to_str().unwrap();
+    let args = ["--algo", "ddqn", "--env", "CartPole-v1", "--seed", "3", "--steps", "10000000", "--out", o, "--listen", "127.0.0.1:0", "--ddqn-json", DDQN_JSON, "--checkpoint-every", "100000"];
+    let mut learner = Proc::spawn("learner", "learner", &args, &out);
+    let url = learner_url(&out, 20 * S);
+    let mut actor = Proc::spawn("actor", "actor", &["--learner", &url, "--transport", "grpc"], &out);
+    let mut st = StatusClient::new(&url);
+    wait_until(60 * S, "3 updates", || st.get().ok().filter(|s| s.updates >= 3));
+    learner.terminate();
+    let status = learner.wait_exit(30 * S).expect("the learner stops on SIGTERM");
+    assert!(status.success(), "learner exit {status:?}");
+    actor.kill();
+    let lines = progress(&out);
+    let last = lines.last().expect("progress lines");
+    let (updates, transitions) = (last["update"].as_u64().unwrap(), last["transitions"].as_u64().unwrap());
+    let ck = std::fs::read_dir(out.join("checkpoints")).unwrap().filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().to_string()).max().unwrap();
+    let saved: u64 = ck.trim_start_matches("update-").parse().unwrap();
+    assert!(saved >= updates, "checkpoint {ck} after update {updates}");
+    std::fs::remove_file(out.join("learner.addr")).unwrap();
+    // About four more updates (256 transitions each) after the checkpoint.
+    let budget = (transitions + (saved - updates + 4) * 256).to_string();
+    let mut learner = Proc::spawn("learner", "learner-resumed", &["--resume", "--out", o, "--steps", &budget, "--listen", "127.0.0.1:0"], &out);
+    let url = learner_url(&out, 20 * S);
+    let mut actor = Proc::spawn("actor", "actor-resumed", &["--learner", &url, "--transport", "grpc"], &out);
+    let status = learner.wait_exit(60 * S).expect("the resumed learner finishes");
+    assert!(status.success(), "resumed learner exit {status:?}");
+    let lines = progress(&out);
+    let updates_after: Vec<u64> = lines.iter().map(|l| l["update"].as_u64().unwrap()).collect();
+    assert!(updates_after.windows(2).all(|w| w[1] > w[0]), "the resumed run continues the update count: {updates_after:?}");
+    assert!(*updates_after.last().unwrap() > saved, "{updates_after:?}");
+    let s = actor.wait_exit(20 * S).expect("the actor stops when the run ends");
+    assert!(s.success(), "actor exit {s:?}");
+    let _ = std::fs::remove_dir_all(&out);
+}
