@@ -489,6 +489,12 @@ impl Ddqn {
         }
     }
 
+    /// Sets the run's length in transitions, which the epsilon and learning-rate schedules
+    /// span (a learner given a new step budget, fresh or resumed).
+    pub fn set_total_steps(&mut self, total_steps: u64) {
+        self.state.total_steps = total_steps;
+    }
+
     /// Epsilon on the schedule at the current position.
     pub fn epsilon(&self) -> f64 {
         self.config.epsilon_at(self.state.steps, self.state.total_steps)

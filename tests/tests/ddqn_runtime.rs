@@ -27,7 +27,7 @@ fn two_actors_train_ddqn_asynchronously_over_grpc() {
     let mut learner = Proc::spawn(
         "learner",
         "learner",
-        &["--algo", "ddqn", "--env", "CartPole-v1", "--seed", "1", "--steps", "20000", "--out", o, "--listen", "127.0.0.1:0", "--ddqn-json", DDQN_JSON, "--eval-episodes", "10", "--checkpoint-every", "1000"],
+        &["--algo", "ddqn", "--env", "CartPole-v1", "--seed", "1", "--steps", "30000", "--out", o, "--listen", "127.0.0.1:0", "--ddqn-json", DDQN_JSON, "--eval-episodes", "10", "--checkpoint-every", "1000"],
         &out,
     );
     let url = learner_url(&out, 20 * S);
@@ -66,7 +66,7 @@ fn two_actors_train_ddqn_asynchronously_over_grpc() {
     assert!(lines.len() >= 20, "{} progress lines", lines.len());
     let (first, last) = (&lines[0], lines.last().unwrap());
     // An update every 256 transitions: the last one within 256 of the budget.
-    assert!(last["transitions"].as_u64().unwrap() > 20000 - 256, "{last}");
+    assert!(last["transitions"].as_u64().unwrap() > 30000 - 256, "{last}");
     // Both actors' transitions went into replay ...
     let (i0, i1) = (ingested(first), ingested(last));
     assert_eq!(i1.len(), 2, "two actors ingested: {i1:?}");
@@ -83,10 +83,12 @@ fn two_actors_train_ddqn_asynchronously_over_grpc() {
     let eval: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("eval.json")).unwrap()).unwrap();
     let mean = eval["greedy_mean_return"].as_f64().unwrap();
     eprintln!("gRPC DDQN CartPole: {} updates, greedy mean {mean:.1} ({}), ingested {i1:?}, {:.1}s", updates.last().unwrap(), eval["returns"], t0.elapsed().as_secs_f64());
-    // A random policy averages about 22 on CartPole-v1.
-    // Measured (8 runs, 20000 transitions): 51.9 to 183.7; the async ingestion order varies the
-    // result from run to run, and the final greedy policy of a short run swings.
-    assert!(mean > 40.0, "greedy mean return {mean}");
+    // A random policy averages about 22 on CartPole-v1. Measured with this test's settings
+    // (30000 transitions, [64, 64], the default 256-transition ingestion queue), seeds 1-4 of
+    // the learner: greedy means 500, 500, 309.5, 105.4 (the async interleaving of the two
+    // actors varies runs of one seed too). With an 8192-transition queue the actors ran 32
+    // versions ahead of what was ingested and 50000 transitions ended at 108.
+    assert!(mean > 75.0, "greedy mean return {mean}");
     assert!(out.join("checkpoints").read_dir().unwrap().count() >= 1);
     let _ = std::fs::remove_dir_all(&out);
 }

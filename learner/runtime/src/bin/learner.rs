@@ -16,7 +16,9 @@
 //! - `--steps` is the whole run's budget of environment steps, all actors together.
 //! - `--algo ddqn` (default `ppo`): an off-policy run. Actors step epsilon-greedily with the
 //!   newest Q-network and push transitions (PushTransitions) into a bounded ingestion queue
-//!   (`--queue-transitions`, default 8192; a full queue makes pushes wait); the learner feeds
+//!   (`--queue-transitions`, default 256; a full queue makes pushes wait, so the queue's length
+//!   bounds how old the ingested transitions are: 8192 let CartPole's DDQN learn from
+//!   32-version-old behaviour and stall near 100, 256 solves it); the learner feeds
 //!   them to DDQN's replay and trains on the preset's schedule (`--preset cartpole|default`,
 //!   `--ddqn-json` overrides), publishing weights every `--publish-every` updates (default 1)
 //!   and telling actors the epsilon of its global transition count in every ack. Actors push
@@ -114,7 +116,7 @@ fn parse(argv: &[String]) -> anyhow::Result<Args> {
         auth: AuthConfig::None,
         no_shm: false,
         algo: "ppo".into(),
-        ddqn: DdqnArgs { json: None, publish_every: 1, push_steps: 32, max_policy_lag: 1000, queue_transitions: 8192, eval_episodes: 0 },
+        ddqn: DdqnArgs { json: None, publish_every: 1, push_steps: 32, max_policy_lag: 1000, queue_transitions: 256, eval_episodes: 0 },
     };
     let mut out = None;
     let (mut token_file, mut tls_cert, mut tls_key, mut tls_client_ca) = (None, None, None, None);
@@ -229,50 +231,11 @@ fn run(a: Args) -> anyhow::Result<()> {
         min_actors: a.min_actors,
     };
     let hub = LearnerHub::new(cfg, snapshot(&ppo), hub_init(&ppo, &state));
-    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().thread_name("devvfs-learner-io").build()?;
-    let listener = rt.block_on(tokio::net::TcpListener::bind(a.listen)).with_context(|| format!("binding {}", a.listen))?;
-    let addr = listener.local_addr()?;
-    let addr_file = a.out.join("learner.addr");
-    std::fs::write(addr_file.with_extension("addr.tmp"), addr.to_string()).and_then(|_| std::fs::rename(addr_file.with_extension("addr.tmp"), &addr_file))?;
-    tracing::info!(%addr, run = %state.run_id, env = %state.env_id, "learner listening");
-    let stop = Arc::new(AtomicBool::new(false));
-    let (shutdown_tx, shutdown_rx) = tokio::sync::oneshot::channel::<()>();
-    // Before gRPC answers anyone, so that every assignment carries the offer.
-    let shm = if a.no_shm {
-        None
-    } else {
-        match devvfs_transport::serve_shm(hub.clone()) {
-            Ok(s) => Some(s),
-            Err(e) => {
-                tracing::warn!(error = %e, "no iceoryx2 shared memory; actors use gRPC");
-                None
-            }
-        }
-    };
-    let server = rt.spawn(serve_with_auth(hub.clone(), listener, a.auth.clone(), async move {
-        let _ = shutdown_rx.await;
-    }));
-    {
-        let (stop, hub) = (stop.clone(), hub.clone());
-        rt.spawn(async move {
-            use tokio::signal::unix::{signal, SignalKind};
-            let (Ok(mut term), Ok(mut int)) = (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) else {
-                tracing::error!("cannot install signal handlers");
-                return;
-            };
-            tokio::select! { _ = term.recv() => {}, _ = int.recv() => {} }
-            tracing::info!("signal received: checkpointing and stopping");
-            stop.store(true, Ordering::SeqCst);
-            hub.wake();
-        });
-    }
-    let progress_path = a.out.join("progress.jsonl");
-    let mut progress = std::fs::OpenOptions::new().create(true).append(true).open(&progress_path).with_context(|| format!("opening {}", progress_path.display()))?;
-    let end = run_rounds(&mut ppo, &mut state, &hub, Some(&a.out), a.checkpoint_every, &stop, |r| {
-        if let Ok(line) = serde_json::to_string(r) {
-            println!("{line}");
-            let _ = writeln!(progress, "{line}");
-        }
+    // Shared memory before gRPC answers anyone, so that every assignment carries the offer.
+    let serving = Serving::start(&a, &hub, !a.no_shm, &state.run_id, &state.env_id)?;
+    let mut progress = open_progress(&a.out)?;
+    let end = run_rounds(&mut ppo, &mut state, &hub, Some(&a.out), a.checkpoint_every, &serving.stop, |r| {
+        write_progress(&mut progress, r);
         if !a.update_delay.is_zero() {
             std::thread::sleep(a.update_delay);
         }
@@ -280,17 +243,9 @@ fn run(a: Args) -> anyhow::Result<()> {
     let dir = save_checkpoint(&a.out, &ppo, &state)?;
     tracing::info!(path = %dir.display(), ?end, update = ppo.state().updates, steps = state.steps, "final checkpoint");
     if end == RoundsEnd::Done {
-        // Tell the actors; give them a moment to hear it.
         hub.finish();
-        let t = Instant::now();
-        while t.elapsed() < Duration::from_secs(3) && hub.untold_actors() > 0 {
-            std::thread::sleep(Duration::from_millis(50));
-        }
     }
-    drop(shm);
-    let _ = shutdown_tx.send(());
-    let _ = rt.block_on(async { tokio::time::timeout(Duration::from_secs(3), server).await });
-    rt.shutdown_timeout(Duration::from_secs(1));
+    serving.stop(&hub, end == RoundsEnd::Done);
     Ok(())
 }
 
@@ -314,6 +269,7 @@ fn run_ddqn(a: Args) -> anyhow::Result<()> {
     };
     if let Some(s) = a.steps {
         state.run.total_timesteps = s;
+        d.set_total_steps(s);
     }
     let heartbeat = (a.actor_timeout / 4).clamp(Duration::from_millis(50), Duration::from_secs(2));
     let cfg = HubConfig {
@@ -331,39 +287,11 @@ fn run_ddqn(a: Args) -> anyhow::Result<()> {
     };
     let hub = LearnerHub::new(cfg, ddqn::ddqn_snapshot(&d), ddqn::ddqn_hub_init(&d, &state));
     hub.set_off_policy(ddqn::off_policy_config(&d, a.ddqn.push_steps, a.ddqn.max_policy_lag, a.ddqn.queue_transitions), d.acting_epsilon())?;
-    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().thread_name("devvfs-learner-io").build()?;
-    let listener = rt.block_on(tokio::net::TcpListener::bind(a.listen)).with_context(|| format!("binding {}", a.listen))?;
-    let addr = listener.local_addr()?;
-    let addr_file = a.out.join("learner.addr");
-    std::fs::write(addr_file.with_extension("addr.tmp"), addr.to_string()).and_then(|_| std::fs::rename(addr_file.with_extension("addr.tmp"), &addr_file))?;
-    tracing::info!(%addr, run = %state.run_id, env = %state.env_id, "DDQN learner listening");
-    let stop = Arc::new(AtomicBool::new(false));
-    let (shutdown_tx, shutdown_rx) = tokio::sync::oneshot::channel::<()>();
-    let server = rt.spawn(serve_with_auth(hub.clone(), listener, a.auth.clone(), async move {
-        let _ = shutdown_rx.await;
-    }));
-    {
-        let stop = stop.clone();
-        rt.spawn(async move {
-            use tokio::signal::unix::{signal, SignalKind};
-            let (Ok(mut term), Ok(mut int)) = (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) else {
-                tracing::error!("cannot install signal handlers");
-                return;
-            };
-            tokio::select! { _ = term.recv() => {}, _ = int.recv() => {} }
-            tracing::info!("signal received: checkpointing and stopping");
-            stop.store(true, Ordering::SeqCst);
-        });
-    }
-    let progress_path = a.out.join("progress.jsonl");
-    let mut progress = std::fs::OpenOptions::new().create(true).append(true).open(&progress_path).with_context(|| format!("opening {}", progress_path.display()))?;
+    // gRPC only: the iceoryx2 carrier carries rollouts, not transitions.
+    let serving = Serving::start(&a, &hub, false, &state.run_id, &state.env_id)?;
+    let mut progress = open_progress(&a.out)?;
     let schedule = ddqn::DdqnSchedule { publish_every: a.ddqn.publish_every, checkpoint_every: a.checkpoint_every };
-    let end = ddqn::run_ddqn(&mut d, &mut state, &hub, Some(&a.out), schedule, &stop, |r| {
-        if let Ok(line) = serde_json::to_string(r) {
-            println!("{line}");
-            let _ = writeln!(progress, "{line}");
-        }
-    })?;
+    let end = ddqn::run_ddqn(&mut d, &mut state, &hub, Some(&a.out), schedule, &serving.stop, |r| write_progress(&mut progress, r))?;
     if let Some(o) = hub.off_policy() {
         o.queue.close();
     }
@@ -378,15 +306,90 @@ fn run_ddqn(a: Args) -> anyhow::Result<()> {
             tracing::info!(mean, episodes = returns.len(), "greedy evaluation");
             std::fs::write(a.out.join("eval.json"), serde_json::json!({ "greedy_mean_return": mean, "returns": returns }).to_string())?;
         }
-        let t = Instant::now();
-        while t.elapsed() < Duration::from_secs(3) && hub.untold_actors() > 0 {
-            std::thread::sleep(Duration::from_millis(50));
-        }
     }
-    let _ = shutdown_tx.send(());
-    let _ = rt.block_on(async { tokio::time::timeout(Duration::from_secs(3), server).await });
-    rt.shutdown_timeout(Duration::from_secs(1));
+    serving.stop(&hub, end == RoundsEnd::Done);
     Ok(())
+}
+
+/// What serves a run while it trains: gRPC (with its credentials), iceoryx2 shared memory when
+/// asked, and the SIGTERM / SIGINT watch that sets `stop` (the training loops checkpoint then).
+struct Serving {
+    rt: tokio::runtime::Runtime,
+    server: tokio::task::JoinHandle<Result<(), devvfs_transport::TransportError>>,
+    shutdown: tokio::sync::oneshot::Sender<()>,
+    shm: Option<devvfs_transport::shm::ShmServer>,
+    stop: Arc<AtomicBool>,
+}
+
+impl Serving {
+    /// Binds `--listen`, writes `DIR/learner.addr` (atomically), starts the services.
+    fn start(a: &Args, hub: &Arc<LearnerHub>, with_shm: bool, run_id: &str, env_id: &str) -> anyhow::Result<Serving> {
+        let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().thread_name("devvfs-learner-io").build()?;
+        let listener = rt.block_on(tokio::net::TcpListener::bind(a.listen)).with_context(|| format!("binding {}", a.listen))?;
+        let addr = listener.local_addr()?;
+        let addr_file = a.out.join("learner.addr");
+        std::fs::write(addr_file.with_extension("addr.tmp"), addr.to_string()).and_then(|_| std::fs::rename(addr_file.with_extension("addr.tmp"), &addr_file))?;
+        tracing::info!(%addr, run = %run_id, env = %env_id, algo = %a.algo, "learner listening");
+        let shm = if with_shm {
+            match devvfs_transport::serve_shm(hub.clone()) {
+                Ok(s) => Some(s),
+                Err(e) => {
+                    tracing::warn!(error = %e, "no iceoryx2 shared memory; actors use gRPC");
+                    None
+                }
+            }
+        } else {
+            None
+        };
+        let (shutdown, shutdown_rx) = tokio::sync::oneshot::channel::<()>();
+        let server = rt.spawn(serve_with_auth(hub.clone(), listener, a.auth.clone(), async move {
+            let _ = shutdown_rx.await;
+        }));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (stop2, hub2) = (stop.clone(), hub.clone());
+        rt.spawn(async move {
+            use tokio::signal::unix::{signal, SignalKind};
+            let (Ok(mut term), Ok(mut int)) = (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) else {
+                tracing::error!("cannot install signal handlers");
+                return;
+            };
+            tokio::select! { _ = term.recv() => {}, _ = int.recv() => {} }
+            tracing::info!("signal received: checkpointing and stopping");
+            stop2.store(true, Ordering::SeqCst);
+            hub2.wake();
+        });
+        Ok(Serving { rt, server, shutdown, shm, stop })
+    }
+
+    /// After the final checkpoint: when the run is over, gives the actors up to 3 s to hear
+    /// it (the caller said `hub.finish()`), then stops every service.
+    fn stop(self, hub: &LearnerHub, run_over: bool) {
+        if run_over {
+            let t = Instant::now();
+            while t.elapsed() < Duration::from_secs(3) && hub.untold_actors() > 0 {
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        }
+        drop(self.shm);
+        let _ = self.shutdown.send(());
+        let server = self.server;
+        let _ = self.rt.block_on(async { tokio::time::timeout(Duration::from_secs(3), server).await });
+        self.rt.shutdown_timeout(Duration::from_secs(1));
+    }
+}
+
+/// `DIR/progress.jsonl`, appended to (one JSON line per update).
+fn open_progress(out: &std::path::Path) -> anyhow::Result<std::fs::File> {
+    let path = out.join("progress.jsonl");
+    std::fs::OpenOptions::new().create(true).append(true).open(&path).with_context(|| format!("opening {}", path.display()))
+}
+
+/// One progress line, to stdout and the progress file.
+fn write_progress(file: &mut std::fs::File, report: &impl serde::Serialize) {
+    if let Ok(line) = serde_json::to_string(report) {
+        println!("{line}");
+        let _ = writeln!(file, "{line}");
+    }
 }
 
 /// `learner --status-of URL`: the status of the learner at URL as one JSON object on stdout
