@@ -50,6 +50,16 @@ fn cartpole_vfs_curriculum_end_to_end() {
     let summary = read_json(&job.join("runs/selector/vfs/ddqn-t25/seed-1/summary.json")).unwrap();
     assert_eq!(summary["skills"].as_array().unwrap().len(), 2);
     eprintln!("cartpole-vfs: {:.1}s; selector greedy return {}", t0.elapsed().as_secs_f64(), summary["eval_mean"]);
+    // The recording replays through `orchestrator replay`: same trajectory, a filmstrip, plots.
+    let rec = read_json(&job.join("runs/skill/balance/seed-1/done.json")).unwrap()["recording"].as_str().unwrap().to_string();
+    let replay_dir = dir.join("replay");
+    let mut replay = Proc::spawn("orchestrator", "replay", &["replay", &rec, "--out", replay_dir.to_str().unwrap(), "--no-video"], &dir);
+    let st = replay.wait_exit(60 * S).expect("the replay finishes");
+    assert!(st.success(), "replay: {st:?}\n{}", logs(&dir, "replay"));
+    assert!(std::fs::read_to_string(dir.join("replay.err")).unwrap().contains("matches the recording"), "{}", logs(&dir, "replay"));
+    for png in ["filmstrip.png", "reward.png", "return.png"] {
+        assert!(std::fs::metadata(replay_dir.join(png)).map(|m| m.len() > 1000).unwrap_or(false), "{png}");
+    }
     // Submitting again skips every finished run.
     let mut again = Proc::spawn("orchestrator", "submit-again", &["submit", s, "--foreground"], &dir);
     assert!(again.wait_exit(60 * S).expect("the second submit returns").success());
