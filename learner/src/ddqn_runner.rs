@@ -262,7 +262,7 @@ impl DdqnTrainer {
         env.reset(None)?;
         let mut scratch = vec![0.0f32; d];
         for (i, st) in s.env_states.iter().enumerate() {
-            env.env_mut(i).set_state(&st.to_sim()?, &mut scratch)?;
+            env.env_mut(i).set_state(&st.to_sim().map_err(crate::LearnerError::Checkpoint)?, &mut scratch)?;
         }
         let mut t = Self::assemble(ddqn, run, env, s.raw_obs.clone());
         t.rng = Rng::from_state(s.rng);

@@ -572,7 +572,7 @@ impl HiroPpo {
         }
         let mut scratch = vec![0.0f32; h.env.obs_dim()];
         for (i, st) in s.env_states.iter().enumerate() {
-            h.env.env_mut(i).set_state(&st.to_sim()?, &mut scratch)?;
+            h.env.env_mut(i).set_state(&st.to_sim().map_err(crate::LearnerError::Checkpoint)?, &mut scratch)?;
         }
         h.raw_obs = s.raw_obs.clone();
         if let Some(nm) = h.obs_norm.as_mut() {

@@ -4,7 +4,7 @@
 
 use std::collections::VecDeque;
 
-use devvfs_actor::envs::{BatchActions, Env, EnvError, SimState, Space, VecEnv};
+use devvfs_actor::envs::{BatchActions, Env, EnvError, Space, VecEnv};
 use devvfs_nets::{ActorCritic, Actions, Checkpoint, RunningMeanStd, Rng, SpaceSpec};
 use serde::{Deserialize, Serialize};
 
@@ -81,42 +81,8 @@ impl ReturnNormalizer {
     }
 }
 
-/// An environment's [`SimState`] in JSON-friendly form (its 128-bit PCG64 words as decimal
-/// strings, since JSON numbers stop at 64 bits).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct EnvStateJson {
-    pub env_id: String,
-    pub data: Vec<f64>,
-    pub rng_state: String,
-    pub rng_inc: String,
-    pub rng_buffered_u32: Option<u32>,
-    pub elapsed_steps: u64,
-}
-
-impl From<&SimState> for EnvStateJson {
-    fn from(s: &SimState) -> Self {
-        EnvStateJson {
-            env_id: s.env_id.clone(),
-            data: s.data.clone(),
-            rng_state: s.rng.state.to_string(),
-            rng_inc: s.rng.inc.to_string(),
-            rng_buffered_u32: s.rng.buffered_u32,
-            elapsed_steps: s.elapsed_steps,
-        }
-    }
-}
-
-impl EnvStateJson {
-    pub fn to_sim(&self) -> Result<SimState> {
-        let word = |s: &str| s.parse::<u128>().map_err(|e| LearnerError::Checkpoint(format!("environment rng word {s:?}: {e}")));
-        Ok(SimState {
-            env_id: self.env_id.clone(),
-            data: self.data.clone(),
-            rng: devvfs_actor::envs::rng::RngState { state: word(&self.rng_state)?, inc: word(&self.rng_inc)?, buffered_u32: self.rng_buffered_u32 },
-            elapsed_steps: self.elapsed_steps,
-        })
-    }
-}
+/// An environment's [`SimState`] in checkpoints (the JSON form recordings use too).
+pub use devvfs_actor::envs::SimStateJson as EnvStateJson;
 
 /// Collector state written into checkpoints so a resumed run continues exactly.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -356,7 +322,7 @@ impl Collector {
         let d = self.env.obs_dim();
         let mut scratch = vec![0.0f32; d];
         for (i, st) in s.env_states.iter().enumerate() {
-            self.env.env_mut(i).set_state(&st.to_sim()?, &mut scratch)?;
+            self.env.env_mut(i).set_state(&st.to_sim().map_err(LearnerError::Checkpoint)?, &mut scratch)?;
         }
         self.raw_obs = s.raw_obs.clone();
         if s.obs_norm.as_ref().map(|n| n.dim()) != self.obs_norm.as_ref().map(|n| n.dim()) {

@@ -107,6 +107,34 @@ fn check_gamma(env: &OptionEnv, gamma: f64, field: &'static str) -> Result<()> {
     Ok(())
 }
 
+/// A selector run's option layer as the distributed runtime ships it (RunAssignment
+/// `selector_json`): the skills (checkpoint directories on every process's own filesystem) and
+/// the option settings. [`SelectorSpec::maker`] builds the option environments exactly as
+/// `devvfs-train-selector` does.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SelectorSpec {
+    pub skills: Vec<devvfs_actor::options::SkillSpec>,
+    pub options: OptionConfig,
+}
+
+impl SelectorSpec {
+    /// Parses the assignment's `selector_json`.
+    pub fn from_json(json: &str) -> Result<Self> {
+        serde_json::from_str(json).map_err(|e| LearnerError::Config { field: "selector_json", value: e.to_string(), allowed: "{\"skills\": [{\"name\", \"checkpoint\"}], \"options\": OptionConfig}" })
+    }
+    /// Loads the skills once and returns a maker of option environments over `env_id`.
+    pub fn maker(&self, env_id: &str) -> Result<impl FnMut() -> std::result::Result<OptionEnv, EnvError> + Clone> {
+        self.options.validate().map_err(EnvError::from)?;
+        if self.skills.is_empty() {
+            return Err(LearnerError::Config { field: "skills", value: "none".into(), allowed: "at least one skill" });
+        }
+        let skills = devvfs_actor::options::load_skills(&self.skills).map_err(EnvError::from)?;
+        let (options, env_id) = (self.options.clone(), env_id.to_string());
+        Ok(move || -> std::result::Result<OptionEnv, EnvError> { Ok(OptionEnv::new(devvfs_actor::envs::registry::make(&env_id)?, skills.clone(), options.clone())?) })
+    }
+}
+
 /// PPO over option environments with SMDP GAE, in one process.
 pub struct PpoSelector {
     pub ppo: Ppo,

@@ -11,8 +11,10 @@
 //!     progress.jsonl | curve.csv   the binary's own progress
 //!     metrics/metrics.csv + metrics/events.out.tfevents.*   (fed from the progress lines)
 //!     logs/PROC.out, logs/PROC.err
-//!     recordings/eval-seed-S.mcap   one deterministic evaluation episode (PPO runs)
-//!     done.json                written last, atomically, with the run's fingerprint
+//!     recordings/eval-seed-S.mcap   one deterministic evaluation episode (PPO runs: recorded
+//!                              here; selector runs: by devvfs-train-selector, named in summary.json)
+//!     done.json                written last, atomically, with the run's fingerprint and the
+//!                              evaluation's success rate (crate::success)
 //! ```
 //!
 //! Resuming: submitting the same spec again skips runs whose `done.json` carries their
@@ -104,8 +106,9 @@ pub struct RunStatus {
     pub budget_steps: u64,
     pub updates: u64,
     pub mean_return: Option<f64>,
-    /// Fraction of recent episodes that reached the task's goal (none of today's binaries
-    /// report it yet).
+    /// Fraction of the finished run's evaluation episodes that reached the task's goal
+    /// (crate::success; PPO runs: the recorded episode, selectors: their greedy evaluation);
+    /// `None` while running or where the task defines no success.
     pub success_rate: Option<f64>,
     pub eta_s: Option<f64>,
     pub wall_s: f64,
@@ -142,6 +145,11 @@ pub struct DoneMarker {
     pub checkpoint: PathBuf,
     pub recording: Option<PathBuf>,
     pub finished_unix_s: f64,
+    /// Success rate of the evaluation episodes and how many it counts (crate::success).
+    #[serde(default)]
+    pub success_rate: Option<f64>,
+    #[serde(default)]
+    pub success_episodes: usize,
 }
 
 /// The layout of a job folder.
@@ -339,6 +347,25 @@ struct Active {
     started: Instant,
 }
 
+/// The finished run's evaluation: its recording (PPO runs: one deterministic episode recorded
+/// here; selector runs: the one devvfs-train-selector recorded) and success rate with the
+/// number of episodes it counts.
+fn evaluation(run: &RunPlan, checkpoint: &Path, run_dir: &Path, record: bool) -> (Option<PathBuf>, Option<(f64, usize)>) {
+    let env_id = run.work.env_id();
+    if matches!(run.work, RunWork::Selector { .. }) {
+        let summary = run_dir.join("summary.json");
+        let recording = std::fs::read(&summary)
+            .ok()
+            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+            .and_then(|v| v["recording"].as_str().map(PathBuf::from))
+            .filter(|p| p.is_file());
+        return (recording, crate::success::rate(env_id, &crate::success::selector_ends(&summary)));
+    }
+    let recording = if record { record_eval(run, checkpoint, run_dir) } else { None };
+    let success = recording.as_deref().and_then(crate::success::recording_end).and_then(|e| crate::success::rate(env_id, &[e]));
+    (recording, success)
+}
+
 /// Records one deterministic evaluation episode of a finished PPO run's policy.
 fn record_eval(run: &RunPlan, checkpoint: &Path, run_dir: &Path) -> Option<PathBuf> {
     let RunWork::Ppo { env_id, env_config, .. } = &run.work else { return None };
@@ -407,6 +434,7 @@ pub fn run_job(plan: &Plan, spec_text: &str, launcher: &dyn Launcher, opts: &Job
             let st = &mut status.runs[i];
             st.state = RunState::Skipped;
             st.steps = m.steps;
+            st.success_rate = m.success_rate;
             st.message = "done in an earlier submission".into();
             finished.insert(r.id.clone());
             continue;
@@ -471,8 +499,17 @@ pub fn run_job(plan: &Plan, spec_text: &str, launcher: &dyn Launcher, opts: &Job
                 let ck = final_checkpoint(&dir);
                 match (success, ck) {
                     (true, Some(ck)) => {
-                        let recording = if opts.record_eval { record_eval(r, &ck, &dir) } else { None };
-                        let marker = DoneMarker { fingerprint: r.fingerprint.clone(), steps: st.steps, checkpoint: ck, recording, finished_unix_s: unix_now() };
+                        let (recording, success) = evaluation(r, &ck, &dir, opts.record_eval);
+                        st.success_rate = success.map(|s| s.0);
+                        let marker = DoneMarker {
+                            fingerprint: r.fingerprint.clone(),
+                            steps: st.steps,
+                            checkpoint: ck,
+                            recording,
+                            finished_unix_s: unix_now(),
+                            success_rate: success.map(|s| s.0),
+                            success_episodes: success.map_or(0, |s| s.1),
+                        };
                         match write_json(&dir.join("done.json"), &marker) {
                             Ok(()) => {
                                 st.state = RunState::Done;

@@ -268,6 +268,8 @@ impl Launcher for LocalLauncher {
                 };
                 args.extend(["--algorithm".into(), algo.into(), "--config-json".into(), cfg, "--run-json".into(), json(id, rc)?, "--options-json".into(), json(id, options)?]);
                 args.extend(["--t-option".into(), t_option.to_string(), "--steps".into(), run.budget_steps.to_string(), "--seed".into(), run.seed.to_string()]);
+                // The same evaluation seed as the PPO runs' recordings (job.rs).
+                args.extend(["--eval-seed".into(), (1_000_000 + run.seed).to_string()]);
                 h.spawn(self.bin(id, "devvfs-train-selector")?, "train-selector", &args)?;
             }
             RunWork::Hiro { .. } => return Err(LaunchError::Unsupported { run: id.into(), reason: "the local launcher has no HIRO-PPO binary yet".into() }),

@@ -6,3 +6,4 @@ pub mod launcher;
 pub mod plan;
 pub mod service;
 pub mod spec;
+pub mod success;

@@ -1,7 +1,9 @@
 //! The README's curriculum, configs/cartpole-vfs.yaml (two CartPole skills, a DDQN selector over
 //! their values, a flat PPO baseline), through `orchestrator submit` and the real binaries:
-//! every run finishes and leaves checkpoints, metrics.csv, a TensorBoard events file, and (PPO
-//! runs) an evaluation recording; submitting again skips everything.
+//! every run finishes and leaves checkpoints, metrics.csv, a TensorBoard events file, an
+//! evaluation recording (the selector's with its skill and Z(s) per task step) that replays,
+//! and a CartPole success rate (the episode reached the 500-step limit); submitting again skips
+//! everything and keeps the success rates.
 
 mod common;
 
@@ -40,15 +42,46 @@ fn cartpole_vfs_curriculum_end_to_end() {
         assert_eq!(events.len(), 1, "{id}");
         let ev = devvfs_telemetry::metrics::read_events(&events[0].path()).unwrap();
         assert!(ev.len() > rows.len(), "{id}: the events file holds the rows (and its version record)");
-        if !id.starts_with("selector/") {
-            let rec = done["recording"].as_str().unwrap_or_else(|| panic!("{id}: no recording"));
-            assert!(std::fs::metadata(rec).unwrap().len() > 0, "{id}");
-        }
+        let rec = done["recording"].as_str().unwrap_or_else(|| panic!("{id}: no recording"));
+        assert!(rec.contains(&format!("{id}/recordings/eval-seed-1000001.mcap")), "{id}: {rec}");
+        let back = devvfs_telemetry::record::read_recording(std::path::Path::new(rec)).unwrap();
+        // Success on CartPole-v1: the episode reached the time limit. PPO runs count their
+        // recorded episode; the selector its greedy evaluation episodes (summary.json).
+        let ends: Vec<bool> = if id.starts_with("selector/") {
+            let summary = read_json(&d.join("summary.json")).unwrap();
+            summary["eval_episodes"].as_array().unwrap().iter().map(|e| e["truncated"] == true && e["terminated"] == false).collect()
+        } else {
+            vec![back.summary.truncated && !back.summary.terminated]
+        };
+        let want = ends.iter().filter(|&&x| x).count() as f64 / ends.len() as f64;
+        assert_eq!(r["success_rate"].as_f64(), Some(want), "{id}: {r}");
+        assert_eq!(done["success_episodes"].as_u64(), Some(ends.len() as u64), "{id}: {done}");
     }
     // The skills learnt something (random play averages about 22 on CartPole-v1).
     assert!(runs[0]["mean_return"].as_f64().unwrap() > 60.0, "{}", runs[0]);
     let summary = read_json(&job.join("runs/selector/vfs/ddqn-t25/seed-1/summary.json")).unwrap();
     assert_eq!(summary["skills"].as_array().unwrap().len(), 2);
+    // The selector's recording is its first greedy evaluation episode, per task step, with the
+    // active skill (the one it chose at each decision) and Z(s) of both skills.
+    let sel_rec = job.join("runs/selector/vfs/ddqn-t25/seed-1/recordings/eval-seed-1000001.mcap");
+    let back = devvfs_telemetry::record::read_recording(&sel_rec).unwrap();
+    let first = &summary["eval_episodes"][0];
+    assert_eq!(back.meta.kind, "selector");
+    assert_eq!(back.meta.skills, ["balance", "balance_myopic"]);
+    assert_eq!(back.meta.t_option, Some(25));
+    assert_eq!(back.meta.reset_seed, Some(1_000_001));
+    let taus: Vec<u64> = first["taus"].as_array().unwrap().iter().map(|t| t.as_u64().unwrap()).collect();
+    let chosen: Vec<u64> = first["skills"].as_array().unwrap().iter().map(|t| t.as_u64().unwrap()).collect();
+    assert_eq!(back.steps.len() as u64, taus.iter().sum::<u64>());
+    let mut t = 0;
+    for (k, tau) in chosen.iter().zip(&taus) {
+        for s in &back.steps[t..t + *tau as usize] {
+            assert_eq!(s.skill, Some(*k as u32), "step {}", s.t);
+            assert!(s.vfs.len() == 2 && s.vfs.iter().all(|z| z.is_finite()), "step {}: {:?}", s.t, s.vfs);
+        }
+        t += *tau as usize;
+    }
+    assert!((back.summary.episode_return - first["task_return"].as_f64().unwrap()).abs() < 1e-9);
     eprintln!("cartpole-vfs: {:.1}s; selector greedy return {}", t0.elapsed().as_secs_f64(), summary["eval_mean"]);
     // The recording replays through `orchestrator replay`: same trajectory, a filmstrip, plots.
     let rec = read_json(&job.join("runs/skill/balance/seed-1/done.json")).unwrap()["recording"].as_str().unwrap().to_string();
@@ -60,10 +93,20 @@ fn cartpole_vfs_curriculum_end_to_end() {
     for png in ["filmstrip.png", "reward.png", "return.png"] {
         assert!(std::fs::metadata(replay_dir.join(png)).map(|m| m.len() > 1000).unwrap_or(false), "{png}");
     }
+    // The selector's recording replays too, with its Z(s) and skill plots.
+    let sel_replay = dir.join("replay-selector");
+    let mut replay = Proc::spawn("orchestrator", "replay-selector", &["replay", sel_rec.to_str().unwrap(), "--out", sel_replay.to_str().unwrap(), "--no-video"], &dir);
+    let st = replay.wait_exit(60 * S).expect("the selector replay finishes");
+    assert!(st.success(), "replay: {st:?}\n{}", logs(&dir, "replay-selector"));
+    assert!(std::fs::read_to_string(dir.join("replay-selector.err")).unwrap().contains("matches the recording"), "{}", logs(&dir, "replay-selector"));
+    for png in ["filmstrip.png", "vfs.png", "skill.png"] {
+        assert!(std::fs::metadata(sel_replay.join(png)).map(|m| m.len() > 1000).unwrap_or(false), "selector {png}");
+    }
     // Submitting again skips every finished run.
     let mut again = Proc::spawn("orchestrator", "submit-again", &["submit", s, "--foreground"], &dir);
     assert!(again.wait_exit(60 * S).expect("the second submit returns").success());
     let status = read_json(&job.join("status.json")).unwrap();
     assert!(status["runs"].as_array().unwrap().iter().all(|r| r["state"] == "skipped"), "{status}");
+    assert!(status["runs"].as_array().unwrap().iter().zip(runs).all(|(a, b)| a["success_rate"] == b["success_rate"]), "{status}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,10 +1,17 @@
 //! The actor's off-policy loop (DDQN): steps its environments epsilon-greedily with the newest
 //! published Q-network and delivers the transitions through the carrier, while the learner
 //! trains on its own schedule; a full ingestion queue at the learner makes delivery wait.
+//! In a selector run (the assignment's `selector_json`) the environments are option
+//! environments over the task env and the skills (skill checkpoints read from this host's
+//! filesystem), built as `devvfs-train-selector` builds them: each transition is one option,
+//! with its tau and discounted option reward; episode returns are the option-discounted sums
+//! (as `DdqnSelector` reports them).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use devvfs_actor::envs::{registry, BatchActions, VecEnv};
+use devvfs_actor::envs::{registry, BatchActions, Env, VecEnv};
+use devvfs_actor::options::option_tau;
+use devvfs_learner::selector::SelectorSpec;
 use devvfs_learner::ddqn_runner::{act_epsilon_greedy, step_transition};
 use devvfs_learner::LearnerError;
 use devvfs_nets::{param_infos, set_param_values, ActionSpec, Net, Rng};
@@ -38,7 +45,18 @@ pub(crate) fn run_off_policy<C: ActorCarrier>(
         ref other => return Err(ActorError::WeightsMismatch(format!("an off-policy run needs discrete actions, the learner says {other:?}"))),
     };
     let env_id = a.env_id.clone();
-    let mut env = VecEnv::from_fn(a.num_envs, || registry::make(&env_id)).map_err(LearnerError::from)?;
+    let selector = if o.selector_json.is_empty() {
+        None
+    } else {
+        let spec = SelectorSpec::from_json(&o.selector_json)?;
+        Some(spec.maker(&env_id)?)
+    };
+    let mut env = match selector {
+        None => VecEnv::from_fn(a.num_envs, || registry::make(&env_id)),
+        Some(mut make) => VecEnv::from_fn(a.num_envs, || Ok(Box::new(make()?) as Box<dyn Env>)),
+    }
+    .map_err(LearnerError::from)?;
+    let options = !o.selector_json.is_empty();
     if env.obs_dim() != o.q_net.input_dim || o.q_net.output_dim != n_actions {
         return Err(ActorError::WeightsMismatch(format!(
             "Q-network {} -> {}, the environment has {} observations and {n_actions} actions",
@@ -97,7 +115,11 @@ pub(crate) fn run_off_policy<C: ActorCarrier>(
             act_epsilon_greedy(&q, &obs, n_actions, epsilon, &mut rng, &device, &mut actions)?;
             env.step(BatchActions::Discrete(&actions)).map_err(LearnerError::from)?;
             for i in 0..n {
-                batch.push(&step_transition(&env, &obs, &actions, i), env.truncated()[i]);
+                let mut t = step_transition(&env, &obs, &actions, i);
+                if options {
+                    t.tau = option_tau(env.env(i));
+                }
+                batch.push(&t, env.truncated()[i]);
                 running[i] += env.rewards()[i];
                 if env.terminated()[i] || env.truncated()[i] {
                     batch.episode_returns.push(running[i]);

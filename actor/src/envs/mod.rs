@@ -92,6 +92,65 @@ pub struct SimState {
     pub elapsed_steps: u64,
 }
 
+/// A [`SimState`] as JSON keeps it, for checkpoints and recordings alike: the 128-bit PCG64
+/// words as decimal strings (JSON numbers stop at 64 bits) and non-finite data values as
+/// `"NaN"` / `"inf"` (BipedalWalker marks absent contacts with NaN), so it reads back bit for bit.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SimStateJson {
+    pub env_id: String,
+    #[serde(with = "crate::json::f64s")]
+    pub data: Vec<f64>,
+    pub rng_state: String,
+    pub rng_inc: String,
+    pub rng_buffered_u32: Option<u32>,
+    pub elapsed_steps: u64,
+}
+
+impl From<&SimState> for SimStateJson {
+    fn from(s: &SimState) -> Self {
+        SimStateJson {
+            env_id: s.env_id.clone(),
+            data: s.data.clone(),
+            rng_state: s.rng.state.to_string(),
+            rng_inc: s.rng.inc.to_string(),
+            rng_buffered_u32: s.rng.buffered_u32,
+            elapsed_steps: s.elapsed_steps,
+        }
+    }
+}
+
+impl SimStateJson {
+    /// The state back, or what in the JSON is not a valid state.
+    pub fn to_sim(&self) -> Result<SimState, String> {
+        let word = |s: &str| s.parse::<u128>().map_err(|e| format!("random-stream word {s:?}: {e}"));
+        Ok(SimState {
+            env_id: self.env_id.clone(),
+            data: self.data.clone(),
+            rng: rng::RngState { state: word(&self.rng_state)?, inc: word(&self.rng_inc)?, buffered_u32: self.rng_buffered_u32 },
+            elapsed_steps: self.elapsed_steps,
+        })
+    }
+}
+
+#[cfg(test)]
+mod sim_state_json_tests {
+    #[test]
+    fn non_finite_data_and_128_bit_words_survive_json() {
+        let s = super::SimState {
+            env_id: "BipedalWalker-v3".into(),
+            data: vec![1.5, f64::NAN, f64::INFINITY, -0.0, f64::MIN_POSITIVE],
+            rng: super::rng::RngState { state: u128::MAX - 7, inc: (1u128 << 100) + 3, buffered_u32: Some(9) },
+            elapsed_steps: 42,
+        };
+        let text = serde_json::to_string(&super::SimStateJson::from(&s)).unwrap();
+        let back = serde_json::from_str::<super::SimStateJson>(&text).unwrap().to_sim().unwrap();
+        assert_eq!((back.rng.state, back.rng.inc, back.rng.buffered_u32, back.elapsed_steps), (s.rng.state, s.rng.inc, Some(9), 42));
+        assert!(back.data.iter().zip(&s.data).all(|(a, b)| a.to_bits() == b.to_bits()), "{text}");
+        let bad = text.replace(&s.rng.inc.to_string(), "12x");
+        assert!(serde_json::from_str::<super::SimStateJson>(&bad).unwrap().to_sim().unwrap_err().contains("12x"));
+    }
+}
+
 /// Time spent inside the physics engine (Box2D's world step, MuJoCo's `mj_step`s), for the
 /// engine-alone benchmark: the same trajectory, timed at the engine call. Off by default, when
 /// it costs one branch per step.

@@ -12,6 +12,7 @@ use std::time::{Duration, Instant};
 
 use devvfs_learner::ddqn_runner::presets as ddqn_presets;
 use devvfs_learner::runner::{space_spec, RunConfig};
+use devvfs_learner::selector::{Domain, SelectorSpec};
 use devvfs_learner::{Ddqn, DdqnConfig, DdqnStats};
 use devvfs_nets::{ActionSpec, ActorCriticConfig};
 use devvfs_transport::{HubInit, LearnerHub, OffPolicyConfig, PolicySnapshot};
@@ -51,6 +52,52 @@ pub fn new_ddqn_run(env_id: &str, preset: &str, seed: u64, ddqn_json: Option<&st
     Ok((ddqn, RunState { run_id, env_id: env_id.to_string(), run, steps: 0, episodes: 0, recent_returns: Vec::new(), next_actor_id: 0 }))
 }
 
+/// A fresh DDQN selector run over option environments of `env_id` and `spec`'s skills (every
+/// skill directory must exist on this host and on every actor's): the domain's selector
+/// DdqnConfig (`Domain::ddqn`, then `ddqn_json`), one env per actor unless `run_json` says
+/// otherwise. As in `devvfs-train-selector`, `run.total_timesteps` counts decisions (options,
+/// one transition each), all actors together; `RunState::steps` counts task steps (the taus).
+pub fn new_selector_run(
+    env_id: &str,
+    spec: &SelectorSpec,
+    domain: Domain,
+    seed: u64,
+    ddqn_json: Option<&str>,
+    run_json: Option<&str>,
+) -> Result<(Ddqn, RunState)> {
+    let json = |e: serde_json::Error| RuntimeError::Unsupported(e.to_string());
+    let mut config = domain.ddqn();
+    if ddqn_json.is_some() {
+        let v = merge_json(serde_json::to_value(&config).map_err(json)?, ddqn_json, "--ddqn-json")?;
+        config = serde_json::from_value(v).map_err(|e| RuntimeError::Unsupported(format!("--ddqn-json: {e}")))?;
+    }
+    let mut run = RunConfig { num_envs: 1, total_timesteps: 10_000, seed, ..RunConfig::default() };
+    if run_json.is_some() {
+        let v = merge_json(serde_json::to_value(&run).map_err(json)?, run_json, "--run-json")?;
+        run = serde_json::from_value(v).map_err(|e| RuntimeError::Unsupported(format!("--run-json: {e}")))?;
+    }
+    run.validate()?;
+    if run.normalize_obs || run.normalize_reward {
+        return Err(RuntimeError::Unsupported("the DDQN selector trains on raw Z(s) and option rewards: set normalize_obs and normalize_reward to false".into()));
+    }
+    if (config.gamma - spec.options.gamma).abs() > 1e-12 {
+        return Err(RuntimeError::Unsupported(format!("DDQN gamma {} but the option layer discounts with {}: they must agree", config.gamma, spec.options.gamma)));
+    }
+    let env: Box<dyn devvfs_actor::envs::Env> = Box::new(spec.maker(env_id)?()?);
+    let ddqn = Ddqn::new(config, space_spec(env.observation_space()), space_spec(env.action_space()), run.total_timesteps, seed)?;
+    let run_id = format!("{env_id}-selector-ddqn-s{seed}-{}", std::process::id());
+    Ok((ddqn, RunState { run_id, env_id: env_id.to_string(), run, steps: 0, episodes: 0, recent_returns: Vec::new(), next_actor_id: 0 }))
+}
+
+/// The selector settings of the newest checkpoint under `out` (None: a flat DDQN run).
+pub fn newest_selector(out: &Path) -> Result<Option<SelectorSpec>> {
+    let (ck, dir) = load_newest_checkpoint(out)?;
+    match ck.meta.get("runner").and_then(|r| r.get("selector")).filter(|v| !v.is_null()) {
+        None => Ok(None),
+        Some(v) => serde_json::from_value(v.clone()).map(Some).map_err(|e| RuntimeError::Checkpoint { path: dir, detail: format!("runner.selector: {e}") }),
+    }
+}
+
 /// The Q-network to publish.
 pub fn ddqn_snapshot(d: &Ddqn) -> PolicySnapshot {
     PolicySnapshot { version: d.state().policy_version, infos: d.param_infos().to_vec(), params: d.params().to_vec() }
@@ -65,7 +112,7 @@ pub fn spaces_config(d: &Ddqn) -> ActorCriticConfig {
 
 /// The hub's off-policy settings for this learner.
 pub fn off_policy_config(d: &Ddqn, push_steps: usize, max_policy_lag: u64, queue_capacity: usize) -> OffPolicyConfig {
-    OffPolicyConfig { q_net: d.net_config().clone(), n_actions: d.n_actions(), push_steps, max_policy_lag, queue_capacity, push_wait: Duration::from_secs(20) }
+    OffPolicyConfig { q_net: d.net_config().clone(), n_actions: d.n_actions(), push_steps, max_policy_lag, queue_capacity, push_wait: Duration::from_secs(20), selector_json: String::new() }
 }
 
 /// Counters a hub for this run starts from.
@@ -75,7 +122,12 @@ pub fn ddqn_hub_init(d: &Ddqn, s: &RunState) -> HubInit {
 
 /// Saves `out/checkpoints/update-NNNNNNNN/` with the replay buffer (for an exact-as-can-be resume).
 pub fn save_ddqn_checkpoint(out: &Path, d: &Ddqn, s: &RunState) -> Result<PathBuf> {
-    let ck = d.checkpoint(true, serde_json::json!({ "distributed": s }))?;
+    save_ddqn_checkpoint_with(out, d, s, None)
+}
+
+/// [`save_ddqn_checkpoint`] of a selector run: `runner.selector` holds its skills and options.
+pub fn save_ddqn_checkpoint_with(out: &Path, d: &Ddqn, s: &RunState, selector: Option<&SelectorSpec>) -> Result<PathBuf> {
+    let ck = d.checkpoint(true, serde_json::json!({ "distributed": s, "selector": selector }))?;
     save_checkpoint_dir(out, d.state().updates, &ck)
 }
 
@@ -104,6 +156,9 @@ pub struct DdqnReport {
     pub steps: u64,
     /// Transitions ingested per actor id.
     pub ingested: BTreeMap<u64, u64>,
+    /// Environment (task) steps those transitions span, per actor id (above `ingested` where
+    /// options last more than one step).
+    pub ingested_steps: BTreeMap<u64, u64>,
     /// Transitions waiting in the ingestion queue.
     pub queued: usize,
     pub epsilon: f64,
@@ -115,9 +170,11 @@ pub struct DdqnReport {
 
 /// How often the loop publishes and checkpoints, in updates (0: never checkpoint).
 #[derive(Clone, Copy, Debug)]
-pub struct DdqnSchedule {
+pub struct DdqnSchedule<'a> {
     pub publish_every: u64,
     pub checkpoint_every: u64,
+    /// A selector run's settings, saved in every checkpoint (None: a flat run).
+    pub selector: Option<&'a SelectorSpec>,
 }
 
 /// Ingests transitions and trains until `run.total_timesteps` transitions were taken or `stop`
@@ -127,7 +184,7 @@ pub fn run_ddqn(
     state: &mut RunState,
     hub: &LearnerHub,
     out: Option<&Path>,
-    schedule: DdqnSchedule,
+    schedule: DdqnSchedule<'_>,
     stop: &AtomicBool,
     mut report: impl FnMut(&DdqnReport),
 ) -> Result<RoundsEnd> {
@@ -137,7 +194,8 @@ pub fn run_ddqn(
     let mut returns: Vec<f64> = Vec::new();
     let mut since_publish = 0u64;
     let mut last_stats = DdqnStats::default();
-    let mut publish = |d: &Ddqn, state: &mut RunState, returns: &mut Vec<f64>, stats: &DdqnStats| {
+    let mut ingested_steps: BTreeMap<u64, u64> = BTreeMap::new();
+    let mut publish = |d: &Ddqn, state: &mut RunState, returns: &mut Vec<f64>, stats: &DdqnStats, ingested_steps: &BTreeMap<u64, u64>| {
         hub.publish(ddqn_snapshot(d), d.state().updates, state.steps, returns);
         returns.clear();
         let (mean_return, episodes, recent) = hub.returns();
@@ -150,6 +208,7 @@ pub fn run_ddqn(
             transitions: d.state().steps,
             steps: state.steps,
             ingested: o.ingested(),
+            ingested_steps: ingested_steps.clone(),
             queued: o.queue.held(),
             epsilon: d.acting_epsilon(),
             mean_return,
@@ -166,6 +225,7 @@ pub fn run_ddqn(
         let Some(item) = o.queue.pop(Duration::from_millis(100)) else { continue };
         let b = &item.batch;
         o.note_ingested(item.actor_id, b.len() as u64);
+        *ingested_steps.entry(item.actor_id).or_default() += b.env_steps();
         returns.extend_from_slice(&b.episode_returns);
         for i in 0..b.len() {
             // Transitions beyond the budget are dropped.
@@ -178,11 +238,11 @@ pub fn run_ddqn(
             since_publish += 1;
             if since_publish >= schedule.publish_every.max(1) {
                 since_publish = 0;
-                publish(d, state, &mut returns, &last_stats);
+                publish(d, state, &mut returns, &last_stats, &ingested_steps);
             }
             if let Some(out) = out {
                 if schedule.checkpoint_every > 0 && d.state().updates % schedule.checkpoint_every == 0 {
-                    let dir = save_ddqn_checkpoint(out, d, state)?;
+                    let dir = save_ddqn_checkpoint_with(out, d, state, schedule.selector)?;
                     tracing::info!(path = %dir.display(), "checkpoint");
                 }
             }
@@ -191,7 +251,7 @@ pub fn run_ddqn(
     }
     // One progress line per update: transitions after the last update only go into the checkpoint.
     if since_publish > 0 {
-        publish(d, state, &mut returns, &last_stats);
+        publish(d, state, &mut returns, &last_stats, &ingested_steps);
     }
     Ok(RoundsEnd::Done)
 }

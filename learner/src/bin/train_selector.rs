@@ -17,8 +17,11 @@
 //!   layer's `OptionConfig` (gamma, deterministic, seed). `--steps` counts decisions (options).
 //! - Writes into DIR: `progress.jsonl` (one JSON line per report: update, steps = decisions,
 //!   task_steps, episodes, mean_return, wall_s; also printed on stdout), the final checkpoint
-//!   `checkpoints/update-NNNNNNNN/`, and `summary.json` (greedy evaluation episodes: task
-//!   returns, skills chosen). There is no `--resume`: an interrupted selector run starts over.
+//!   `checkpoints/update-NNNNNNNN/`, `summary.json` (greedy evaluation episodes: task
+//!   returns, skills chosen; `recording`: the path below) and, with `--eval-episodes` > 0,
+//!   `recordings/eval-seed-S.mcap` (S = `--eval-seed`): the first evaluation episode per task
+//!   step with the active skill and Z(s) (devvfs-telemetry's `SelectorRecording`). There is no
+//!   `--resume`: an interrupted selector run starts over.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -30,6 +33,7 @@ use devvfs_actor::options::{OptionConfig, OptionEnv, Skill};
 use devvfs_learner::runner::RunConfig;
 use devvfs_learner::selector::{evaluate_selector, greedy_q, ppo_mode, DdqnSelector, Domain, PpoSelector, SelectorEpisode};
 use devvfs_learner::{DdqnConfig, PpoConfig};
+use devvfs_telemetry::record::{RecordingMeta, SelectorRecording};
 
 const USAGE: &str = "usage: devvfs-train-selector --env ID --skill NAME=DIR [--skill NAME=DIR ...] --out DIR
                              [--algorithm ddqn|ppo] [--domain lunar_lander|bipedal_walker|humanoid]
@@ -161,6 +165,43 @@ fn save(out: &Path, updates: u64, ck: devvfs_nets::Checkpoint) -> anyhow::Result
     Ok(dir)
 }
 
+/// The greedy evaluation: `--eval-episodes` episodes seeded `--eval-seed`, +1, ...; the first
+/// recorded to `OUT/recordings/eval-seed-S.mcap` (returned) through the option layer's own loop.
+fn evaluate(
+    a: &Args,
+    skills: &[Skill],
+    options: &OptionConfig,
+    policy_dir: &Path,
+    mut choose: impl FnMut(&[f32]) -> devvfs_learner::Result<u32>,
+) -> anyhow::Result<(Vec<SelectorEpisode>, Option<PathBuf>)> {
+    if a.eval_episodes == 0 {
+        return Ok((Vec::new(), None));
+    }
+    let path = a.out.join("recordings").join(format!("eval-seed-{}.mcap", a.eval_seed));
+    let mut meta = RecordingMeta::new(registry::make(&a.env)?.as_ref(), Some(a.eval_seed), Some(policy_dir));
+    meta.deterministic = options.deterministic;
+    let rec = SelectorRecording::create(&path, meta, skills, options.t_option)?;
+    let recorded = || -> Result<OptionEnv, EnvError> {
+        let inner = rec.wrap(registry::make(&a.env)?, skills).map_err(|e| EnvError::State(e.to_string()))?;
+        Ok(OptionEnv::new(inner, skills.to_vec(), options.clone())?)
+    };
+    let mut episodes = evaluate_selector(
+        recorded,
+        |z| {
+            let k = choose(z)?;
+            rec.choose(k);
+            Ok(k)
+        },
+        1,
+        a.eval_seed,
+    )?;
+    let summary = rec.finish()?;
+    println!("recording: {} ({} task steps, return {:.1})", summary.path.display(), summary.steps, summary.episode_return);
+    let make = || -> Result<OptionEnv, EnvError> { Ok(OptionEnv::new(registry::make(&a.env)?, skills.to_vec(), options.clone())?) };
+    episodes.extend(evaluate_selector(make, &mut choose, a.eval_episodes - 1, a.eval_seed + 1)?);
+    Ok((episodes, Some(summary.path)))
+}
+
 fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
     use anyhow::Context;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
@@ -184,6 +225,7 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let mut last = f64::NEG_INFINITY;
     let episodes: Vec<SelectorEpisode>;
+    let recording: Option<PathBuf>;
     let updates;
     if a.ppo {
         let cfg: PpoConfig = merge(a.domain.ppo(), a.config_json.as_deref(), "--config-json")?;
@@ -201,7 +243,7 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
         let dir = save(&a.out, updates, sel.checkpoint()?)?;
         println!("checkpoint: {}", dir.display());
         let policy = sel.ppo.policy();
-        episodes = evaluate_selector(make, ppo_mode(&policy, sel.collector.obs_norm()), a.eval_episodes, a.eval_seed)?;
+        (episodes, recording) = evaluate(&a, &skills, &options, &dir, ppo_mode(&policy, sel.collector.obs_norm()))?;
     } else {
         let cfg: DdqnConfig = merge(a.domain.ddqn(), a.config_json.as_deref(), "--config-json")?;
         let mut sel = DdqnSelector::new(make, cfg, run.clone())?;
@@ -218,7 +260,7 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
         let dir = save(&a.out, updates, sel.checkpoint(false)?)?;
         println!("checkpoint: {}", dir.display());
         let q = sel.ddqn.policy();
-        episodes = evaluate_selector(make, greedy_q(&q), a.eval_episodes, a.eval_seed)?;
+        (episodes, recording) = evaluate(&a, &skills, &options, &dir, greedy_q(&q))?;
     }
     let returns: Vec<f64> = episodes.iter().map(|e| e.task_return).collect();
     let mean = (!returns.is_empty()).then(|| returns.iter().sum::<f64>() / returns.len() as f64);
@@ -236,6 +278,7 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
         "eval_returns": returns,
         "eval_mean": mean,
         "eval_episodes": episodes,
+        "recording": recording,
     });
     let path = a.out.join("summary.json");
     std::fs::write(&path, serde_json::to_vec_pretty(&summary)?).with_context(|| format!("writing {}", path.display()))?;

@@ -21,7 +21,7 @@
 
 pub mod crc32c;
 pub mod error;
-pub mod json;
+pub use devvfs_actor::json;
 pub mod metrics;
 pub mod plot;
 pub mod record;
@@ -29,5 +29,5 @@ pub mod replay;
 
 pub use error::{Result, TelemetryError};
 pub use metrics::MetricsWriter;
-pub use record::{read_recording, record_episode, EpisodeRecorder, RecordEpisode, RecordingMeta, RecordingSummary};
+pub use record::{read_recording, record_episode, EpisodeRecorder, RecordEpisode, RecordingMeta, RecordingSummary, SelectorRecording};
 pub use replay::{replay, ReplayOptions, ReplayReport};

@@ -17,8 +17,9 @@
 //! [`record_episode`] runs one deterministic evaluation episode of a PPO checkpoint (the
 //! actor's mode: argmax, or the Gaussian mean clipped to the action bounds, through
 //! `devvfs_actor::options::Skill`, the loader the option layer uses) and records it. Selector
-//! episodes, whose loop belongs to the caller, record through [`EpisodeRecorder`] per task
-//! step with the active skill and Z(s). [`read_recording`] reads a file back, with typed
+//! episodes, whose loop belongs to the option layer, record per task step with the active
+//! skill and Z(s) through [`SelectorRecording`] (a task environment that records itself inside
+//! the `OptionEnv`), or through [`EpisodeRecorder`] directly. [`read_recording`] reads a file back, with typed
 //! errors for a corrupt, truncated or foreign file.
 
 use std::collections::BTreeMap;
@@ -26,7 +27,6 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use devvfs_actor::envs::rng::RngState;
 use devvfs_actor::envs::{registry, Action, Env, SimState, Space, Step};
 use devvfs_actor::options::Skill;
 use devvfs_nets::Rng;
@@ -117,42 +117,8 @@ pub fn env_dt(env_id: &str) -> f64 {
     }
 }
 
-/// A simulator state (`Env::state()`) as JSON.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct StateRecord {
-    pub env_id: String,
-    #[serde(with = "json::f64s")]
-    pub data: Vec<f64>,
-    pub rng_state: String,
-    pub rng_inc: String,
-    pub rng_buffered_u32: Option<u32>,
-    pub elapsed_steps: u64,
-}
-
-impl From<&SimState> for StateRecord {
-    fn from(s: &SimState) -> Self {
-        StateRecord {
-            env_id: s.env_id.clone(),
-            data: s.data.clone(),
-            rng_state: s.rng.state.to_string(),
-            rng_inc: s.rng.inc.to_string(),
-            rng_buffered_u32: s.rng.buffered_u32,
-            elapsed_steps: s.elapsed_steps,
-        }
-    }
-}
-
-impl StateRecord {
-    pub fn to_sim(&self) -> std::result::Result<SimState, String> {
-        let word = |s: &str| s.parse::<u128>().map_err(|e| format!("random-stream word {s:?}: {e}"));
-        Ok(SimState {
-            env_id: self.env_id.clone(),
-            data: self.data.clone(),
-            rng: RngState { state: word(&self.rng_state)?, inc: word(&self.rng_inc)?, buffered_u32: self.rng_buffered_u32 },
-            elapsed_steps: self.elapsed_steps,
-        })
-    }
-}
+/// A simulator state (`Env::state()`) as JSON: the one form checkpoints use too.
+pub use devvfs_actor::envs::SimStateJson as StateRecord;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ResetRecord {
@@ -485,6 +451,114 @@ pub fn record_episode_with_env(env: &mut dyn Env, env_config: serde_json::Value,
         }
     }
     rec.finish()
+}
+
+/// A selector episode's recording, fed per task step by [`SelectorRecording::wrap`]'s task
+/// environment: put that environment inside the `OptionEnv`, call [`SelectorRecording::choose`]
+/// with each skill the selector picks, and the option layer's own loop records every task step
+/// with the active skill and Z(s) before the step (no second copy of the option loop).
+#[derive(Clone)]
+pub struct SelectorRecording {
+    rec: std::sync::Arc<std::sync::Mutex<Option<EpisodeRecorder>>>,
+    active: std::sync::Arc<std::sync::atomic::AtomicU32>,
+}
+
+/// The task environment inside a recorded option layer (see [`SelectorRecording`]).
+struct RecordingTaskEnv {
+    inner: Box<dyn Env>,
+    skills: Vec<Skill>,
+    share: SelectorRecording,
+    obs: Vec<f32>,
+    z: Vec<f32>,
+}
+
+const NO_SKILL: u32 = u32::MAX;
+
+impl SelectorRecording {
+    /// Creates the recording at `path`: `meta` is marked a selector episode of `skills`
+    /// (their names, in index order) with `t_option` task steps per option.
+    pub fn create(path: &Path, mut meta: RecordingMeta, skills: &[Skill], t_option: u32) -> Result<Self> {
+        meta.kind = "selector".into();
+        meta.skills = skills.iter().map(|s| s.name().to_string()).collect();
+        meta.t_option = Some(t_option);
+        let rec = EpisodeRecorder::create(path, meta)?;
+        Ok(SelectorRecording { rec: std::sync::Arc::new(std::sync::Mutex::new(Some(rec))), active: std::sync::Arc::new(std::sync::atomic::AtomicU32::new(NO_SKILL)) })
+    }
+
+    /// `inner` (the task environment) recording its reset and every step into this recording;
+    /// Z(s) comes from copies of `skills` (the option layer's skills).
+    pub fn wrap(&self, inner: Box<dyn Env>, skills: &[Skill]) -> Result<Box<dyn Env>> {
+        let mut skills = skills.to_vec();
+        for s in &mut skills {
+            s.bind(inner.as_ref())?;
+        }
+        let obs = vec![0.0; inner.observation_space().flat_dim()];
+        let z = vec![0.0; skills.len()];
+        Ok(Box::new(RecordingTaskEnv { inner, skills, share: self.clone(), obs, z }))
+    }
+
+    /// The selector chose skill `k`: the task steps until the next choice run it.
+    pub fn choose(&self, k: u32) {
+        self.active.store(k, std::sync::atomic::Ordering::SeqCst);
+    }
+
+    /// Writes the summary and closes the file (the wrapped environment records nothing after).
+    pub fn finish(self) -> Result<RecordingSummary> {
+        let rec = self.rec.lock().map_err(|_| TelemetryError::Usage("the recording's lock is poisoned".into()))?.take();
+        rec.ok_or_else(|| TelemetryError::Usage("the selector recording was already finished".into()))?.finish()
+    }
+
+    fn with(&self, f: impl FnOnce(&mut EpisodeRecorder) -> Result<()>) -> std::result::Result<(), devvfs_actor::envs::EnvError> {
+        let mut g = self.rec.lock().map_err(|_| devvfs_actor::envs::EnvError::State("the recording's lock is poisoned".into()))?;
+        match g.as_mut() {
+            Some(r) => f(r).map_err(|e| devvfs_actor::envs::EnvError::State(format!("recording: {e}"))),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Env for RecordingTaskEnv {
+    fn id(&self) -> &str {
+        self.inner.id()
+    }
+    fn observation_space(&self) -> &Space {
+        self.inner.observation_space()
+    }
+    fn action_space(&self) -> &Space {
+        self.inner.action_space()
+    }
+    fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> std::result::Result<(), devvfs_actor::envs::EnvError> {
+        self.inner.reset(seed, obs)?;
+        self.obs.copy_from_slice(obs);
+        let inner = self.inner.as_ref();
+        self.share.with(|r| r.reset(inner, obs))
+    }
+    fn step(&mut self, action: Action<'_>, obs: &mut [f32]) -> std::result::Result<Step, devvfs_actor::envs::EnvError> {
+        for (z, s) in self.z.iter_mut().zip(&mut self.skills) {
+            *z = s.value(&self.obs).map_err(|e| devvfs_actor::envs::EnvError::State(format!("skill {:?}: {e}", s.name())))?;
+        }
+        let step = self.inner.step(action, obs)?;
+        self.obs.copy_from_slice(obs);
+        let k = self.share.active.load(std::sync::atomic::Ordering::SeqCst);
+        let extra = StepExtra { skill: (k != NO_SKILL).then_some(k), vfs: &self.z, value: None };
+        let inner = self.inner.as_ref();
+        self.share.with(|r| r.step(inner, action, step, obs, extra))?;
+        Ok(step)
+    }
+    fn info(&self) -> Vec<(&'static str, f64)> {
+        self.inner.info()
+    }
+    fn render(&self) -> Option<devvfs_actor::render::Canvas> {
+        self.inner.render()
+    }
+    fn state(&self) -> SimState {
+        self.inner.state()
+    }
+    fn set_state(&mut self, state: &SimState, obs: &mut [f32]) -> std::result::Result<(), devvfs_actor::envs::EnvError> {
+        self.inner.set_state(state, obs)?;
+        self.obs.copy_from_slice(obs);
+        Ok(())
+    }
 }
 
 /// Largest record (or decompressed chunk) a recording may hold: a corrupt length field is an

@@ -1,6 +1,7 @@
 //! Record -> replay round trips on real environments with real PPO checkpoints: CartPole-v1
 //! (briefly trained), LunarLander-v3 and Humanoid-v5 (freshly initialised policies), a
-//! selector-style episode through `EpisodeRecorder`, tampered and damaged recordings.
+//! selector-style episode through `EpisodeRecorder`, a selector episode recorded inside the
+//! option layer (`SelectorRecording`), tampered and damaged recordings.
 
 use std::path::{Path, PathBuf};
 
@@ -181,6 +182,73 @@ fn selector_episode_through_the_recorder() {
     assert!(r.matches, "{r:?}");
     let names: Vec<_> = r.plots.iter().map(|p| p.file_name().unwrap().to_str().unwrap().to_string()).collect();
     assert!(names.contains(&"vfs.png".to_string()) && names.contains(&"skill.png".to_string()), "{names:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `SelectorRecording` inside an `OptionEnv`: the option layer's own loop (through the
+/// learner's `evaluate_selector`) records every task step with the chosen skill and Z(s), and
+/// recording changes nothing about the episode.
+#[test]
+fn selector_recording_inside_the_option_layer() {
+    use devvfs_actor::envs::EnvError;
+    use devvfs_actor::options::{OptionConfig, OptionEnv};
+    use devvfs_learner::selector::evaluate_selector;
+    use devvfs_telemetry::SelectorRecording;
+    let dir = tmp("selector-layer");
+    let (ppo, run) = presets::cartpole(3);
+    let ck = checkpoint("CartPole-v1", ppo, run, 2, &dir);
+    let skills: Vec<Skill> = ["balance", "copy"].iter().map(|n| Skill::load_dir(n, &ck, None).unwrap()).collect();
+    let options = OptionConfig::new(7, 0.99);
+    let alternate = || {
+        let mut n = 0u32;
+        move |_z: &[f32]| {
+            n += 1;
+            Ok(n % 2)
+        }
+    };
+    let plain = || -> Result<OptionEnv, EnvError> { Ok(OptionEnv::new(registry::make("CartPole-v1")?, skills.clone(), options.clone())?) };
+    let want = evaluate_selector(plain, alternate(), 1, 11).unwrap();
+    let mcap = dir.join("layer.mcap");
+    let meta = RecordingMeta::new(registry::make("CartPole-v1").unwrap().as_ref(), Some(11), Some(&ck));
+    let rec = SelectorRecording::create(&mcap, meta, &skills, 7).unwrap();
+    let recorded = || -> Result<OptionEnv, EnvError> {
+        let inner = rec.wrap(registry::make("CartPole-v1")?, &skills).map_err(|e| EnvError::State(e.to_string()))?;
+        Ok(OptionEnv::new(inner, skills.clone(), options.clone())?)
+    };
+    let mut choose = alternate();
+    let got = evaluate_selector(
+        recorded,
+        |z| {
+            let k = choose(z)?;
+            rec.choose(k);
+            Ok(k)
+        },
+        1,
+        11,
+    )
+    .unwrap();
+    assert_eq!(got, want, "recording changes nothing");
+    let summary = rec.finish().unwrap();
+    let back = read_recording(&mcap).unwrap();
+    assert_eq!((back.meta.kind.as_str(), back.meta.t_option), ("selector", Some(7)));
+    assert_eq!(back.meta.skills, ["balance", "copy"]);
+    assert_eq!(summary.steps, want[0].taus.iter().map(|&t| t as u64).sum::<u64>());
+    let mut values = skills.clone();
+    for v in &mut values {
+        v.bind(registry::make("CartPole-v1").unwrap().as_ref()).unwrap();
+    }
+    let (mut t, mut prev) = (0usize, back.reset.obs.clone());
+    for (k, tau) in want[0].skills.iter().zip(&want[0].taus) {
+        for s in &back.steps[t..t + *tau as usize] {
+            assert_eq!(s.skill, Some(*k), "step {}", s.t);
+            let z: Vec<f32> = values.iter_mut().map(|v| v.value(&prev).unwrap()).collect();
+            assert_eq!(s.vfs, z, "step {}: Z(s) before the step", s.t);
+            prev = s.obs.clone();
+        }
+        t += *tau as usize;
+    }
+    let r = replay(&mcap, &dir.join("replay"), no_video()).unwrap();
+    assert!(r.matches, "{r:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -72,6 +72,7 @@ impl Learner for Service {
             acting_epsilon: a.off_policy.as_ref().map_or(0.0, |o| o.epsilon),
             push_steps: a.off_policy.as_ref().map_or(0, |o| o.push_steps.min(u32::MAX as usize) as u32),
             max_policy_lag: a.off_policy.as_ref().map_or(0, |o| o.max_policy_lag),
+            selector_json: a.off_policy.as_ref().map_or(String::new(), |o| o.selector_json.clone()),
             ..Default::default()
         }))
     }
@@ -333,7 +334,7 @@ impl ActorCarrier for GrpcCarrier {
                 if a.push_steps == 0 || !(0.0..=1.0).contains(&a.acting_epsilon) {
                     return Err(TransportError::Protocol(format!("off-policy assignment with push_steps {} and epsilon {}", a.push_steps, a.acting_epsilon)));
                 }
-                Some(OffPolicyAssignment { q_net, epsilon: a.acting_epsilon, push_steps: a.push_steps as usize, max_policy_lag: a.max_policy_lag })
+                Some(OffPolicyAssignment { q_net, epsilon: a.acting_epsilon, push_steps: a.push_steps as usize, max_policy_lag: a.max_policy_lag, selector_json: a.selector_json.clone() })
             }
             Err(_) => return Err(TransportError::Refused(format!("algorithm {} is unknown to this actor (a newer learner?)", a.algorithm))),
         };

@@ -249,6 +249,8 @@ pub struct OffPolicyAssignment {
     pub push_steps: usize,
     /// Transitions of a policy older than `published - max_policy_lag` are refused.
     pub max_policy_lag: u64,
+    /// A selector run's skills and option layer as JSON (empty: a flat run); opaque here.
+    pub selector_json: String,
 }
 
 /// An off-policy run's settings on the hub.
@@ -262,6 +264,8 @@ pub struct OffPolicyConfig {
     pub queue_capacity: usize,
     /// How long a push waits for room in a full queue before the carrier answers "busy".
     pub push_wait: Duration,
+    /// A selector run's skills and option layer as JSON (empty: a flat run), told to actors.
+    pub selector_json: String,
 }
 
 /// One delivery in the ingestion queue.
@@ -404,7 +408,7 @@ impl OffPolicyIngest {
     }
 
     pub fn assignment(&self) -> OffPolicyAssignment {
-        OffPolicyAssignment { q_net: self.config.q_net.clone(), epsilon: self.epsilon(), push_steps: self.config.push_steps, max_policy_lag: self.config.max_policy_lag }
+        OffPolicyAssignment { q_net: self.config.q_net.clone(), epsilon: self.epsilon(), push_steps: self.config.push_steps, max_policy_lag: self.config.max_policy_lag, selector_json: self.config.selector_json.clone() }
     }
 }
 

@@ -26,6 +26,17 @@
 //!   `--max-policy-lag` versions old are refused (counted). `--eval-episodes N` writes the
 //!   final greedy policy's returns to `DIR/eval.json`. gRPC only (no shared memory). `--resume`
 //!   recognises a DDQN checkpoint (which holds the replay buffer).
+//! - A DDQN selector run (`--algo ddqn --skill NAME=DIR [--skill ...] [--t-option N]
+//!   [--domain lunar_lander|bipedal_walker|humanoid]`): skill k is action k; the actors' envs
+//!   are option environments over `--env` and the frozen skills (observation Z(s), the skills'
+//!   values), so each transition is one option with its tau and discounted option reward. DIR
+//!   is a PPO checkpoint directory that must exist at the same path on the learner's and every
+//!   actor's filesystem (the assignment carries the paths, not the weights). Hyperparameters:
+//!   the domain's selector DdqnConfig (default lunar_lander, `--ddqn-json` overrides), option
+//!   gamma 0.999, `--t-option` defaulting to the domain's horizon. As in
+//!   `devvfs-train-selector`, `--steps` counts decisions (options), all actors together
+//!   (default 10000); the progress lines' `steps` count task steps. `--eval-episodes N`
+//!   evaluates the greedy selector (task returns, the skills it chose) into `DIR/eval.json`.
 //! - `--resume` after a crash drops the progress lines of updates after the checkpoint (they
 //!   were lost), so `progress.jsonl` has one line per update of the run that counts.
 //! - `--update-delay-ms N` (fault injection, for tests and experiments): sleep N ms after each
@@ -52,6 +63,8 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context};
 use devvfs_learner_runtime::{hub_init, load_newest, new_run, run_rounds, save_checkpoint, snapshot, status_json, trim_progress, RoundsEnd};
 use devvfs_learner_runtime::ddqn;
+use devvfs_actor::options::SkillSpec;
+use devvfs_learner::selector::{evaluate_selector, greedy_q, Domain, SelectorSpec};
 use devvfs_transport::grpc::serve_with_auth;
 use devvfs_transport::{AuthConfig, HubConfig, LearnerHub, ServerTls, Token};
 
@@ -61,6 +74,8 @@ const USAGE: &str = "usage: learner --env ID [--preset NAME] [--seed S] [--steps
                [--token-file F | --tls-cert F --tls-key F --tls-client-ca F]
        learner --algo ddqn --env ID [--preset cartpole|default] [--ddqn-json JSON] [--publish-every N]
                [--push-steps N] [--max-policy-lag N] [--queue-transitions N] [--eval-episodes N] [...]
+       learner --algo ddqn --env ID --skill NAME=DIR [--skill NAME=DIR ...] [--t-option N]
+               [--domain lunar_lander|bipedal_walker|humanoid] [...]
        learner --resume --out DIR [--steps N] [--listen ADDR] [...]
        learner --status-of URL";
 
@@ -95,6 +110,10 @@ struct DdqnArgs {
     max_policy_lag: u64,
     queue_transitions: usize,
     eval_episodes: usize,
+    /// A selector run: `--skill NAME=DIR` (in order), `--t-option`, `--domain`.
+    skills: Vec<(String, PathBuf)>,
+    t_option: Option<u32>,
+    domain: Domain,
 }
 
 fn parse(argv: &[String]) -> anyhow::Result<Args> {
@@ -116,7 +135,7 @@ fn parse(argv: &[String]) -> anyhow::Result<Args> {
         auth: AuthConfig::None,
         no_shm: false,
         algo: "ppo".into(),
-        ddqn: DdqnArgs { json: None, publish_every: 1, push_steps: 32, max_policy_lag: 1000, queue_transitions: 256, eval_episodes: 0 },
+        ddqn: DdqnArgs { json: None, publish_every: 1, push_steps: 32, max_policy_lag: 1000, queue_transitions: 256, eval_episodes: 0, skills: Vec::new(), t_option: None, domain: Domain::LunarLander },
     };
     let mut out = None;
     let (mut token_file, mut tls_cert, mut tls_key, mut tls_client_ca) = (None, None, None, None);
@@ -161,6 +180,17 @@ fn parse(argv: &[String]) -> anyhow::Result<Args> {
             "--max-policy-lag" => a.ddqn.max_policy_lag = num("a number of versions")?,
             "--queue-transitions" => a.ddqn.queue_transitions = num("a number of transitions")?.clamp(1, 1 << 24) as usize,
             "--eval-episodes" => a.ddqn.eval_episodes = num("a number of episodes")?.min(10_000) as usize,
+            "--skill" => {
+                let (name, dir) = v.split_once('=').with_context(|| format!("--skill {v:?}: expected NAME=DIR"))?;
+                if name.is_empty() || dir.is_empty() {
+                    bail!("--skill {v:?}: expected NAME=DIR");
+                }
+                a.ddqn.skills.push((name.to_string(), PathBuf::from(dir)));
+            }
+            "--t-option" => a.ddqn.t_option = Some(u32::try_from(num("a number of task steps")?).context("--t-option is too large")?),
+            "--domain" => {
+                a.ddqn.domain = serde_json::from_value(serde_json::Value::String(v.clone())).map_err(|_| anyhow::anyhow!("--domain {v:?}: expected lunar_lander, bipedal_walker or humanoid"))?
+            }
             "--update-delay-ms" => a.update_delay = Duration::from_millis(num("a number of milliseconds")?.min(600_000)),
             "--token-file" => token_file = Some(PathBuf::from(v)),
             "--tls-cert" => tls_cert = Some(PathBuf::from(v)),
@@ -172,6 +202,15 @@ fn parse(argv: &[String]) -> anyhow::Result<Args> {
     a.out = out.context("missing --out DIR")?;
     if !a.resume && a.env.is_none() {
         bail!("missing --env ID (or --resume)");
+    }
+    if a.algo != "ddqn" && (!a.ddqn.skills.is_empty() || a.ddqn.t_option.is_some()) {
+        bail!("--skill and --t-option make a DDQN selector run: add --algo ddqn");
+    }
+    if a.ddqn.skills.is_empty() && a.ddqn.t_option.is_some() {
+        bail!("--t-option needs --skill NAME=DIR (a selector run)");
+    }
+    if a.resume && !a.ddqn.skills.is_empty() {
+        bail!("--resume takes the skills from the checkpoint: drop --skill");
     }
     a.auth = match (tls_cert, tls_key, tls_client_ca) {
         (None, None, None) => match Token::from_file_or_env(token_file.as_deref())? {
@@ -252,7 +291,9 @@ fn run(a: Args) -> anyhow::Result<()> {
 /// `--algo ddqn`: serves an off-policy run over gRPC (no shared memory: the iceoryx2 carrier
 /// carries rollouts only) and trains asynchronously on the transitions actors push.
 fn run_ddqn(a: Args) -> anyhow::Result<()> {
+    let mut selector: Option<SelectorSpec> = None;
     let (mut d, mut state) = if a.resume {
+        selector = ddqn::newest_selector(&a.out)?;
         let (d, state, dir) = ddqn::load_newest_ddqn(&a.out)?;
         if a.env.as_ref().is_some_and(|env| *env != state.env_id) {
             bail!("--env {} but the checkpoint is of {}", a.env.as_deref().unwrap_or_default(), state.env_id);
@@ -263,6 +304,17 @@ fn run_ddqn(a: Args) -> anyhow::Result<()> {
             tracing::warn!(dropped, "dropped progress lines of updates lost since the checkpoint");
         }
         (d, state)
+    } else if !a.ddqn.skills.is_empty() {
+        let skills = a.ddqn.skills.iter().map(|(name, dir)| {
+            // Absolute, so that actors started elsewhere on this filesystem find them.
+            let checkpoint = std::fs::canonicalize(dir).with_context(|| format!("--skill {name}={}", dir.display()))?;
+            Ok(SkillSpec { name: name.clone(), checkpoint, goal: None })
+        });
+        let t_option = a.ddqn.t_option.unwrap_or(a.ddqn.domain.default_t_option());
+        let spec = SelectorSpec { skills: skills.collect::<anyhow::Result<_>>()?, options: a.ddqn.domain.options(t_option) };
+        let run = ddqn::new_selector_run(a.env.as_deref().unwrap_or_default(), &spec, a.ddqn.domain, a.seed, a.ddqn.json.as_deref(), a.run_json.as_deref())?;
+        selector = Some(spec);
+        run
     } else {
         let preset = if a.preset == "zoo" { "cartpole" } else { a.preset.as_str() };
         ddqn::new_ddqn_run(a.env.as_deref().unwrap_or_default(), preset, a.seed, a.ddqn.json.as_deref(), a.run_json.as_deref())?
@@ -286,20 +338,31 @@ fn run_ddqn(a: Args) -> anyhow::Result<()> {
         min_actors: a.min_actors,
     };
     let hub = LearnerHub::new(cfg, ddqn::ddqn_snapshot(&d), ddqn::ddqn_hub_init(&d, &state));
-    hub.set_off_policy(ddqn::off_policy_config(&d, a.ddqn.push_steps, a.ddqn.max_policy_lag, a.ddqn.queue_transitions), d.acting_epsilon())?;
+    let mut off = ddqn::off_policy_config(&d, a.ddqn.push_steps, a.ddqn.max_policy_lag, a.ddqn.queue_transitions);
+    if let Some(spec) = &selector {
+        off.selector_json = serde_json::to_string(spec)?;
+    }
+    hub.set_off_policy(off, d.acting_epsilon())?;
     // gRPC only: the iceoryx2 carrier carries rollouts, not transitions.
     let serving = Serving::start(&a, &hub, false, &state.run_id, &state.env_id)?;
     let mut progress = open_progress(&a.out)?;
-    let schedule = ddqn::DdqnSchedule { publish_every: a.ddqn.publish_every, checkpoint_every: a.checkpoint_every };
+    let schedule = ddqn::DdqnSchedule { publish_every: a.ddqn.publish_every, checkpoint_every: a.checkpoint_every, selector: selector.as_ref() };
     let end = ddqn::run_ddqn(&mut d, &mut state, &hub, Some(&a.out), schedule, &serving.stop, |r| write_progress(&mut progress, r))?;
     if let Some(o) = hub.off_policy() {
         o.queue.close();
     }
-    let dir = ddqn::save_ddqn_checkpoint(&a.out, &d, &state)?;
+    let dir = ddqn::save_ddqn_checkpoint_with(&a.out, &d, &state, selector.as_ref())?;
     tracing::info!(path = %dir.display(), ?end, update = d.state().updates, transitions = d.state().steps, "final checkpoint");
     if end == RoundsEnd::Done {
         hub.finish();
-        if a.ddqn.eval_episodes > 0 {
+        if let (Some(spec), true) = (&selector, a.ddqn.eval_episodes > 0) {
+            let q = d.policy();
+            let episodes = evaluate_selector(spec.maker(&state.env_id)?, greedy_q(&q), a.ddqn.eval_episodes, 1_000_000)?;
+            let returns: Vec<f64> = episodes.iter().map(|e| e.task_return).collect();
+            let mean = returns.iter().sum::<f64>() / returns.len() as f64;
+            tracing::info!(mean, episodes = returns.len(), "greedy selector evaluation (task returns)");
+            std::fs::write(a.out.join("eval.json"), serde_json::json!({ "greedy_mean_return": mean, "returns": returns, "episodes": episodes }).to_string())?;
+        } else if a.ddqn.eval_episodes > 0 {
             let env_id = state.env_id.clone();
             let returns = devvfs_learner::evaluate_greedy(&d.policy(), || devvfs_actor::envs::registry::make(&env_id), a.ddqn.eval_episodes, 10_000)?;
             let mean = returns.iter().sum::<f64>() / returns.len() as f64;

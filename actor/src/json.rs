@@ -1,6 +1,6 @@
-//! JSON number helpers for recordings: finite floats are JSON numbers (f32 in its shortest
-//! round-trip form, f64 exactly), non-finite ones the strings `"NaN"`, `"inf"`, `"-inf"`, so
-//! that every recorded value reads back bit for bit (JSON has no NaN).
+//! JSON number helpers for recordings and for simulator states in checkpoints: finite floats
+//! are JSON numbers (f32 in its shortest round-trip form, f64 exactly), non-finite ones the
+//! strings `"NaN"`, `"inf"`, `"-inf"`, so that every value reads back bit for bit (JSON has no NaN).
 
 use serde::de::{self, Visitor};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -126,7 +126,7 @@ pub mod f64_map {
 /// A Gymnasium space with infinite bounds kept (`{"Box": {"low": ["-inf", ...], ...}}`).
 pub mod space {
     use super::*;
-    use devvfs_actor::envs::Space;
+    use crate::envs::Space;
 
     #[derive(Serialize, Deserialize)]
     enum S {
