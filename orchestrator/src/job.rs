@@ -4,6 +4,7 @@
 //! ```text
 //! OUT/JOB/spec.yaml            the spec as submitted          OUT/JOB/plan.json   the resolved plan
 //! OUT/JOB/status.json          the job's status (atomic)      OUT/JOB/.lock       held while a job runs
+//! OUT/JOB/curves.png           mean return of the skills and baselines against env steps (selector-curves.png: selectors)
 //! OUT/JOB/runs/RUN_ID/         the run folder (the binary's --out):
 //!     run.json                 the resolved run (with its fingerprint)
 //!     state.json               the run's state (atomic: tmp + rename)
@@ -610,9 +611,26 @@ pub fn run_job(plan: &Plan, spec_text: &str, launcher: &dyn Launcher, opts: &Job
     let done = status.runs.iter().filter(|s| s.state.finished()).count();
     status.message = format!("{done} of {} runs finished, {failed} failed", status.runs.len());
     status.wall_s = t0.elapsed().as_secs_f64();
+    draw_curves(plan, &plan.out_dir);
     write_status(&status);
     on_change(&status);
     Ok(status)
+}
+
+/// The job's learning curves, for people: `curves.png` (mean return of the skill and baseline
+/// runs against environment steps) and `selector-curves.png` (selectors, against decisions).
+fn draw_curves(plan: &Plan, root: &Path) {
+    let csvs = |kinds: &[RunKind]| -> Vec<(String, PathBuf)> {
+        plan.runs.iter().filter(|r| kinds.contains(&r.kind)).map(|r| (r.id.clone(), root.join("runs").join(&r.id).join("metrics/metrics.csv"))).collect()
+    };
+    for (kinds, file, title) in [
+        (&[RunKind::Skill, RunKind::Baseline][..], "curves.png", "mean return - env steps"),
+        (&[RunKind::Selector][..], "selector-curves.png", "selector mean return - decisions"),
+    ] {
+        if let Err(e) = devvfs_telemetry::metrics::plot_metric(&csvs(kinds), "mean_return", title, &root.join(file)) {
+            tracing::warn!(error = %e, file, "could not draw the learning curves");
+        }
+    }
 }
 
 /// The runs of `kind` in `plan` (for tests and tables).

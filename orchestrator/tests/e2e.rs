@@ -57,6 +57,9 @@ fn cartpole_vfs_curriculum_end_to_end() {
         assert_eq!(r["success_rate"].as_f64(), Some(want), "{id}: {r}");
         assert_eq!(done["success_episodes"].as_u64(), Some(ends.len() as u64), "{id}: {done}");
     }
+    for png in ["curves.png", "selector-curves.png"] {
+        assert!(std::fs::metadata(job.join(png)).map(|m| m.len() > 1000).unwrap_or(false), "{png}");
+    }
     // The skills learnt something (random play averages about 22 on CartPole-v1).
     assert!(runs[0]["mean_return"].as_f64().unwrap() > 60.0, "{}", runs[0]);
     let summary = read_json(&job.join("runs/selector/vfs/ddqn-t25/seed-1/summary.json")).unwrap();

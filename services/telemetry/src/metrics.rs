@@ -397,3 +397,26 @@ pub fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<Option<f64>>>)> {
     }
     Ok((header, rows))
 }
+
+/// Draws `metric` of several runs' metrics.csv files against their `step` column into one PNG
+/// (a job's learning curves): a line per run, named in the legend. Runs whose file is missing
+/// or lacks the metric are left out; returns how many lines were drawn (nothing is written
+/// when none).
+pub fn plot_metric(runs: &[(String, PathBuf)], metric: &str, title: &str, out: &Path) -> Result<usize> {
+    let mut series = Vec::new();
+    for (name, csv) in runs {
+        let Ok((cols, rows)) = read_csv(csv) else { continue };
+        let (Some(x), Some(y)) = (cols.iter().position(|c| c == "step"), cols.iter().position(|c| c == metric)) else { continue };
+        let points: Vec<(f64, f64)> = rows.iter().filter_map(|r| Some((r.get(x).copied().flatten()?, r.get(y).copied().flatten()?))).collect();
+        if !points.is_empty() {
+            series.push(crate::plot::Series { name: name.clone(), points });
+        }
+    }
+    if series.is_empty() {
+        return Ok(0);
+    }
+    let n = series.len();
+    let canvas = crate::plot::draw(&crate::plot::LinePlot { title: Some(title.to_string()), series, legend: true, ..Default::default() });
+    canvas.save_png(out).map_err(io(out))?;
+    Ok(n)
+}
