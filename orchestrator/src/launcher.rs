@@ -14,8 +14,9 @@
 //!   interrupted run starts over.
 //! - Selectors: in-process `devvfs-train-selector` over the final checkpoints of the skill runs
 //!   it depends on; it starts over when interrupted.
-//! - HIRO-PPO baselines and environments with keyword arguments other than the defaults have no
-//!   binary yet: [`Launcher::check`] refuses them before anything starts.
+//! - HIRO-PPO baselines: in-process `devvfs-train-hiro`; it starts over when interrupted.
+//! - Environments with keyword arguments other than the defaults have no binary yet:
+//!   [`Launcher::check`] refuses them before anything starts.
 //!
 //! Children die with the orchestrator (PR_SET_PDEATHSIG = SIGKILL, set in the child before
 //! exec, so even a kill -9 of the orchestrator takes them along) and on cancel (SIGTERM, then
@@ -183,8 +184,7 @@ impl Launcher for LocalLauncher {
     fn check(&self, run: &RunPlan) -> Result<(), LaunchError> {
         let unsupported = |reason: String| Err(LaunchError::Unsupported { run: run.id.clone(), reason });
         let (env_id, env_config) = match &run.work {
-            RunWork::Ppo { env_id, env_config, .. } | RunWork::Selector { env_id, env_config, .. } => (env_id, env_config),
-            RunWork::Hiro { .. } => return unsupported("the local launcher has no HIRO-PPO binary yet".into()),
+            RunWork::Ppo { env_id, env_config, .. } | RunWork::Selector { env_id, env_config, .. } | RunWork::Hiro { env_id, env_config, .. } => (env_id, env_config),
         };
         if !default_kwargs(env_id, env_config) {
             return unsupported(format!("environment keyword arguments {env_config} are not passed to the training binaries yet (only {env_id}'s defaults)"));
@@ -203,7 +203,9 @@ impl Launcher for LocalLauncher {
             RunWork::Selector { .. } => {
                 self.bin(&run.id, "devvfs-train-selector")?;
             }
-            RunWork::Hiro { .. } => {}
+            RunWork::Hiro { .. } => {
+                self.bin(&run.id, "devvfs-train-hiro")?;
+            }
         }
         Ok(())
     }
@@ -272,7 +274,15 @@ impl Launcher for LocalLauncher {
                 args.extend(["--eval-seed".into(), (1_000_000 + run.seed).to_string()]);
                 h.spawn(self.bin(id, "devvfs-train-selector")?, "train-selector", &args)?;
             }
-            RunWork::Hiro { .. } => return Err(LaunchError::Unsupported { run: id.into(), reason: "the local launcher has no HIRO-PPO binary yet".into() }),
+            RunWork::Hiro { env_id, hiro, run: rc, .. } => {
+                // Starts over: the in-process trainer cannot resume (it truncates progress.jsonl).
+                let args = [
+                    "--env", env_id, "--out", &out, "--steps", &run.budget_steps.to_string(), "--seed", &run.seed.to_string(),
+                    "--hiro-json", &json(id, hiro)?, "--run-json", &json(id, rc)?,
+                ]
+                .map(String::from);
+                h.spawn(self.bin(id, "devvfs-train-hiro")?, "train-hiro", &args)?;
+            }
         }
         Ok(Box::new(h))
     }

@@ -1,0 +1,45 @@
+//! A HIRO-PPO baseline (Table C.6) through `orchestrator submit` and the real
+//! `devvfs-train-hiro` binary: the run finishes, leaves its checkpoint (both levels), metrics
+//! and progress, and the job's status counts its steps.
+
+mod common;
+
+use common::*;
+
+const SPEC: &str = "name: hiro-baseline
+output: OUTPUT
+seeds: [2]
+tasks:
+  lander:
+    env: LunarLanderContinuous-v3
+baselines:
+  hiro:
+    kind: hiro
+    task: lander
+    steps: 4096
+";
+
+#[test]
+fn a_hiro_baseline_trains_through_the_local_launcher() {
+    let dir = test_dir("orch-hiro");
+    let out = dir.join("jobs");
+    let s = spec(&dir, "hiro", SPEC, &out);
+    let mut orch = Proc::spawn("orchestrator", "submit", &["submit", s.to_str().unwrap(), "--foreground"], &dir);
+    let st = orch.wait_exit(120 * S).expect("the HIRO job finishes");
+    let logs = || format!("{}{}", std::fs::read_to_string(dir.join("submit.out")).unwrap_or_default(), std::fs::read_to_string(dir.join("submit.err")).unwrap_or_default());
+    assert!(st.success(), "submit: {st:?}\n{}", logs());
+    let job = out.join("hiro-baseline");
+    let status = read_json(&job.join("status.json")).unwrap();
+    let run = &status["runs"][0];
+    assert_eq!((run["id"].as_str(), run["state"].as_str()), (Some("baseline/hiro/seed-2"), Some("done")), "{status}");
+    assert!(run["steps"].as_u64().unwrap() >= 4096, "{run}");
+    let d = job.join("runs/baseline/hiro/seed-2");
+    let done = read_json(&d.join("done.json")).unwrap();
+    let ck = std::path::PathBuf::from(done["checkpoint"].as_str().unwrap());
+    assert!(ck.join("model.safetensors").exists() && ck.join("meta.json").exists(), "{done}");
+    let meta = std::fs::read_to_string(ck.join("meta.json")).unwrap();
+    assert!(meta.contains("high") && meta.contains("low"), "both levels in the checkpoint");
+    let (cols, rows) = devvfs_telemetry::metrics::read_csv(&d.join("metrics/metrics.csv")).unwrap();
+    assert!(cols.iter().any(|c| c == "mean_return") && rows.len() >= 2, "{cols:?} {} rows", rows.len());
+    let _ = std::fs::remove_dir_all(&dir);
+}
