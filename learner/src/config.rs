@@ -235,3 +235,19 @@ mod tests {
         assert!(serde_json::from_str::<PpoConfig>(r#"{"gama": 0.98}"#).is_err());
     }
 }
+
+/// `base` with the top-level fields of the JSON object `patch` replaced — the one way a
+/// command-line override (`--ppo-json`, `--run-json`, `--ddqn-json`, ...) reaches a config.
+/// Unknown fields are refused by the configs' `deny_unknown_fields`; `flag` names the source
+/// in the error. `None` returns `base` unchanged.
+pub fn with_overrides<T: serde::Serialize + serde::de::DeserializeOwned>(base: T, patch: Option<&str>, flag: &'static str) -> Result<T> {
+    let Some(patch) = patch else { return Ok(base) };
+    let bad = |value: String| LearnerError::Config { field: flag, value, allowed: "a JSON object of the config's fields" };
+    let mut v = serde_json::to_value(&base).map_err(|e| bad(e.to_string()))?;
+    let patch: serde_json::Value = serde_json::from_str(patch).map_err(|e| bad(format!("{patch:?}: {e}")))?;
+    let serde_json::Value::Object(fields) = patch else { return Err(bad(patch.to_string())) };
+    for (k, x) in fields {
+        v[k] = x;
+    }
+    serde_json::from_value(v).map_err(|e| bad(e.to_string()))
+}

@@ -26,7 +26,7 @@ pub mod runner;
 pub mod selector;
 pub mod toy;
 
-pub use config::{NetworkConfig, PpoConfig};
+pub use config::{with_overrides, NetworkConfig, PpoConfig};
 pub use ddqn::{Ddqn, DdqnConfig, DdqnLoss, DdqnStats, QNetworkConfig};
 pub use ddqn_runner::{evaluate_greedy, DdqnProgress, DdqnTrainer};
 pub use error::{LearnerError, Result};

@@ -13,12 +13,12 @@ use std::time::{Duration, Instant};
 use devvfs_learner::ddqn_runner::presets as ddqn_presets;
 use devvfs_learner::runner::{space_spec, RunConfig};
 use devvfs_learner::selector::{Domain, SelectorSpec};
-use devvfs_learner::{Ddqn, DdqnConfig, DdqnStats};
+use devvfs_learner::{with_overrides, Ddqn, DdqnConfig, DdqnStats};
 use devvfs_nets::{ActionSpec, ActorCriticConfig};
 use devvfs_transport::{HubInit, LearnerHub, OffPolicyConfig, PolicySnapshot};
 use serde::{Deserialize, Serialize};
 
-use crate::{load_newest_checkpoint, merge_json, save_checkpoint_dir, Result, RoundsEnd, RunState, RuntimeError};
+use crate::{load_newest_checkpoint, save_checkpoint_dir, Result, RoundsEnd, RunState, RuntimeError};
 
 /// The DDQN presets the learner knows: `cartpole` (the in-process CI preset,
 /// `ddqn_runner::presets::cartpole`) and `default` (the thesis's DDQN defaults, one env).
@@ -28,20 +28,13 @@ pub const DDQN_PRESETS: [&str; 2] = ["cartpole", "default"];
 /// `seed`, and optional JSON overrides of its DdqnConfig / RunConfig fields. `run.num_envs` is
 /// per actor; `run.total_timesteps` counts all actors' transitions.
 pub fn new_ddqn_run(env_id: &str, preset: &str, seed: u64, ddqn_json: Option<&str>, run_json: Option<&str>) -> Result<(Ddqn, RunState)> {
-    let (mut config, mut run) = match preset {
+    let (config, run) = match preset {
         "cartpole" => ddqn_presets::cartpole(seed),
         "default" => (DdqnConfig::default(), RunConfig { num_envs: 1, seed, ..RunConfig::default() }),
         other => return Err(RuntimeError::Unsupported(format!("DDQN preset {other:?}; known: {DDQN_PRESETS:?}"))),
     };
-    let json = |e: serde_json::Error| RuntimeError::Unsupported(e.to_string());
-    if ddqn_json.is_some() {
-        let v = merge_json(serde_json::to_value(&config).map_err(json)?, ddqn_json, "--ddqn-json")?;
-        config = serde_json::from_value(v).map_err(|e| RuntimeError::Unsupported(format!("--ddqn-json: {e}")))?;
-    }
-    if run_json.is_some() {
-        let v = merge_json(serde_json::to_value(&run).map_err(json)?, run_json, "--run-json")?;
-        run = serde_json::from_value(v).map_err(|e| RuntimeError::Unsupported(format!("--run-json: {e}")))?;
-    }
+    let config: DdqnConfig = with_overrides(config, ddqn_json, "--ddqn-json")?;
+    let run: RunConfig = with_overrides(run, run_json, "--run-json")?;
     run.validate()?;
     if run.normalize_obs || run.normalize_reward {
         return Err(RuntimeError::Unsupported("DDQN trains on raw observations and rewards: set normalize_obs and normalize_reward to false".into()));
@@ -65,17 +58,8 @@ pub fn new_selector_run(
     ddqn_json: Option<&str>,
     run_json: Option<&str>,
 ) -> Result<(Ddqn, RunState)> {
-    let json = |e: serde_json::Error| RuntimeError::Unsupported(e.to_string());
-    let mut config = domain.ddqn();
-    if ddqn_json.is_some() {
-        let v = merge_json(serde_json::to_value(&config).map_err(json)?, ddqn_json, "--ddqn-json")?;
-        config = serde_json::from_value(v).map_err(|e| RuntimeError::Unsupported(format!("--ddqn-json: {e}")))?;
-    }
-    let mut run = RunConfig { num_envs: 1, total_timesteps: 10_000, seed, ..RunConfig::default() };
-    if run_json.is_some() {
-        let v = merge_json(serde_json::to_value(&run).map_err(json)?, run_json, "--run-json")?;
-        run = serde_json::from_value(v).map_err(|e| RuntimeError::Unsupported(format!("--run-json: {e}")))?;
-    }
+    let config: DdqnConfig = with_overrides(domain.ddqn(), ddqn_json, "--ddqn-json")?;
+    let run: RunConfig = with_overrides(RunConfig { num_envs: 1, total_timesteps: 10_000, seed, ..RunConfig::default() }, run_json, "--run-json")?;
     run.validate()?;
     if run.normalize_obs || run.normalize_reward {
         return Err(RuntimeError::Unsupported("the DDQN selector trains on raw Z(s) and option rewards: set normalize_obs and normalize_reward to false".into()));

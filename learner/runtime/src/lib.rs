@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use devvfs_learner::runner::{presets, space_spec, RunConfig};
-use devvfs_learner::{LearnerError, Ppo, PpoConfig, Rollout, UpdateStats};
+use devvfs_learner::{with_overrides, LearnerError, Ppo, PpoConfig, Rollout, UpdateStats};
 use devvfs_nets::{param_infos, Checkpoint, NetsError};
 use devvfs_transport::{HubInit, LearnerHub, PolicySnapshot};
 use serde::{Deserialize, Serialize};
@@ -51,16 +51,9 @@ pub struct RunState {
 /// A fresh PPO learner for `env_id` with a named preset (see `runner::presets`), `seed`, and
 /// optional JSON overrides of its PpoConfig / RunConfig fields.
 pub fn new_run(env_id: &str, preset: &str, seed: u64, ppo_json: Option<&str>, run_json: Option<&str>) -> Result<(Ppo, RunState)> {
-    let (mut ppo, mut run) = presets::named(env_id, preset, seed)?;
-    let merge = merge_json;
-    if ppo_json.is_some() {
-        let v = merge(serde_json::to_value(&ppo).map_err(|e| RuntimeError::Unsupported(e.to_string()))?, ppo_json, "--ppo-json")?;
-        ppo = serde_json::from_value::<PpoConfig>(v).map_err(|e| RuntimeError::Unsupported(format!("--ppo-json: {e}")))?;
-    }
-    if run_json.is_some() {
-        let v = merge(serde_json::to_value(&run).map_err(|e| RuntimeError::Unsupported(e.to_string()))?, run_json, "--run-json")?;
-        run = serde_json::from_value::<RunConfig>(v).map_err(|e| RuntimeError::Unsupported(format!("--run-json: {e}")))?;
-    }
+    let (ppo, run) = presets::named(env_id, preset, seed)?;
+    let ppo: PpoConfig = with_overrides(ppo, ppo_json, "--ppo-json")?;
+    let run: RunConfig = with_overrides(run, run_json, "--run-json")?;
     ppo.validate()?;
     run.validate()?;
     if run.normalize_obs || run.normalize_reward {
@@ -75,19 +68,6 @@ pub fn new_run(env_id: &str, preset: &str, seed: u64, ppo_json: Option<&str>, ru
     let learner = Ppo::new(ppo, space_spec(env.observation_space()), space_spec(env.action_space()), seed)?;
     let run_id = format!("{env_id}-s{seed}-{}", std::process::id());
     Ok((learner, RunState { run_id, env_id: env_id.to_string(), run, steps: 0, episodes: 0, recent_returns: Vec::new(), next_actor_id: 0 }))
-}
-
-/// `base` with the top-level fields of the JSON object `patch` (a command-line override) set.
-pub(crate) fn merge_json(base: serde_json::Value, patch: Option<&str>, what: &str) -> Result<serde_json::Value> {
-    let Some(p) = patch else { return Ok(base) };
-    let patch: serde_json::Value = serde_json::from_str(p).map_err(|e| RuntimeError::Unsupported(format!("{what}: {e}")))?;
-    let (mut b, serde_json::Value::Object(p)) = (base, patch) else {
-        return Err(RuntimeError::Unsupported(format!("{what} must be a JSON object")));
-    };
-    for (k, v) in p {
-        b[k] = v;
-    }
-    Ok(b)
 }
 
 /// The policy to publish.

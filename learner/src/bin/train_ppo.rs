@@ -30,7 +30,7 @@ use std::time::Instant;
 
 use devvfs_actor::envs::{registry, Env, EnvError};
 use devvfs_learner::runner::{evaluate, presets, RunConfig, Trainer};
-use devvfs_learner::{LearnerError, PpoConfig};
+use devvfs_learner::{with_overrides, LearnerError, PpoConfig};
 
 const USAGE: &str = "usage: devvfs-train-ppo --env ID [--preset NAME] [--steps N] [--seed S] --out DIR [--eval-episodes K]
                         [--eval-seed S] [--report-every-s SECONDS] [--checkpoint-every-s SECONDS]
@@ -150,22 +150,6 @@ fn parse_args(argv: &[String]) -> Result<Args, ArgError> {
     })
 }
 
-/// `base` with the top-level fields of the JSON object `over` replaced (unknown fields are
-/// refused by the configs' `deny_unknown_fields`).
-fn merge<T: Clone + serde::Serialize + serde::de::DeserializeOwned>(base: &T, over: Option<&str>, flag: &'static str) -> Result<T, TrainError> {
-    let Some(over) = over else { return Ok(base.clone()) };
-    let json = |source| TrainError::Json { flag, source };
-    let mut v = serde_json::to_value(base).map_err(json)?;
-    let over: serde_json::Value = serde_json::from_str(over).map_err(json)?;
-    let Some(obj) = over.as_object() else {
-        return Err(TrainError::Args(ArgError::Bad { flag, value: over.to_string(), expected: "a JSON object of config fields" }));
-    };
-    for (k, x) in obj {
-        v[k] = x.clone();
-    }
-    serde_json::from_value(v).map_err(|source| TrainError::Json { flag, source })
-}
-
 fn mean_std(xs: &[f64]) -> (f64, f64) {
     if xs.is_empty() {
         return (f64::NAN, f64::NAN);
@@ -184,8 +168,8 @@ fn run(args: Args, argv: &[String]) -> Result<(), TrainError> {
         None => presets::NAMES.iter().find(|(e, _)| *e == args.env).map(|(_, n)| n[0].to_string()).unwrap_or_else(|| "zoo".into()),
     };
     let (ppo, run) = presets::named(&args.env, &preset, args.seed)?;
-    let ppo: PpoConfig = merge(&ppo, args.ppo_json.as_deref(), "ppo-json")?;
-    let mut run: RunConfig = merge(&run, args.run_json.as_deref(), "run-json")?;
+    let ppo: PpoConfig = with_overrides(ppo, args.ppo_json.as_deref(), "ppo-json")?;
+    let mut run: RunConfig = with_overrides(run, args.run_json.as_deref(), "run-json")?;
     run.seed = args.seed;
     ppo.validate()?;
     run.validate()?;

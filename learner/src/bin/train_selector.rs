@@ -32,7 +32,7 @@ use devvfs_actor::envs::{registry, EnvError};
 use devvfs_actor::options::{OptionConfig, OptionEnv, Skill};
 use devvfs_learner::runner::RunConfig;
 use devvfs_learner::selector::{evaluate_selector, greedy_q, ppo_mode, DdqnSelector, Domain, PpoSelector, SelectorEpisode};
-use devvfs_learner::{DdqnConfig, PpoConfig};
+use devvfs_learner::{with_overrides, DdqnConfig, PpoConfig};
 use devvfs_telemetry::record::{RecordingMeta, SelectorRecording};
 
 const USAGE: &str = "usage: devvfs-train-selector --env ID --skill NAME=DIR [--skill NAME=DIR ...] --out DIR
@@ -136,19 +136,7 @@ fn parse(argv: &[String]) -> anyhow::Result<Args> {
     Ok(a)
 }
 
-/// `base` with the top-level fields of the JSON object `over` replaced.
-fn merge<T: serde::Serialize + serde::de::DeserializeOwned>(base: T, over: Option<&str>, flag: &str) -> anyhow::Result<T> {
-    use anyhow::Context;
-    let Some(over) = over else { return Ok(base) };
-    let mut v = serde_json::to_value(&base)?;
-    let over: serde_json::Value = serde_json::from_str(over).with_context(|| format!("{flag}: not JSON"))?;
-    let Some(obj) = over.as_object() else { anyhow::bail!("{flag}: expected a JSON object of config fields") };
-    for (k, x) in obj {
-        v[k] = x.clone();
-    }
-    serde_json::from_value(v).with_context(|| format!("{flag}"))
-}
-
+/// One progress line, to stdout and the progress file.
 fn write_line(progress: &mut std::fs::File, line: &serde_json::Value) {
     println!("{line}");
     let _ = writeln!(progress, "{line}");
@@ -207,7 +195,7 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let skills: Vec<Skill> = a.skills.iter().map(|(n, d)| Skill::load_dir(n, d, None)).collect::<Result<_, _>>()?;
     let t_option = a.t_option.unwrap_or(a.domain.default_t_option());
-    let mut options: OptionConfig = merge(a.domain.options(t_option), a.options_json.as_deref(), "--options-json")?;
+    let mut options: OptionConfig = with_overrides(a.domain.options(t_option), a.options_json.as_deref(), "--options-json")?;
     if a.t_option.is_some() {
         options.t_option = t_option;
     }
@@ -215,7 +203,7 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
     let env_id = a.env.clone();
     let make = || -> Result<OptionEnv, EnvError> { Ok(OptionEnv::new(registry::make(&env_id)?, skills.clone(), options.clone())?) };
     drop(make()?);
-    let mut run: RunConfig = merge(RunConfig { total_timesteps: a.steps.unwrap_or(10_000), seed: a.seed, ..RunConfig::default() }, a.run_json.as_deref(), "--run-json")?;
+    let mut run: RunConfig = with_overrides(RunConfig { total_timesteps: a.steps.unwrap_or(10_000), seed: a.seed, ..RunConfig::default() }, a.run_json.as_deref(), "--run-json")?;
     run.seed = a.seed;
     if let Some(s) = a.steps {
         run.total_timesteps = s;
@@ -228,7 +216,7 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
     let recording: Option<PathBuf>;
     let updates;
     if a.ppo {
-        let cfg: PpoConfig = merge(a.domain.ppo(), a.config_json.as_deref(), "--config-json")?;
+        let cfg: PpoConfig = with_overrides(a.domain.ppo(), a.config_json.as_deref(), "--config-json")?;
         let mut sel = PpoSelector::new(make, cfg, run.clone())?;
         while !sel.done() {
             let p = sel.step()?;
@@ -245,7 +233,7 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
         let policy = sel.ppo.policy();
         (episodes, recording) = evaluate(&a, &skills, &options, &dir, ppo_mode(&policy, sel.collector.obs_norm()))?;
     } else {
-        let cfg: DdqnConfig = merge(a.domain.ddqn(), a.config_json.as_deref(), "--config-json")?;
+        let cfg: DdqnConfig = with_overrides(a.domain.ddqn(), a.config_json.as_deref(), "--config-json")?;
         let mut sel = DdqnSelector::new(make, cfg, run.clone())?;
         while !sel.done() {
             let p = sel.step()?;
