@@ -27,7 +27,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use devvfs_learner::runner::presets;
+use devvfs_algos::runner::presets;
 
 use crate::plan::{RunPlan, RunWork, SelectorLearner};
 

@@ -5,8 +5,9 @@
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::PathBuf;
 
-use devvfs_actor::options::OptionConfig;
-use devvfs_learner::{DdqnConfig, HiroConfig, PpoConfig, RunConfig};
+use devvfs_sampling::options::OptionConfig;
+use devvfs_algos::{DdqnConfig, HiroConfig, PpoConfig};
+use devvfs_sampling::RunConfig;
 use serde::{Deserialize, Serialize};
 
 use crate::spec::{BaselineAlgo, JobSpec, SelectorAlgorithm};

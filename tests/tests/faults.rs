@@ -7,7 +7,7 @@
 use std::time::Duration;
 
 use devvfs_e2e::{bin, free_port, learner_url, log_field, progress, stderr_of, test_dir, vm_rss_kib, wait_until, Proc, StatusClient};
-use devvfs_learner::Rollout;
+use devvfs_core::Rollout;
 use devvfs_nets::Actions;
 use devvfs_proto::v1::learner_client::LearnerClient;
 use devvfs_proto::v1::{Dtype, HeartbeatRequest, PushAck, RegisterRequest, RejectReason, RunAssignment, TrajectoryChunk};

@@ -9,10 +9,12 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use devvfs_e2e::{learner_url, progress, test_dir, wait_until, Proc, StatusClient};
-use devvfs_learner::selector::{evaluate_selector, SelectorSpec};
-use devvfs_learner::{NetworkConfig, Ppo, PpoConfig};
+use devvfs_algos::selector::evaluate_selector;
+use devvfs_sampling::SelectorSpec;
+use devvfs_algos::{NetworkConfig, Ppo, PpoConfig};
 use devvfs_nets::safetensors::Values;
-use devvfs_nets::{Activation, Checkpoint, Rng, SpaceSpec};
+use devvfs_nets::{Activation, Checkpoint, Rng};
+use devvfs_core::Space;
 
 const S: Duration = Duration::from_secs(1);
 const T_OPTION: u32 = 2;
@@ -37,8 +39,8 @@ fn set_weights(ck: &mut Checkpoint, weights: &[(&str, Vec<f32>)]) {
 /// `sign * tanh(4 theta + theta_dot)`: "right" values a pole falling right, "left" the opposite.
 fn write_skill(dir: &Path, name: &str, action: usize, sign: f32) -> PathBuf {
     let network = NetworkConfig { hidden: vec![1], critic_hidden: Some(vec![1]), activation: Activation::Tanh, goal: None, log_std_init: 0.0 };
-    let obs = SpaceSpec::Box { low: vec![-5.0; 4], high: vec![5.0; 4] };
-    let ppo = Ppo::new(PpoConfig { network, ..PpoConfig::default() }, obs, SpaceSpec::Discrete { n: 2 }, 1).unwrap();
+    let obs = Space::Box { low: vec![-5.0; 4], high: vec![5.0; 4] };
+    let ppo = Ppo::new(PpoConfig { network, ..PpoConfig::default() }, obs, Space::Discrete { n: 2 }, 1).unwrap();
     let mut ck = ppo.checkpoint(serde_json::json!({})).unwrap();
     let mut logits = vec![-5.0, -5.0];
     logits[action] = 5.0;
@@ -114,7 +116,7 @@ fn ddqn_selector_trains_over_grpc_with_option_transitions() {
     .unwrap();
     let mut rng = Rng::new(7);
     let random = evaluate_selector(spec.maker("CartPole-v1").unwrap(), |_| Ok(rng.below(2) as u32), 50, 1_000_000).unwrap();
-    let mean = |eps: &[devvfs_learner::selector::SelectorEpisode]| eps.iter().map(|e| e.task_return).sum::<f64>() / eps.len() as f64;
+    let mean = |eps: &[devvfs_algos::selector::SelectorEpisode]| eps.iter().map(|e| e.task_return).sum::<f64>() / eps.len() as f64;
     let random_mean = mean(&random);
     let always: Vec<f64> = (0..2).map(|k| mean(&evaluate_selector(spec.maker("CartPole-v1").unwrap(), |_| Ok(k), 10, 1_000_000).unwrap())).collect();
     eprintln!(

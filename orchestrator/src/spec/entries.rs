@@ -3,8 +3,9 @@
 
 use std::collections::{BTreeMap, HashSet};
 
-use devvfs_learner::selector::Domain;
-use devvfs_learner::{HiroConfig, PpoConfig, RndConfig, RunConfig};
+use devvfs_algos::selector::Domain;
+use devvfs_algos::{HiroConfig, PpoConfig, RndConfig};
+use devvfs_sampling::RunConfig;
 
 use super::yaml::{Key, Mark, Node, Value};
 use super::*;
@@ -88,7 +89,7 @@ impl Ck {
         let n = f.get("run");
         let run = self.overlay(base, n, &f.p("run"), &RUN_SET_ELSEWHERE)?;
         if let Err(e) = (RunConfig { num_envs: resources.num_envs(), ..run.clone() }).validate() {
-            self.learner_error(e, n, n.map_or(entry, |n| n.mark), &f.p("run"));
+            self.learner_error(e.into(), n, n.map_or(entry, |n| n.mark), &f.p("run"));
             return None;
         }
         Some(run)

@@ -2,9 +2,9 @@
 //! keyword arguments (Gymnasium's names and defaults), which of them are reward weights and
 //! which is the initial-state noise; and [`make_env`], which builds one from id and kwargs.
 
-use devvfs_actor::envs::humanoid::{self, HumanoidConfig};
-use devvfs_actor::envs::lunar_lander::{LunarLander, LunarLanderConfig};
-use devvfs_actor::envs::{registry, Env, EnvError};
+use devvfs_envs::humanoid::{self, HumanoidConfig};
+use devvfs_envs::lunar_lander::{LunarLander, LunarLanderConfig};
+use devvfs_envs::{registry, Env, EnvError};
 use serde::{Deserialize, Serialize};
 
 /// LunarLander's `gym.make` kwargs (`continuous` comes from the id), as [`LunarLanderConfig`].

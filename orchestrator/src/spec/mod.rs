@@ -9,10 +9,11 @@ pub mod yaml;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use devvfs_actor::envs::registry;
-use devvfs_learner::runner::presets;
-use devvfs_learner::selector::Domain;
-use devvfs_learner::{DdqnConfig, HiroConfig, LearnerError, PpoConfig, RunConfig};
+use devvfs_envs::registry;
+use devvfs_algos::runner::presets;
+use devvfs_algos::selector::Domain;
+use devvfs_algos::{DdqnConfig, HiroConfig, LearnerError, PpoConfig};
+use devvfs_sampling::RunConfig;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 

@@ -4,28 +4,13 @@
 //! and gradient checks and docs/BENCHMARKS.md for the timing.
 
 use burn::tensor::{activation, Tensor};
-use serde::{Deserialize, Serialize};
+pub use devvfs_core::Activation;
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum Activation {
-    #[default]
-    Tanh,
-    Relu,
-}
-
-impl Activation {
-    pub fn forward<const D: usize>(self, x: Tensor<D>) -> Tensor<D> {
-        match self {
-            Activation::Tanh => fast_tanh(x),
-            Activation::Relu => activation::relu(x),
-        }
-    }
-
-    /// The gain CleanRL / SB3 give orthogonal initialisation of hidden layers (sqrt 2 for both
-    /// activations, as they do).
-    pub fn hidden_gain(self) -> f64 {
-        std::f64::consts::SQRT_2
+/// `act(x)` for a hidden layer.
+pub fn activate<const D: usize>(act: Activation, x: Tensor<D>) -> Tensor<D> {
+    match act {
+        Activation::Tanh => fast_tanh(x),
+        Activation::Relu => activation::relu(x),
     }
 }
 

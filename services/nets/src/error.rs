@@ -39,3 +39,9 @@ impl NetsError {
 }
 
 pub type Result<T, E = NetsError> = std::result::Result<T, E>;
+
+impl From<devvfs_core::ConfigError> for NetsError {
+    fn from(e: devvfs_core::ConfigError) -> Self {
+        NetsError::Config { field: e.field, reason: e.reason }
+    }
+}

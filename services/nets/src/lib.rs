@@ -55,20 +55,18 @@ pub mod params;
 pub mod policy;
 pub mod rng;
 pub mod safetensors;
-pub mod space;
 pub mod torch_init;
 
-pub use activation::Activation;
 pub use burn;
 pub use checkpoint::Checkpoint;
 pub use error::{NetsError, Result};
-pub use mlp::{GoalConfig, Net, NetConfig};
+pub use devvfs_core::{Activation, ActionSpec, Actions, ActorCriticConfig, GoalConfig, NetConfig};
+pub use mlp::Net;
 pub use normalize::RunningMeanStd;
 pub use optim::{Adam, AdamConfig};
 pub use params::{param_grads, param_infos, param_values, set_param_values, ParamInfo};
-pub use policy::{ActOutput, ActionSpec, ActionTensor, Actions, ActorCritic, ActorCriticConfig, Evaluated};
+pub use policy::{tensor_to_vec, ActOutput, ActionTensor, ActorCritic, Evaluated};
 pub use rng::Rng;
-pub use space::SpaceSpec;
 
 use burn::tensor::Device;
 

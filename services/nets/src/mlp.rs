@@ -5,74 +5,12 @@
 use burn::module::{Module, Param};
 use burn::nn::Linear;
 use burn::tensor::{Device, Tensor, TensorData};
-use serde::{Deserialize, Serialize};
+use devvfs_core::NetConfig;
 
 use crate::activation::Activation;
 use crate::error::{NetsError, Result};
 use crate::init::orthogonal;
 use crate::rng::Rng;
-
-/// The goal branch of a goal-conditioned network (thesis Table E.1: a goal MLP [32] over the
-/// goal vector). The goal is the last `dim` columns of the network input.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct GoalConfig {
-    pub dim: usize,
-    pub hidden: Vec<usize>,
-}
-
-/// The shape of one [`Net`].
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct NetConfig {
-    /// Width of the whole input (observation, then goal if any).
-    pub input_dim: usize,
-    /// Hidden sizes of the base MLP over the observation part, e.g. [32, 32] or [256].
-    pub hidden: Vec<usize>,
-    pub activation: Activation,
-    /// Goal branch; `None` for a plain MLP.
-    #[serde(default)]
-    pub goal: Option<GoalConfig>,
-    pub output_dim: usize,
-    /// Orthogonal-init gain of the head (0.01 for a policy, 1 for a value, as CleanRL).
-    pub output_gain: f64,
-}
-
-impl NetConfig {
-    /// A plain MLP.
-    pub fn mlp(input_dim: usize, hidden: &[usize], activation: Activation, output_dim: usize, output_gain: f64) -> Self {
-        NetConfig { input_dim, hidden: hidden.to_vec(), activation, goal: None, output_dim, output_gain }
-    }
-
-    pub fn validate(&self, field: &str) -> Result<()> {
-        if self.input_dim == 0 {
-            return Err(NetsError::config(format!("{field}.input_dim"), "must be at least 1"));
-        }
-        if self.output_dim == 0 {
-            return Err(NetsError::config(format!("{field}.output_dim"), "must be at least 1"));
-        }
-        if let Some(i) = self.hidden.iter().position(|&h| h == 0) {
-            return Err(NetsError::config(format!("{field}.hidden[{i}]"), "hidden sizes must be at least 1"));
-        }
-        if !(self.output_gain.is_finite() && self.output_gain > 0.0) {
-            return Err(NetsError::config(format!("{field}.output_gain"), "must be a finite number > 0"));
-        }
-        if let Some(g) = &self.goal {
-            if g.dim == 0 || g.dim >= self.input_dim {
-                return Err(NetsError::config(
-                    format!("{field}.goal.dim"),
-                    format!("must be in 1..{} (the input has {} columns)", self.input_dim, self.input_dim),
-                ));
-            }
-            if let Some(i) = g.hidden.iter().position(|&h| h == 0) {
-                return Err(NetsError::config(format!("{field}.goal.hidden[{i}]"), "hidden sizes must be at least 1"));
-            }
-        }
-        Ok(())
-    }
-
-    fn obs_dim(&self) -> usize {
-        self.input_dim - self.goal.as_ref().map_or(0, |g| g.dim)
-    }
-}
 
 /// One function approximator. Parameter names (as written to checkpoints, under the owner's
 /// prefix): `base.{i}.weight`, `base.{i}.bias`, `goal.{i}.weight`, `goal.{i}.bias`,
@@ -115,7 +53,7 @@ fn layer(l: &Linear, x: Tensor<2>, act: Option<Activation>) -> Tensor<2> {
         None => {
             let z = l.forward(x);
             match act {
-                Some(a) => a.forward(z),
+                Some(a) => crate::activation::activate(a, z),
                 None => z,
             }
         }

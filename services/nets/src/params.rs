@@ -8,18 +8,7 @@ use burn::tensor::{Device, Gradients, Tensor, TensorData};
 
 use crate::error::{NetsError, Result};
 
-/// Name and shape of one parameter, as burn holds it (a Linear weight is `[d_in, d_out]`).
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct ParamInfo {
-    pub name: String,
-    pub shape: Vec<usize>,
-}
-
-impl ParamInfo {
-    pub fn numel(&self) -> usize {
-        self.shape.iter().product()
-    }
-}
+pub use devvfs_core::ParamInfo;
 
 #[derive(Default)]
 struct Collect<'g> {
@@ -33,11 +22,7 @@ struct Collect<'g> {
 }
 
 fn to_vec<const D: usize>(t: Tensor<D>) -> std::result::Result<Vec<f32>, String> {
-    t.try_into_data()
-        .map_err(|e| format!("{e:?}"))?
-        .convert::<f32>()
-        .try_into_vec::<f32>()
-        .map_err(|e| format!("{e:?}"))
+    crate::policy::tensor_to_vec(t).map_err(|e| e.to_string())
 }
 
 impl ModuleVisitor for Collect<'_> {

@@ -4,107 +4,13 @@
 
 use burn::module::{Module, Param};
 use burn::tensor::{activation::log_softmax, Device, Int, Tensor, TensorData};
-use serde::{Deserialize, Serialize};
+use devvfs_core::{ActionSpec, Actions, ActorCriticConfig};
 
-use crate::activation::Activation;
 use crate::error::{NetsError, Result};
-use crate::mlp::{GoalConfig, Net, NetConfig};
+use crate::mlp::Net;
 use crate::rng::Rng;
 
 const LN_2PI: f64 = 1.837_877_066_409_345_3;
-
-/// The action distribution's family and size.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub enum ActionSpec {
-    /// Categorical over 0..n.
-    Discrete { n: usize },
-    /// Diagonal Gaussian over R^dim (the environment clips to its bounds).
-    Gaussian { dim: usize },
-}
-
-impl ActionSpec {
-    /// Columns of the actor's output: logits or means.
-    pub fn param_dim(&self) -> usize {
-        match *self {
-            ActionSpec::Discrete { n } => n,
-            ActionSpec::Gaussian { dim } => dim,
-        }
-    }
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ActorCriticConfig {
-    /// Network input width: the observation, then the goal if `goal` is set.
-    pub obs_dim: usize,
-    #[serde(default)]
-    pub goal: Option<GoalConfig>,
-    pub actor_hidden: Vec<usize>,
-    pub critic_hidden: Vec<usize>,
-    pub activation: Activation,
-    pub action: ActionSpec,
-    /// Initial log standard deviation of the Gaussian (0 as CleanRL / SB3).
-    #[serde(default)]
-    pub log_std_init: f64,
-    /// Critic outputs: 1 (extrinsic value); 2 adds an intrinsic value head (RND).
-    #[serde(default = "one")]
-    pub value_heads: usize,
-}
-
-fn one() -> usize {
-    1
-}
-
-impl ActorCriticConfig {
-    /// A plain-MLP actor-critic with the same hidden sizes for actor and critic.
-    pub fn mlp(obs_dim: usize, hidden: &[usize], activation: Activation, action: ActionSpec) -> Self {
-        ActorCriticConfig {
-            obs_dim,
-            goal: None,
-            actor_hidden: hidden.to_vec(),
-            critic_hidden: hidden.to_vec(),
-            activation,
-            action,
-            log_std_init: 0.0,
-            value_heads: 1,
-        }
-    }
-
-    pub fn actor_net(&self) -> NetConfig {
-        NetConfig {
-            input_dim: self.obs_dim,
-            hidden: self.actor_hidden.clone(),
-            activation: self.activation,
-            goal: self.goal.clone(),
-            output_dim: self.action.param_dim(),
-            output_gain: 0.01,
-        }
-    }
-
-    pub fn critic_net(&self) -> NetConfig {
-        NetConfig {
-            input_dim: self.obs_dim,
-            hidden: self.critic_hidden.clone(),
-            activation: self.activation,
-            goal: self.goal.clone(),
-            output_dim: self.value_heads,
-            output_gain: 1.0,
-        }
-    }
-
-    pub fn validate(&self) -> Result<()> {
-        if self.action.param_dim() == 0 {
-            return Err(NetsError::config("action", "needs at least one action (n or dim >= 1)"));
-        }
-        if !(1..=8).contains(&self.value_heads) {
-            return Err(NetsError::config("value_heads", "must be in 1..=8"));
-        }
-        if !self.log_std_init.is_finite() || self.log_std_init.abs() > 20.0 {
-            return Err(NetsError::config("log_std_init", "must be a finite number in [-20, 20]"));
-        }
-        self.actor_net().validate("actor")?;
-        self.critic_net().validate("critic")
-    }
-}
 
 /// Actor and critic. Parameter names: `actor.*` and `critic.*` (see [`Net`]), and `log_std`
 /// (`[dim]`) for Gaussian policies.
@@ -134,13 +40,6 @@ pub struct Evaluated {
 }
 
 /// Actions of a batch on plain memory.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Actions {
-    Discrete(Vec<u32>),
-    /// `batch * dim`, row-major.
-    Continuous(Vec<f32>),
-}
-
 /// What acting on a batch returns.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ActOutput {
@@ -150,13 +49,16 @@ pub struct ActOutput {
     pub values: Vec<f32>,
 }
 
-fn to_vec<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>> {
+/// A tensor's values as f32, row-major (the one host read-back every crate uses).
+pub fn tensor_to_vec<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>> {
     t.try_into_data()
         .map_err(|e| NetsError::Backend(format!("{e:?}")))?
         .convert::<f32>()
         .try_into_vec::<f32>()
         .map_err(|e| NetsError::Backend(format!("{e:?}")))
 }
+
+use tensor_to_vec as to_vec;
 
 impl ActorCritic {
     /// Freshly initialised (orthogonal, gains sqrt 2 / 0.01 / 1 as CleanRL) from `seed`.
@@ -351,6 +253,7 @@ pub fn sample_categorical(logits: &[f32], rng: &mut Rng, deterministic: bool) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+    use devvfs_core::{Activation, GoalConfig};
 
     fn check_logp(config: ActorCriticConfig) {
         let device = Device::flex();

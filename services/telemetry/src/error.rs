@@ -20,9 +20,9 @@ pub enum TelemetryError {
     #[error("{path}: not a devvfs episode recording: {what}")]
     Recording { path: PathBuf, what: String },
     #[error("environment: {0}")]
-    Env(#[from] devvfs_actor::envs::EnvError),
+    Env(#[from] devvfs_envs::EnvError),
     #[error("policy: {0}")]
-    Policy(#[from] devvfs_actor::options::OptionError),
+    Policy(#[from] devvfs_sampling::options::OptionError),
     #[error("policy network: {0}")]
     Nets(#[from] devvfs_nets::NetsError),
     #[error("recording: {0}")]

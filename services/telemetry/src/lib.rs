@@ -21,7 +21,7 @@
 
 pub mod crc32c;
 pub mod error;
-pub use devvfs_actor::json;
+pub use devvfs_core::json;
 pub mod metrics;
 pub mod plot;
 pub mod record;

@@ -1,8 +1,8 @@
-//! Line plots as PNG on the project's software canvas (`devvfs_actor::render::Canvas`), with
+//! Line plots as PNG on the project's software canvas (`devvfs_core::canvas::Canvas`), with
 //! no plotting stack: learning curves (`devvfs-plot-curve`) and the signals of a replayed
 //! episode (reward, return, VFS values, actions) are drawn by [`draw`].
 
-use devvfs_actor::render::{Canvas, Rgb};
+use devvfs_core::canvas::{Canvas, Rgb};
 
 /// Matplotlib's default colour cycle.
 pub const COLORS: [Rgb; 8] =

@@ -16,7 +16,7 @@
 //!
 //! [`record_episode`] runs one deterministic evaluation episode of a PPO checkpoint (the
 //! actor's mode: argmax, or the Gaussian mean clipped to the action bounds, through
-//! `devvfs_actor::options::Skill`, the loader the option layer uses) and records it. Selector
+//! `devvfs_sampling::options::Skill`, the loader the option layer uses) and records it. Selector
 //! episodes, whose loop belongs to the option layer, record per task step with the active
 //! skill and Z(s) through [`SelectorRecording`] (a task environment that records itself inside
 //! the `OptionEnv`), or through [`EpisodeRecorder`] directly. [`read_recording`] reads a file back, with typed
@@ -27,8 +27,8 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use devvfs_actor::envs::{registry, Action, Env, SimState, Space, Step};
-use devvfs_actor::options::Skill;
+use devvfs_envs::{registry, Action, Env, SimState, Space, Step};
+use devvfs_sampling::options::Skill;
 use devvfs_nets::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -69,9 +69,7 @@ pub struct RecordingMeta {
     pub skills: Vec<String>,
     #[serde(default)]
     pub t_option: Option<u32>,
-    #[serde(with = "json::space")]
     pub observation_space: Space,
-    #[serde(with = "json::space")]
     pub action_space: Space,
     /// Simulated seconds per step.
     pub dt: f64,
@@ -118,7 +116,7 @@ pub fn env_dt(env_id: &str) -> f64 {
 }
 
 /// A simulator state (`Env::state()`) as JSON: the one form checkpoints use too.
-pub use devvfs_actor::envs::SimStateJson as StateRecord;
+pub use devvfs_envs::SimStateJson as StateRecord;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ResetRecord {
@@ -508,10 +506,10 @@ impl SelectorRecording {
         rec.ok_or_else(|| TelemetryError::Usage("the selector recording was already finished".into()))?.finish()
     }
 
-    fn with(&self, f: impl FnOnce(&mut EpisodeRecorder) -> Result<()>) -> std::result::Result<(), devvfs_actor::envs::EnvError> {
-        let mut g = self.rec.lock().map_err(|_| devvfs_actor::envs::EnvError::State("the recording's lock is poisoned".into()))?;
+    fn with(&self, f: impl FnOnce(&mut EpisodeRecorder) -> Result<()>) -> std::result::Result<(), devvfs_envs::EnvError> {
+        let mut g = self.rec.lock().map_err(|_| devvfs_envs::EnvError::State("the recording's lock is poisoned".into()))?;
         match g.as_mut() {
-            Some(r) => f(r).map_err(|e| devvfs_actor::envs::EnvError::State(format!("recording: {e}"))),
+            Some(r) => f(r).map_err(|e| devvfs_envs::EnvError::State(format!("recording: {e}"))),
             None => Ok(()),
         }
     }
@@ -527,15 +525,15 @@ impl Env for RecordingTaskEnv {
     fn action_space(&self) -> &Space {
         self.inner.action_space()
     }
-    fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> std::result::Result<(), devvfs_actor::envs::EnvError> {
+    fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> std::result::Result<(), devvfs_envs::EnvError> {
         self.inner.reset(seed, obs)?;
         self.obs.copy_from_slice(obs);
         let inner = self.inner.as_ref();
         self.share.with(|r| r.reset(inner, obs))
     }
-    fn step(&mut self, action: Action<'_>, obs: &mut [f32]) -> std::result::Result<Step, devvfs_actor::envs::EnvError> {
+    fn step(&mut self, action: Action<'_>, obs: &mut [f32]) -> std::result::Result<Step, devvfs_envs::EnvError> {
         for (z, s) in self.z.iter_mut().zip(&mut self.skills) {
-            *z = s.value(&self.obs).map_err(|e| devvfs_actor::envs::EnvError::State(format!("skill {:?}: {e}", s.name())))?;
+            *z = s.value(&self.obs).map_err(|e| devvfs_envs::EnvError::State(format!("skill {:?}: {e}", s.name())))?;
         }
         let step = self.inner.step(action, obs)?;
         self.obs.copy_from_slice(obs);
@@ -548,13 +546,13 @@ impl Env for RecordingTaskEnv {
     fn info(&self) -> Vec<(&'static str, f64)> {
         self.inner.info()
     }
-    fn render(&self) -> Option<devvfs_actor::render::Canvas> {
+    fn render(&self) -> Option<devvfs_core::canvas::Canvas> {
         self.inner.render()
     }
     fn state(&self) -> SimState {
         self.inner.state()
     }
-    fn set_state(&mut self, state: &SimState, obs: &mut [f32]) -> std::result::Result<(), devvfs_actor::envs::EnvError> {
+    fn set_state(&mut self, state: &SimState, obs: &mut [f32]) -> std::result::Result<(), devvfs_envs::EnvError> {
         self.inner.set_state(state, obs)?;
         self.obs.copy_from_slice(obs);
         Ok(())

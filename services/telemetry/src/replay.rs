@@ -18,8 +18,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use devvfs_actor::envs::{registry, Action, Env, SimState, Space};
-use devvfs_actor::render::Canvas;
+use devvfs_envs::{registry, Action, Env, SimState, Space};
+use devvfs_core::canvas::Canvas;
 use serde::Serialize;
 
 use crate::error::{io, Result, TelemetryError};

@@ -5,10 +5,11 @@
 
 use std::path::{Path, PathBuf};
 
-use devvfs_actor::envs::registry;
-use devvfs_actor::options::Skill;
-use devvfs_learner::runner::presets;
-use devvfs_learner::{NetworkConfig, PpoConfig, RunConfig, Trainer};
+use devvfs_envs::registry;
+use devvfs_sampling::options::Skill;
+use devvfs_algos::runner::presets;
+use devvfs_algos::{NetworkConfig, PpoConfig, Trainer};
+use devvfs_sampling::RunConfig;
 use devvfs_nets::Rng;
 use devvfs_telemetry::record::{read_recording, record_episode, write_recording, EpisodeRecorder, RecordEpisode, RecordingMeta, StepExtra};
 use devvfs_telemetry::replay::{filmstrip_size, replay, ReplayOptions, ReplayStart};
@@ -190,9 +191,9 @@ fn selector_episode_through_the_recorder() {
 /// recording changes nothing about the episode.
 #[test]
 fn selector_recording_inside_the_option_layer() {
-    use devvfs_actor::envs::EnvError;
-    use devvfs_actor::options::{OptionConfig, OptionEnv};
-    use devvfs_learner::selector::evaluate_selector;
+    use devvfs_envs::EnvError;
+    use devvfs_sampling::options::{OptionConfig, OptionEnv};
+    use devvfs_algos::selector::evaluate_selector;
     use devvfs_telemetry::SelectorRecording;
     let dir = tmp("selector-layer");
     let (ppo, run) = presets::cartpole(3);
@@ -298,7 +299,7 @@ fn damaged_recordings_are_clear_errors() {
     // A valid MCAP that is not a finished devvfs recording.
     let mut r = EpisodeRecorder::create(&dir.join("open.mcap"), RecordingMeta::new(registry::make("CartPole-v1").unwrap().as_ref(), Some(0), None)).unwrap();
     let env = registry::make("CartPole-v1").unwrap();
-    assert!(r.step(env.as_ref(), devvfs_actor::envs::Action::Discrete(0), devvfs_actor::envs::Step { reward: 1.0, terminated: false, truncated: false }, &[0.0; 4], StepExtra::default()).is_err());
+    assert!(r.step(env.as_ref(), devvfs_envs::Action::Discrete(0), devvfs_envs::Step { reward: 1.0, terminated: false, truncated: false }, &[0.0; 4], StepExtra::default()).is_err());
     drop(r);
     let e = read_recording(&dir.join("open.mcap")).unwrap_err();
     assert!(matches!(e, TelemetryError::Recording { .. }) && e.to_string().contains("reset"), "{e}");

@@ -6,13 +6,14 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use devvfs_learner::Rollout;
-use devvfs_nets::ActorCriticConfig;
+use devvfs_core::Rollout;
+use devvfs_core::ActorCriticConfig;
 
 use crate::codec::PolicySnapshot;
 use crate::error::{Rejection, TransportError};
 use crate::hub::LearnerHub;
-use crate::transitions::{OffPolicyAssignment, TransitionBatch};
+use crate::transitions::{OffPolicyAssignment};
+use devvfs_core::TransitionBatch;
 
 /// What an actor needs to act for a run (the learner's answer to `register`).
 #[derive(Clone, Debug, PartialEq)]

@@ -3,8 +3,8 @@
 //! together with every check ([`ChunkAssembler`]), weights cut into byte pieces
 //! ([`weights_to_chunks`], [`WeightsAssembler`]).
 
-use devvfs_learner::Rollout;
-use devvfs_nets::{ActionSpec, Actions, ParamInfo};
+use devvfs_core::Rollout;
+use devvfs_core::{ActionSpec, Actions, ParamInfo};
 use devvfs_proto::v1::{Dtype, ParamSpec, Tensor, TrajectoryChunk, WeightsChunk};
 use prost::bytes::Bytes;
 use prost::Message;

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use devvfs_learner::Rollout;
+use devvfs_core::Rollout;
 use devvfs_proto::v1::learner_client::LearnerClient;
 use devvfs_proto::v1::learner_server::{Learner, LearnerServer};
 pub use devvfs_proto::v1::LearnerStatus;
@@ -25,7 +25,8 @@ use crate::codec::{rollout_to_chunks, ChunkAssembler, ChunkHeader, WeightsAssemb
 use crate::error::{RejectKind, Rejection, TransportError};
 use crate::hub::LearnerHub;
 use crate::carrier::TransitionAck;
-use crate::transitions::{chunk_to_transitions, transitions_to_chunks, OffPolicyAssignment, TransitionBatch};
+use crate::transitions::{chunk_to_transitions, transitions_to_chunks, OffPolicyAssignment};
+use devvfs_core::TransitionBatch;
 use devvfs_proto::v1::{Algorithm, TransitionChunk};
 
 /// Most concurrent requests one connection may have in flight at the learner.

@@ -7,15 +7,16 @@ use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-use devvfs_learner::Rollout;
-use devvfs_nets::ActorCriticConfig;
+use devvfs_core::Rollout;
+use devvfs_core::ActorCriticConfig;
 use devvfs_proto::v1::{LearnerStatus, RejectionCount, WeightsChunk};
 use tokio::sync::watch;
 
 use crate::carrier::{Assignment, TransitionAck};
 use crate::codec::{check_rollout, weights_to_chunks, PolicySnapshot, RolloutSpec};
 use crate::error::{RejectKind, Rejection, TransportError};
-use crate::transitions::{check_transitions, Ingested, OffPolicyConfig, OffPolicyIngest, QueueError, TransitionBatch};
+use crate::transitions::{check_transitions, Ingested, OffPolicyConfig, OffPolicyIngest, QueueError};
+use devvfs_core::TransitionBatch;
 
 /// The run a hub serves.
 #[derive(Clone, Debug)]

@@ -1,7 +1,7 @@
 //! devvfs transport: how rollouts reach the learner and weights reach the actors. One
 //! actor-side interface ([`ActorCarrier`]) with an in-process and a gRPC carrier, one
 //! learner-side state ([`LearnerHub`]) behind both, and the validated conversion between
-//! [`devvfs_learner::Rollout`] / policy weights and the `devvfs.v1` messages.
+//! devvfs-core's `Rollout` / policy weights and the `devvfs.v1` messages.
 //!
 //! Every rollout, whichever carrier brought it, passes the same checks (run, actor, policy
 //! version, shapes, dtypes, finiteness, size); a refusal is a typed [`Rejection`], counted by
@@ -26,4 +26,5 @@ pub use hub::{HubConfig, HubInit, LearnerHub, Round};
 pub use hub::Via;
 pub use shm::{serve_shm, ShmCarrier, ShmMode, ShmServer};
 pub use carrier::TransitionAck;
-pub use transitions::{OffPolicyAssignment, OffPolicyConfig, TransitionBatch};
+pub use transitions::{OffPolicyAssignment, OffPolicyConfig};
+pub use devvfs_core::TransitionBatch;

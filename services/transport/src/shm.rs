@@ -24,8 +24,8 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use devvfs_learner::Rollout;
-use devvfs_nets::{ActionSpec, Actions, ParamInfo};
+use devvfs_core::Rollout;
+use devvfs_core::{ActionSpec, Actions, ParamInfo};
 use iceoryx2::active_request::ActiveRequest;
 use iceoryx2::port::client::Client;
 use iceoryx2::port::listener::Listener;
@@ -779,7 +779,7 @@ impl ActorCarrier for ShmCarrier {
     }
 
     /// Off-policy transitions go over gRPC (the learner's ingestion queue is its backpressure).
-    fn deliver_transitions(&mut self, batch: &crate::transitions::TransitionBatch) -> Result<crate::carrier::TransitionAck, TransportError> {
+    fn deliver_transitions(&mut self, batch: &devvfs_core::TransitionBatch) -> Result<crate::carrier::TransitionAck, TransportError> {
         self.grpc.deliver_transitions(batch)
     }
 }
@@ -789,7 +789,7 @@ mod tests {
     use super::*;
     use crate::hub::HubConfig;
     use crate::HubInit;
-    use devvfs_nets::ActorCriticConfig;
+    use devvfs_core::ActorCriticConfig;
 
     fn rollout(n: usize, t: usize, d: usize, version: u64) -> Rollout {
         let k = n * t;
@@ -816,7 +816,7 @@ mod tests {
     #[test]
     fn malformed_rollouts_over_shm_are_rejected_and_counted() {
         let (n, t, d) = (2, 16, 4);
-        let net = ActorCriticConfig::mlp(d, &[8], devvfs_nets::Activation::Tanh, ActionSpec::Discrete { n: 2 });
+        let net = ActorCriticConfig::mlp(d, &[8], devvfs_core::Activation::Tanh, ActionSpec::Discrete { n: 2 });
         let run_id = format!("shm-unit-{}", std::process::id());
         let cfg = HubConfig {
             run_id: run_id.clone(),

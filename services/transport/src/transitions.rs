@@ -10,87 +10,13 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Condvar, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-use devvfs_learner::replay::Transition;
-use devvfs_nets::NetConfig;
+use devvfs_core::TransitionBatch;
+use devvfs_core::NetConfig;
 use devvfs_proto::v1::{Dtype, Tensor, TransitionChunk};
 use prost::Message;
 
 use crate::codec::{bool_tensor, f32_tensor, u32_tensor};
 use crate::error::{RejectKind, Rejection};
-
-/// Transitions of one actor, struct of arrays (`obs` and `next_obs` row-major, `obs_dim` wide).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct TransitionBatch {
-    pub obs_dim: usize,
-    /// Q-network version that chose the actions (the oldest, if several were used).
-    pub policy_version: u64,
-    pub obs: Vec<f32>,
-    pub actions: Vec<u32>,
-    /// Reward, or for an option its discounted return.
-    pub rewards: Vec<f32>,
-    pub next_obs: Vec<f32>,
-    pub terminated: Vec<bool>,
-    pub truncated: Vec<bool>,
-    pub taus: Vec<u32>,
-    /// Undiscounted returns of the episodes that ended in these transitions.
-    pub episode_returns: Vec<f64>,
-}
-
-impl TransitionBatch {
-    pub fn new(obs_dim: usize, policy_version: u64) -> Self {
-        TransitionBatch { obs_dim, policy_version, ..Default::default() }
-    }
-
-    pub fn len(&self) -> usize {
-        self.actions.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.actions.is_empty()
-    }
-
-    /// Appends one transition (the replay's own borrowed form) and whether it was truncated.
-    pub fn push(&mut self, t: &Transition<'_>, truncated: bool) {
-        self.obs.extend_from_slice(t.obs);
-        self.actions.push(t.action);
-        self.rewards.push(t.reward);
-        self.next_obs.extend_from_slice(t.next_obs);
-        self.terminated.push(t.terminated);
-        self.truncated.push(truncated);
-        self.taus.push(t.tau);
-    }
-
-    /// Transition `i` as the replay buffer takes it.
-    pub fn get(&self, i: usize) -> Option<Transition<'_>> {
-        let d = self.obs_dim;
-        (i < self.len()).then(|| Transition {
-            obs: &self.obs[i * d..(i + 1) * d],
-            action: self.actions[i],
-            reward: self.rewards[i],
-            next_obs: &self.next_obs[i * d..(i + 1) * d],
-            terminated: self.terminated[i],
-            tau: self.taus[i],
-        })
-    }
-
-    /// Environment steps these transitions span (the sum of their taus).
-    pub fn env_steps(&self) -> u64 {
-        self.taus.iter().map(|&t| t as u64).sum()
-    }
-
-    /// Empties the batch for reuse under `policy_version`.
-    pub fn clear(&mut self, policy_version: u64) {
-        self.policy_version = policy_version;
-        self.obs.clear();
-        self.actions.clear();
-        self.rewards.clear();
-        self.next_obs.clear();
-        self.terminated.clear();
-        self.truncated.clear();
-        self.taus.clear();
-        self.episode_returns.clear();
-    }
-}
 
 /// What the learner expects of every transition of a run.
 #[derive(Clone, Debug, PartialEq)]
@@ -415,6 +341,7 @@ impl OffPolicyIngest {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use devvfs_core::Transition;
     use prost::bytes::Bytes;
 
     fn batch(k: usize, d: usize) -> TransitionBatch {

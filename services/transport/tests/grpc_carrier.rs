@@ -3,8 +3,8 @@
 
 use std::time::Duration;
 
-use devvfs_learner::Rollout;
-use devvfs_nets::{ActionSpec, ActorCriticConfig, Actions, Activation, ParamInfo};
+use devvfs_core::Rollout;
+use devvfs_core::{ActionSpec, ActorCriticConfig, Actions, Activation, ParamInfo};
 use devvfs_transport::{serve, ActorCarrier, Delivery, GrpcCarrier, HubConfig, HubInit, LearnerHub, PolicySnapshot, RejectKind, WeightsReply};
 
 fn rollout(version: u64) -> Rollout {

@@ -1,0 +1,3 @@
+//! The MuJoCo environments (MuJoCo 3.17.0 through mujoco-rs): Humanoid-v4 and -v5.
+
+pub mod humanoid;

@@ -1,0 +1,665 @@
+//! HIRO-PPO (thesis section 4.2.2 and appendix A; Nachum et al. 2018, trained on-policy): a
+//! high-level PPO proposes a displacement goal in the first `d` observation dimensions every
+//! C steps, a goal-conditioned low-level PPO pursues it for an intrinsic reward.
+//!
+//! Per step, with g carried between proposals by h(s, g, s') = s[:d] + g - s'[:d], the low
+//! level sees [obs, g] (its network's goal branch takes g) and gets
+//! r_lo = -||s[:d] + g - s'[:d]||. The high level sees obs, acts a goal (a Gaussian sample,
+//! clipped to the goal bounds) and gets the sum of environment rewards over its segment. Both
+//! levels are [`Ppo`]s, updated once per rollout of `rollout_length` steps per environment.
+//!
+//! Segments end after C steps, when an episode ends, or at the end of a rollout (so every
+//! high-level transition is on-policy; the last segment of a rollout may be shorter than C).
+//! For the low level a segment end is a truncation: it bootstraps from V_lo(s', h(s, g, s')),
+//! the value of still pursuing the same absolute target. The high level's batch concatenates
+//! each environment's segments into one stream (`num_envs = 1`), whose last segment per
+//! environment is marked truncated and bootstraps from V_hi of the state reached.
+
+use std::collections::VecDeque;
+
+use devvfs_envs::{BatchActions, Env, EnvError, Space, VecEnv};
+use devvfs_nets::checkpoint::FORMAT_VERSION;
+use devvfs_nets::{burn, ActorCritic, Actions, Checkpoint, GoalConfig, Rng, RunningMeanStd};
+use serde::{Deserialize, Serialize};
+
+use crate::config::{NetworkConfig, PpoConfig};
+use crate::error::{LearnerError, Result};
+use crate::ppo::{Ppo, UpdateStats};
+use devvfs_core::Rollout;
+use devvfs_sampling::collector::clip_to;
+use devvfs_sampling::{EnvStateJson, RunConfig};
+
+/// HIRO-PPO hyperparameters (thesis Tables C.6 and E.6); the default is Table C.6
+/// (LunarLander).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HiroConfig {
+    /// "High-level re-proposal period C": environment steps between goal proposals.
+    pub reproposal_period: usize,
+    /// d: goals are displacements of the first `goal_dim` observation dimensions.
+    pub goal_dim: usize,
+    /// Bounds a proposed goal is clipped to, `goal_dim` each (the high level's action space).
+    pub goal_low: Vec<f32>,
+    pub goal_high: Vec<f32>,
+    /// "Rollout length": environment steps per environment between updates of both levels
+    /// (the levels' own `rollout_length` fields are not used).
+    pub rollout_length: usize,
+    /// The low level's PPO; `network.goal` must be set with `dim = goal_dim`.
+    pub low: PpoConfig,
+    /// The high level's PPO (a plain MLP over the observation).
+    pub high: PpoConfig,
+}
+
+impl Default for HiroConfig {
+    fn default() -> Self {
+        HiroConfig::lunar_lander()
+    }
+}
+
+fn level(base: PpoConfig, hidden: &[usize], entropy_coef: f64, goal: Option<GoalConfig>) -> PpoConfig {
+    PpoConfig {
+        network: NetworkConfig { hidden: hidden.to_vec(), critic_hidden: None, activation: base.network.activation, goal, log_std_init: 0.0 },
+        entropy_coef,
+        rollout_length: 2048,
+        ..base
+    }
+}
+
+impl HiroConfig {
+    /// Table C.6 (LunarLander): low level [32, 32], high level [16, 16], tanh, entropy 1e-4,
+    /// rollout 2048, C = 100; the rest of both levels from Table C.4. The thesis does not give
+    /// d, the goal bounds or the goal branch: d = 2 (the lander's x, y), goals within ±0.5,
+    /// goal branch [32] (Table E.1's goal MLP) are ours.
+    pub fn lunar_lander() -> Self {
+        let goal = GoalConfig { dim: 2, hidden: vec![32] };
+        HiroConfig {
+            reproposal_period: 100,
+            goal_dim: 2,
+            goal_low: vec![-0.5; 2],
+            goal_high: vec![0.5; 2],
+            rollout_length: 2048,
+            low: level(PpoConfig::lunar_lander_baseline(), &[32, 32], 1e-4, Some(goal)),
+            high: level(PpoConfig::lunar_lander_baseline(), &[16, 16], 1e-4, None),
+        }
+    }
+
+    /// Table E.6 (Humanoid): both levels [256, 256] tanh, entropy 1e-3 (low) and 1e-2 (high),
+    /// rollout 2048, C = 100; the rest from Table E.4. d = 1 (Humanoid-v5's first observation
+    /// is the torso height), goals within ±0.5 m and the goal branch [32] are ours.
+    pub fn humanoid() -> Self {
+        let goal = GoalConfig { dim: 1, hidden: vec![32] };
+        HiroConfig {
+            reproposal_period: 100,
+            goal_dim: 1,
+            goal_low: vec![-0.5],
+            goal_high: vec![0.5],
+            rollout_length: 2048,
+            low: level(PpoConfig::humanoid_baseline(), &[256, 256], 1e-3, Some(goal)),
+            high: level(PpoConfig::humanoid_baseline(), &[256, 256], 1e-2, None),
+        }
+    }
+
+    /// Checks every field; the error names the field and its allowed range (for a level's
+    /// PPO field, `low` or `high` with the inner error).
+    pub fn validate(&self) -> Result<()> {
+        fn bad(field: &'static str, value: impl std::fmt::Display, allowed: &'static str) -> LearnerError {
+            LearnerError::Config { field, value: value.to_string(), allowed }
+        }
+        if self.reproposal_period == 0 || self.reproposal_period > 1 << 24 {
+            return Err(bad("reproposal_period", self.reproposal_period, "1..=16777216"));
+        }
+        if self.goal_dim == 0 || self.goal_dim > 1 << 16 {
+            return Err(bad("goal_dim", self.goal_dim, "1..=65536 (and at most the observation width)"));
+        }
+        if self.goal_low.len() != self.goal_dim {
+            return Err(bad("goal_low", format!("{} values", self.goal_low.len()), "exactly goal_dim values"));
+        }
+        if self.goal_high.len() != self.goal_dim {
+            return Err(bad("goal_high", format!("{} values", self.goal_high.len()), "exactly goal_dim values"));
+        }
+        for (l, h) in self.goal_low.iter().zip(&self.goal_high) {
+            if !(l.is_finite() && h.is_finite() && l < h) {
+                return Err(bad("goal_high", format!("{l} .. {h}"), "finite bounds with goal_low < goal_high in every dimension"));
+            }
+        }
+        if self.rollout_length == 0 || self.rollout_length > 1 << 24 {
+            return Err(bad("rollout_length", self.rollout_length, "1..=16777216"));
+        }
+        self.low.validate().map_err(|e| bad("low", e, "a valid PPO config"))?;
+        self.high.validate().map_err(|e| bad("high", e, "a valid PPO config"))?;
+        match &self.low.network.goal {
+            Some(g) if g.dim == self.goal_dim => {}
+            other => return Err(bad("low.network.goal", format!("{other:?}"), "a goal branch with dim = goal_dim")),
+        }
+        if self.high.network.goal.is_some() {
+            return Err(bad("high.network.goal", "a goal branch", "none (the high level sees the observation only)"));
+        }
+        if self.low.rnd.is_some() || self.high.rnd.is_some() {
+            return Err(bad("low.rnd", "set", "none (HIRO-PPO does not combine with RND)"));
+        }
+        Ok(())
+    }
+}
+
+/// One line of progress.
+#[derive(Clone, Debug, Serialize)]
+pub struct HiroProgress {
+    pub update: u64,
+    pub steps: u64,
+    pub episodes: u64,
+    /// Mean extrinsic return of the last (up to) 100 finished episodes.
+    pub mean_return: Option<f64>,
+    /// Mean low-level (intrinsic) reward of the rollout.
+    pub mean_low_reward: f64,
+    /// High-level transitions (goal proposals) in the rollout.
+    pub proposals: usize,
+    pub low: UpdateStats,
+    pub high: UpdateStats,
+}
+
+/// Runner state written into checkpoints so a resumed run continues exactly.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct HiroRunnerState {
+    pub env_states: Vec<EnvStateJson>,
+    pub raw_obs: Vec<f32>,
+    pub rng: [u64; 4],
+    pub episode_returns: Vec<f64>,
+    pub recent_returns: Vec<f64>,
+    pub episodes: u64,
+    pub steps: u64,
+    pub updates: u64,
+}
+
+/// A HIRO-PPO checkpoint's `meta.json`; the tensors are each level's PPO tensors under
+/// `high.` and `low.`, and `obs_norm.*` when observations are normalised.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct HiroMeta {
+    pub format: String,
+    pub format_version: u32,
+    pub algorithm: String,
+    pub hiro: HiroConfig,
+    pub run: RunConfig,
+    pub high: serde_json::Value,
+    pub low: serde_json::Value,
+    pub runner: HiroRunnerState,
+}
+
+/// One high-level transition being built or finished.
+#[derive(Clone, Debug, Default)]
+struct Segment {
+    obs: Vec<f32>,
+    action: Vec<f32>,
+    log_prob: f32,
+    value: f32,
+    reward: f64,
+    len: usize,
+    terminated: bool,
+    truncated: bool,
+    truncation_value: f32,
+}
+
+/// Both levels over a `VecEnv`, in one process, deterministic for a seed.
+pub struct HiroPpo {
+    pub config: HiroConfig,
+    pub run: RunConfig,
+    pub high: Ppo,
+    pub low: Ppo,
+    env: VecEnv,
+    goal_space: Space,
+    obs_norm: Option<RunningMeanStd>,
+    raw_obs: Vec<f32>,
+    rng: Rng,
+    ep_return: Vec<f64>,
+    recent: VecDeque<f64>,
+    episodes: u64,
+    steps: u64,
+    updates: u64,
+    device: burn::tensor::Device,
+}
+
+const HIGH: &str = "high.";
+const LOW: &str = "low.";
+
+fn sub_checkpoint(ck: &Checkpoint, prefix: &str, meta: serde_json::Value) -> Checkpoint {
+    let tensors = ck
+        .tensors
+        .iter()
+        .filter_map(|t| t.name.strip_prefix(prefix).map(|n| devvfs_nets::safetensors::NamedTensor { name: n.to_string(), ..t.clone() }))
+        .collect();
+    Checkpoint { tensors, meta }
+}
+
+impl HiroPpo {
+    /// `run.num_envs` environments from `make`, reset with seeds `run.seed + i`. Observation
+    /// normalisation (`run.normalize_obs`) applies to the observation part of both levels'
+    /// inputs, not to goals, which stay in raw units; reward scaling is not supported.
+    pub fn new(make: impl FnMut() -> std::result::Result<Box<dyn Env>, EnvError>, config: HiroConfig, run: RunConfig) -> Result<Self> {
+        config.validate()?;
+        run.validate()?;
+        if run.normalize_reward {
+            return Err(LearnerError::Config { field: "normalize_reward", value: "true".into(), allowed: "false (HIRO-PPO trains on raw rewards)" });
+        }
+        let mut env = VecEnv::from_fn(run.num_envs, make)?;
+        let obs_space = env.observation_space().clone();
+        let d = env.obs_dim();
+        if !matches!(obs_space, Space::Box { .. }) || config.goal_dim > d {
+            return Err(LearnerError::Config { field: "goal_dim", value: config.goal_dim.to_string(), allowed: "at most the width of a Box observation space" });
+        }
+        let raw_obs = env.reset(Some(run.seed))?.to_vec();
+        let goal_space = Space::Box { low: config.goal_low.clone(), high: config.goal_high.clone() };
+        let Space::Box { low: ol, high: oh } = &obs_space else { unreachable!("checked above") };
+        let (mut ll, mut lh) = (ol.clone(), oh.clone());
+        ll.extend(std::iter::repeat_n(f32::NEG_INFINITY, config.goal_dim));
+        lh.extend(std::iter::repeat_n(f32::INFINITY, config.goal_dim));
+        let low = Ppo::new(config.low.clone(), Space::Box { low: ll, high: lh }, env.action_space().clone(), run.seed)?;
+        let high = Ppo::new(config.high.clone(), obs_space.clone(), goal_space.clone(), run.seed.wrapping_add(0x4849_524f))?;
+        let mut obs_norm = run.normalize_obs.then(|| RunningMeanStd::new(d));
+        if let Some(n) = obs_norm.as_mut() {
+            n.update(&raw_obs)?;
+        }
+        Ok(HiroPpo {
+            rng: Rng::derive(run.seed, 0x4849_524f),
+            ep_return: vec![0.0; run.num_envs],
+            recent: VecDeque::new(),
+            episodes: 0,
+            steps: 0,
+            updates: 0,
+            config,
+            run,
+            high,
+            low,
+            env,
+            goal_space,
+            obs_norm,
+            raw_obs,
+            device: devvfs_nets::inference_device(),
+        })
+    }
+
+    pub fn obs_norm(&self) -> Option<&RunningMeanStd> {
+        self.obs_norm.as_ref()
+    }
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+    pub fn total_updates(&self) -> u64 {
+        self.run.total_timesteps.div_ceil((self.config.rollout_length * self.run.num_envs) as u64)
+    }
+    pub fn done(&self) -> bool {
+        self.updates >= self.total_updates()
+    }
+    /// Mean extrinsic return of the last (up to) 100 finished episodes.
+    pub fn mean_recent_return(&self) -> Option<f64> {
+        (!self.recent.is_empty()).then(|| self.recent.iter().sum::<f64>() / self.recent.len() as f64)
+    }
+
+    fn normalized(&self, raw: &[f32]) -> Vec<f32> {
+        let mut x = raw.to_vec();
+        if let Some(n) = &self.obs_norm {
+            n.normalize(&mut x);
+        }
+        x
+    }
+
+    /// Collects one rollout of both levels and updates each once.
+    pub fn step(&mut self) -> Result<HiroProgress> {
+        let (lo, hi, mean_low_reward) = self.collect()?;
+        let low = self.low.update(&lo)?;
+        let high = self.high.update(&hi)?;
+        self.updates += 1;
+        Ok(HiroProgress {
+            update: self.updates,
+            steps: self.steps,
+            episodes: self.episodes,
+            mean_return: self.mean_recent_return(),
+            mean_low_reward,
+            proposals: hi.num_steps,
+            low,
+            high,
+        })
+    }
+
+    /// Trains until `run.total_timesteps`, reporting every `report_every` updates.
+    pub fn run(&mut self, report_every: u64, mut report: impl FnMut(&HiroProgress)) -> Result<()> {
+        while !self.done() {
+            let p = self.step()?;
+            if report_every > 0 && (p.update % report_every == 0 || self.done()) {
+                tracing::info!(update = p.update, steps = p.steps, mean_return = ?p.mean_return, low_reward = p.mean_low_reward, "hiro-ppo progress");
+                report(&p);
+            }
+        }
+        Ok(())
+    }
+
+    /// One rollout: the low level's batch, the high level's (one concatenated stream) and
+    /// the mean low-level reward.
+    fn collect(&mut self) -> Result<(Rollout, Rollout, f64)> {
+        let (n, d, gd, c) = (self.env.num_envs(), self.env.obs_dim(), self.config.goal_dim, self.config.reproposal_period);
+        let t_len = self.config.rollout_length;
+        let ld = d + gd;
+        let total = n * t_len;
+        let lo_policy = self.low.policy();
+        let hi_policy = self.high.policy();
+        let mut lo = Rollout {
+            num_envs: n,
+            num_steps: t_len,
+            obs_dim: ld,
+            obs: Vec::with_capacity(total * ld),
+            actions: Actions::Continuous(Vec::new()),
+            log_probs: Vec::with_capacity(total),
+            values: Vec::with_capacity(total),
+            rewards: Vec::with_capacity(total),
+            terminated: Vec::with_capacity(total),
+            truncated: Vec::with_capacity(total),
+            truncation_values: vec![0.0; total],
+            last_values: Vec::new(),
+            policy_version: self.low.state().policy_version,
+        };
+        if !matches!(self.env.action_space(), Space::Box { .. }) {
+            return Err(LearnerError::Config { field: "action_space", value: "Discrete".into(), allowed: "a Box (the low level is a Gaussian policy)" });
+        }
+        let mut lo_actions = Vec::with_capacity(total * self.env.action_space().flat_dim());
+        let mut goals = vec![0.0f32; n * gd];
+        let mut open: Vec<Option<Segment>> = vec![None; n];
+        let mut done_segments: Vec<Vec<Segment>> = vec![Vec::new(); n];
+        let mut clipped = Vec::new();
+        let mut low_reward_sum = 0.0f64;
+        for t in 0..t_len {
+            let obs = self.normalized(&self.raw_obs);
+            // New proposals where a segment is due.
+            let due: Vec<usize> = (0..n).filter(|&i| open[i].is_none()).collect();
+            if !due.is_empty() {
+                let mut x = Vec::with_capacity(due.len() * d);
+                for &i in &due {
+                    x.extend_from_slice(&obs[i * d..(i + 1) * d]);
+                }
+                let out = hi_policy.act(&x, &mut self.rng, false, true, &self.device)?;
+                let Actions::Continuous(a) = &out.actions else {
+                    return Err(LearnerError::Rollout("the high level must act goals (a Box action)".into()));
+                };
+                clip_to(&self.goal_space, a, &mut clipped);
+                for (j, &i) in due.iter().enumerate() {
+                    goals[i * gd..(i + 1) * gd].copy_from_slice(&clipped[j * gd..(j + 1) * gd]);
+                    open[i] = Some(Segment {
+                        obs: x[j * d..(j + 1) * d].to_vec(),
+                        action: a[j * gd..(j + 1) * gd].to_vec(),
+                        log_prob: out.log_probs[j],
+                        value: out.values[j],
+                        ..Default::default()
+                    });
+                }
+            }
+            // The low level acts on [obs, goal].
+            let mut x = Vec::with_capacity(n * ld);
+            for i in 0..n {
+                x.extend_from_slice(&obs[i * d..(i + 1) * d]);
+                x.extend_from_slice(&goals[i * gd..(i + 1) * gd]);
+            }
+            let out = lo_policy.act(&x, &mut self.rng, false, true, &self.device)?;
+            let Actions::Continuous(a) = &out.actions else {
+                return Err(LearnerError::Rollout("the low level must act continuous actions".into()));
+            };
+            lo.obs.extend_from_slice(&x);
+            lo.log_probs.extend_from_slice(&out.log_probs);
+            lo.values.extend_from_slice(&out.values);
+            lo_actions.extend_from_slice(a);
+            clip_to(self.env.action_space(), a, &mut clipped);
+            let before = self.raw_obs.clone();
+            self.env.step(BatchActions::Continuous(&clipped))?;
+            self.steps += n as u64;
+            let (rew, term, trunc) = (self.env.rewards().to_vec(), self.env.terminated().to_vec(), self.env.truncated().to_vec());
+            let last = t + 1 == t_len;
+            // Inputs whose values bootstrap a cut: (env, low-level input) and (env, high-level input).
+            let mut lo_boot: Vec<(usize, Vec<f32>)> = Vec::new();
+            let mut hi_boot: Vec<(usize, Vec<f32>)> = Vec::new();
+            for i in 0..n {
+                let done = term[i] || trunc[i];
+                let next_raw = if done { &self.env.final_obs()[i * d..(i + 1) * d] } else { &self.env.obs()[i * d..(i + 1) * d] };
+                // h(s, g, s') = s[:d] + g - s'[:d]; r_lo = -||h||.
+                let mut dist2 = 0.0f64;
+                for j in 0..gd {
+                    let h = before[i * d + j] + goals[i * gd + j] - next_raw[j];
+                    goals[i * gd + j] = h;
+                    dist2 += (h as f64) * (h as f64);
+                }
+                let r_lo = -dist2.sqrt();
+                low_reward_sum += r_lo;
+                lo.rewards.push(r_lo as f32);
+                let seg = open[i].as_mut().ok_or_else(|| LearnerError::Rollout("internal: no open segment".into()))?;
+                seg.reward += rew[i];
+                seg.len += 1;
+                let seg_end = done || seg.len >= c || last;
+                lo.terminated.push(term[i]);
+                // A segment's end is the low level's truncation (the last step of the rollout
+                // bootstraps through `last_values` instead).
+                let lo_trunc = !term[i] && (trunc[i] || (seg_end && !last));
+                lo.truncated.push(lo_trunc);
+                if lo_trunc {
+                    let mut inp = self.normalized(next_raw);
+                    inp.extend_from_slice(&goals[i * gd..(i + 1) * gd]);
+                    lo_boot.push((i, inp));
+                }
+                self.ep_return[i] += rew[i];
+                if done {
+                    self.episodes += 1;
+                    self.recent.push_back(self.ep_return[i]);
+                    if self.recent.len() > 100 {
+                        self.recent.pop_front();
+                    }
+                    self.ep_return[i] = 0.0;
+                }
+                if seg_end {
+                    let mut seg = open[i].take().ok_or_else(|| LearnerError::Rollout("internal: no open segment".into()))?;
+                    seg.terminated = term[i];
+                    // Bootstrap where the episode was truncated or the stream of this
+                    // environment ends with the rollout.
+                    seg.truncated = !term[i] && (trunc[i] || last);
+                    if seg.truncated {
+                        hi_boot.push((i, self.normalized(next_raw)));
+                    }
+                    done_segments[i].push(seg);
+                }
+            }
+            if !lo_boot.is_empty() {
+                let x: Vec<f32> = lo_boot.iter().flat_map(|(_, v)| v.iter().copied()).collect();
+                let v = lo_policy.values(&x, &self.device)?;
+                for (j, (i, _)) in lo_boot.iter().enumerate() {
+                    lo.truncation_values[t * n + i] = v[j];
+                }
+            }
+            if !hi_boot.is_empty() {
+                let x: Vec<f32> = hi_boot.iter().flat_map(|(_, v)| v.iter().copied()).collect();
+                let v = hi_policy.values(&x, &self.device)?;
+                for (j, (i, _)) in hi_boot.iter().enumerate() {
+                    if let Some(seg) = done_segments[*i].last_mut() {
+                        seg.truncation_value = v[j];
+                    }
+                }
+            }
+            self.raw_obs.copy_from_slice(self.env.obs());
+            if let Some(nm) = self.obs_norm.as_mut() {
+                nm.update(&self.raw_obs)?;
+            }
+        }
+        // The low level's last step bootstraps from V_lo(s_T, g carried).
+        let obs = self.normalized(&self.raw_obs);
+        let mut x = Vec::with_capacity(n * ld);
+        for i in 0..n {
+            x.extend_from_slice(&obs[i * d..(i + 1) * d]);
+            x.extend_from_slice(&goals[i * gd..(i + 1) * gd]);
+        }
+        lo.last_values = lo_policy.values(&x, &self.device)?;
+        lo.actions = Actions::Continuous(lo_actions);
+        // The high level's batch: each environment's segments in order, one stream.
+        let segs: Vec<Segment> = done_segments.into_iter().flatten().collect();
+        let m = segs.len();
+        let hi = Rollout {
+            num_envs: 1,
+            num_steps: m,
+            obs_dim: d,
+            obs: segs.iter().flat_map(|s| s.obs.iter().copied()).collect(),
+            actions: Actions::Continuous(segs.iter().flat_map(|s| s.action.iter().copied()).collect()),
+            log_probs: segs.iter().map(|s| s.log_prob).collect(),
+            values: segs.iter().map(|s| s.value).collect(),
+            rewards: segs.iter().map(|s| s.reward as f32).collect(),
+            terminated: segs.iter().map(|s| s.terminated).collect(),
+            truncated: segs.iter().map(|s| s.truncated).collect(),
+            truncation_values: segs.iter().map(|s| s.truncation_value).collect(),
+            last_values: vec![0.0],
+            policy_version: self.high.state().policy_version,
+        };
+        Ok((lo, hi, low_reward_sum / total as f64))
+    }
+
+    /// Both levels, the normaliser and the runner state, ready to save.
+    pub fn checkpoint(&self) -> Result<Checkpoint> {
+        let hc = self.high.checkpoint(serde_json::Value::Null)?;
+        let lc = self.low.checkpoint(serde_json::Value::Null)?;
+        let mut tensors = Vec::new();
+        for (prefix, ck) in [(HIGH, &hc), (LOW, &lc)] {
+            tensors.extend(ck.tensors.iter().map(|t| devvfs_nets::safetensors::NamedTensor { name: format!("{prefix}{}", t.name), ..t.clone() }));
+        }
+        let mut ck = Checkpoint { tensors, meta: serde_json::Value::Null };
+        if let Some(n) = &self.obs_norm {
+            ck.add_normalizer("obs_norm.", n);
+        }
+        let runner = HiroRunnerState {
+            env_states: (0..self.env.num_envs()).map(|i| EnvStateJson::from(&self.env.env(i).state())).collect(),
+            raw_obs: self.raw_obs.clone(),
+            rng: self.rng.state(),
+            episode_returns: self.ep_return.clone(),
+            recent_returns: self.recent.iter().copied().collect(),
+            episodes: self.episodes,
+            steps: self.steps,
+            updates: self.updates,
+        };
+        let meta = HiroMeta {
+            format: "devvfs".into(),
+            format_version: FORMAT_VERSION,
+            algorithm: "hiro_ppo".into(),
+            hiro: self.config.clone(),
+            run: self.run.clone(),
+            high: hc.meta,
+            low: lc.meta,
+            runner,
+        };
+        ck.meta = serde_json::to_value(meta).map_err(|e| LearnerError::Checkpoint(e.to_string()))?;
+        Ok(ck)
+    }
+
+    /// A learner continuing exactly where the checkpoint stopped.
+    pub fn resume(make: impl FnMut() -> std::result::Result<Box<dyn Env>, EnvError>, ck: &Checkpoint) -> Result<Self> {
+        let meta: HiroMeta = serde_json::from_value(ck.meta.clone()).map_err(|e| LearnerError::Checkpoint(format!("meta.json: {e}")))?;
+        if meta.algorithm != "hiro_ppo" {
+            return Err(LearnerError::Checkpoint(format!("algorithm is {:?}, not \"hiro_ppo\"", meta.algorithm)));
+        }
+        if meta.format_version != FORMAT_VERSION {
+            return Err(LearnerError::Checkpoint(format!("format version {} (this build reads {FORMAT_VERSION})", meta.format_version)));
+        }
+        let mut h = HiroPpo::new(make, meta.hiro.clone(), meta.run.clone())?;
+        let (high, _) = Ppo::from_checkpoint(&sub_checkpoint(ck, HIGH, meta.high.clone()))?;
+        let (low, _) = Ppo::from_checkpoint(&sub_checkpoint(ck, LOW, meta.low.clone()))?;
+        if high.net_config() != h.high.net_config() || low.net_config() != h.low.net_config() {
+            return Err(LearnerError::Checkpoint("the levels' networks do not match the HIRO config and spaces".into()));
+        }
+        (h.high, h.low) = (high, low);
+        let s = &meta.runner;
+        let n = h.env.num_envs();
+        if s.env_states.len() != n || s.raw_obs.len() != h.raw_obs.len() || s.episode_returns.len() != n {
+            return Err(LearnerError::Checkpoint(format!("runner state is for another number of environments (this run has {n})")));
+        }
+        let mut scratch = vec![0.0f32; h.env.obs_dim()];
+        for (i, st) in s.env_states.iter().enumerate() {
+            h.env.env_mut(i).set_state(&st.to_sim().map_err(crate::LearnerError::Checkpoint)?, &mut scratch)?;
+        }
+        h.raw_obs = s.raw_obs.clone();
+        if let Some(nm) = h.obs_norm.as_mut() {
+            ck.load_normalizer("obs_norm.", nm)?;
+        }
+        h.rng = Rng::from_state(s.rng);
+        h.ep_return = s.episode_returns.clone();
+        h.recent = s.recent_returns.iter().copied().collect();
+        (h.episodes, h.steps, h.updates) = (s.episodes, s.steps, s.updates);
+        Ok(h)
+    }
+}
+
+/// How well a low level reaches goals: per episode (fresh environment seeded `seed + e`), a
+/// goal drawn uniformly from the bounds is pursued deterministically for up to `steps` steps
+/// with h carrying it; returns the final distances ||s_0[:d] + g - s_end[:d]||.
+pub fn goal_reaching_distances(
+    low: &ActorCritic,
+    obs_norm: Option<&RunningMeanStd>,
+    mut make: impl FnMut() -> std::result::Result<Box<dyn Env>, EnvError>,
+    config: &HiroConfig,
+    steps: usize,
+    episodes: usize,
+    seed: u64,
+) -> Result<Vec<f64>> {
+    config.validate()?;
+    let device = devvfs_nets::inference_device();
+    let mut rng = Rng::new(seed);
+    let gd = config.goal_dim;
+    let mut out = Vec::with_capacity(episodes);
+    let mut clipped = Vec::new();
+    for e in 0..episodes {
+        let mut env = make()?;
+        let d = env.observation_space().flat_dim();
+        if gd > d || low.obs_dim() != d + gd {
+            return Err(LearnerError::Config { field: "goal_dim", value: gd.to_string(), allowed: "the low level's goal width, at most the observation width" });
+        }
+        let space = env.action_space().clone();
+        let mut raw = vec![0.0f32; d];
+        env.reset(Some(seed + e as u64), &mut raw)?;
+        let mut goal: Vec<f32> = (0..gd).map(|j| (config.goal_low[j] as f64 + rng.uniform() * (config.goal_high[j] - config.goal_low[j]) as f64) as f32).collect();
+        for _ in 0..steps {
+            let mut x = raw.clone();
+            if let Some(n) = obs_norm {
+                n.normalize(&mut x);
+            }
+            x.extend_from_slice(&goal);
+            let act = low.act(&x, &mut rng, true, false, &device)?;
+            let Actions::Continuous(a) = &act.actions else {
+                return Err(LearnerError::Rollout("the low level must act continuous actions".into()));
+            };
+            clip_to(&space, a, &mut clipped);
+            let before = raw.clone();
+            let st = env.step(devvfs_envs::Action::Continuous(&clipped), &mut raw)?;
+            for j in 0..gd {
+                goal[j] = before[j] + goal[j] - raw[j];
+            }
+            if st.terminated || st.truncated {
+                break;
+            }
+        }
+        out.push(goal.iter().map(|&g| (g as f64) * (g as f64)).sum::<f64>().sqrt());
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_are_valid_and_bad_values_name_their_field() {
+        HiroConfig::lunar_lander().validate().unwrap();
+        HiroConfig::humanoid().validate().unwrap();
+        let e = HiroConfig { reproposal_period: 0, ..Default::default() }.validate().unwrap_err().to_string();
+        assert!(e.contains("`reproposal_period`") && e.contains("1..="), "{e}");
+        let e = HiroConfig { goal_low: vec![0.0], ..Default::default() }.validate().unwrap_err().to_string();
+        assert!(e.contains("`goal_low`"), "{e}");
+        let mut c = HiroConfig::default();
+        c.low.network.goal = None;
+        assert!(c.validate().unwrap_err().to_string().contains("low.network.goal"));
+        let mut c = HiroConfig::default();
+        c.high.gamma = 2.0;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("`high`") && e.contains("gamma"), "{e}");
+        let c: HiroConfig = serde_json::from_str(r#"{"reproposal_period": 50}"#).unwrap();
+        assert_eq!((c.reproposal_period, c.rollout_length), (50, 2048));
+    }
+}

@@ -1,0 +1,332 @@
+//! devvfs learner runtime: the learner role. Synchronous PPO rounds over rollouts from any
+//! carrier ([`run_rounds`]): wait until every live actor delivered its rollout for policy
+//! version k (dropping actors that fall silent), concatenate them, [`Ppo::update`] (the very
+//! code of the in-process runner), publish k+1; checkpoints every N updates and at the end;
+//! [`load_newest`] resumes. The `learner` binary puts this behind gRPC.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use devvfs_algos::runner::presets;
+
+use devvfs_sampling::RunConfig;
+use devvfs_algos::{with_overrides, LearnerError, Ppo, PpoConfig, UpdateStats};
+use devvfs_core::Rollout;
+use devvfs_nets::{param_infos, Checkpoint, NetsError};
+use devvfs_transport::{HubInit, LearnerHub, PolicySnapshot};
+use serde::{Deserialize, Serialize};
+
+pub mod ddqn;
+
+/// Errors of the learner role.
+#[derive(Debug, thiserror::Error)]
+pub enum RuntimeError {
+    #[error(transparent)]
+    Learner(#[from] LearnerError),
+    #[error(transparent)]
+    Nets(#[from] NetsError),
+    #[error(transparent)]
+    Sampling(#[from] devvfs_sampling::SamplingError),
+    #[error("malformed rollout: {0}")]
+    Rollout(#[from] devvfs_core::RolloutError),
+    #[error("environment: {0}")]
+    Env(#[from] devvfs_envs::EnvError),
+    #[error("{0}")]
+    Unsupported(String),
+    #[error("checkpoint {path}: {detail}")]
+    Checkpoint { path: PathBuf, detail: String },
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+}
+
+pub type Result<T, E = RuntimeError> = std::result::Result<T, E>;
+
+/// The run's state outside PPO, saved in checkpoints (`runner.distributed` in meta.json).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunState {
+    pub run_id: String,
+    pub env_id: String,
+    /// `num_envs` is per actor; `total_timesteps` counts all actors' steps.
+    pub run: RunConfig,
+    pub steps: u64,
+    pub episodes: u64,
+    pub recent_returns: Vec<f64>,
+    pub next_actor_id: u64,
+}
+
+/// A fresh PPO learner for `env_id` with a named preset (see `runner::presets`), `seed`, and
+/// optional JSON overrides of its PpoConfig / RunConfig fields.
+pub fn new_run(env_id: &str, preset: &str, seed: u64, ppo_json: Option<&str>, run_json: Option<&str>) -> Result<(Ppo, RunState)> {
+    let (ppo, run) = presets::named(env_id, preset, seed)?;
+    let ppo: PpoConfig = with_overrides(ppo, ppo_json, "--ppo-json")?;
+    let run: RunConfig = with_overrides(run, run_json, "--run-json")?;
+    ppo.validate()?;
+    run.validate()?;
+    if run.normalize_obs || run.normalize_reward {
+        return Err(RuntimeError::Unsupported(
+            "observation and reward normalisation are not distributed yet (each actor would keep its own statistics); use a preset without them".into(),
+        ));
+    }
+    if ppo.rnd.is_some() {
+        return Err(RuntimeError::Unsupported("RND is not distributed yet".into()));
+    }
+    let env = devvfs_envs::registry::make(env_id)?;
+    let learner = Ppo::new(ppo, env.observation_space().clone(), env.action_space().clone(), seed)?;
+    let run_id = format!("{env_id}-s{seed}-{}", std::process::id());
+    Ok((learner, RunState { run_id, env_id: env_id.to_string(), run, steps: 0, episodes: 0, recent_returns: Vec::new(), next_actor_id: 0 }))
+}
+
+/// The policy to publish.
+pub fn snapshot(ppo: &Ppo) -> PolicySnapshot {
+    PolicySnapshot { version: ppo.state().policy_version, infos: ppo.param_infos().to_vec(), params: ppo.params().to_vec() }
+}
+
+/// Counters a hub for this run starts from.
+pub fn hub_init(ppo: &Ppo, s: &RunState) -> HubInit {
+    HubInit { next_actor_id: s.next_actor_id, updates: ppo.state().updates, steps: s.steps, episodes: s.episodes, recent_returns: s.recent_returns.clone() }
+}
+
+const CHECKPOINTS: &str = "checkpoints";
+/// Checkpoints kept (the newest).
+pub const KEEP_CHECKPOINTS: usize = 3;
+
+/// Saves `out/checkpoints/update-NNNNNNNN/` (complete before it gets its name) and prunes old ones.
+pub fn save_checkpoint(out: &Path, ppo: &Ppo, s: &RunState) -> Result<PathBuf> {
+    let runner = serde_json::json!({ "distributed": s });
+    save_checkpoint_dir(out, ppo.state().updates, &ppo.checkpoint(runner)?)
+}
+
+/// Saves any algorithm's checkpoint as `out/checkpoints/update-NNNNNNNN/` (complete before
+/// it gets its name) and prunes old ones.
+pub fn save_checkpoint_dir(out: &Path, updates: u64, ck: &Checkpoint) -> Result<PathBuf> {
+    let root = out.join(CHECKPOINTS);
+    let name = format!("update-{updates:08}");
+    let tmp = root.join(format!(".{name}.tmp"));
+    let dir = root.join(&name);
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| RuntimeError::Io { path, source }
+    };
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp).map_err(io(&tmp))?;
+    }
+    ck.save(&tmp)?;
+    if dir.exists() {
+        std::fs::remove_dir_all(&dir).map_err(io(&dir))?;
+    }
+    std::fs::rename(&tmp, &dir).map_err(io(&dir))?;
+    let mut all = list_checkpoints(&root)?;
+    while all.len() > KEEP_CHECKPOINTS {
+        let old = all.remove(0);
+        let _ = std::fs::remove_dir_all(&old);
+    }
+    Ok(dir)
+}
+
+fn list_checkpoints(root: &Path) -> Result<Vec<PathBuf>> {
+    let rd = match std::fs::read_dir(root) {
+        Ok(rd) => rd,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(source) => return Err(RuntimeError::Io { path: root.to_path_buf(), source }),
+    };
+    let mut v: Vec<(u64, PathBuf)> = rd
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().to_string();
+            let n = name.strip_prefix("update-")?.parse::<u64>().ok()?;
+            Some((n, e.path()))
+        })
+        .collect();
+    v.sort();
+    Ok(v.into_iter().map(|(_, p)| p).collect())
+}
+
+/// The newest checkpoint under `out`, as a learner and its run state.
+pub fn load_newest(out: &Path) -> Result<(Ppo, RunState, PathBuf)> {
+    let (ck, dir) = load_newest_checkpoint(out)?;
+    let (ppo, runner) = Ppo::from_checkpoint(&ck)?;
+    let s: RunState = serde_json::from_value(runner["distributed"].clone())
+        .map_err(|e| RuntimeError::Checkpoint { path: dir.clone(), detail: format!("runner.distributed: {e} (not a distributed run's checkpoint?)") })?;
+    if param_infos(&ppo.policy()) != ppo.param_infos() {
+        return Err(RuntimeError::Checkpoint { path: dir, detail: "parameter layout differs from the network".into() });
+    }
+    Ok((ppo, s, dir))
+}
+
+/// The newest checkpoint under `out` (any algorithm's) and its folder.
+pub fn load_newest_checkpoint(out: &Path) -> Result<(Checkpoint, PathBuf)> {
+    let root = out.join(CHECKPOINTS);
+    let Some(dir) = list_checkpoints(&root)?.pop() else {
+        return Err(RuntimeError::Checkpoint { path: root, detail: "no checkpoint to resume from".into() });
+    };
+    Ok((Checkpoint::load(&dir)?, dir))
+}
+
+/// One line of progress, after each update.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RoundReport {
+    pub update: u64,
+    pub policy_version: u64,
+    pub steps: u64,
+    /// Actors whose rollouts made up this update.
+    pub actors: Vec<u64>,
+    pub mean_return: Option<f64>,
+    pub episodes: u64,
+    pub wall_s: f64,
+    pub stats: UpdateStats,
+}
+
+/// How the rounds ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RoundsEnd {
+    /// `total_timesteps` reached.
+    Done,
+    /// `stop` was set (SIGTERM).
+    Stopped,
+}
+
+/// Synchronous PPO rounds until the step budget is spent or `stop` is set; checkpoints every
+/// `checkpoint_every` updates (0: never) into `out`. The caller checkpoints at the end.
+pub fn run_rounds(
+    ppo: &mut Ppo,
+    state: &mut RunState,
+    hub: &LearnerHub,
+    out: Option<&Path>,
+    checkpoint_every: u64,
+    stop: &AtomicBool,
+    mut report: impl FnMut(&RoundReport),
+) -> Result<RoundsEnd> {
+    let t0 = Instant::now();
+    while state.steps < state.run.total_timesteps {
+        // One span per round: collecting for `version`, then the update that publishes version + 1.
+        let span = tracing::info_span!("round", run = %state.run_id, version = ppo.state().policy_version);
+        let _round = span.enter();
+        let Some(round) = hub.wait_round(stop) else {
+            return Ok(RoundsEnd::Stopped);
+        };
+        let actors: Vec<u64> = round.rollouts.iter().map(|(id, _)| *id).collect();
+        tracing::debug!(?actors, "round complete; updating");
+        let parts: Vec<Rollout> = round.rollouts.into_iter().map(|(_, r)| r).collect();
+        let batch = Rollout::concat_envs(&parts)?;
+        if ppo.config.anneal_lr {
+            ppo.set_lr_scale(1.0 - state.steps as f64 / state.run.total_timesteps.max(1) as f64);
+        }
+        let stats = ppo.update(&batch)?;
+        state.steps += batch.len() as u64;
+        hub.publish(snapshot(ppo), ppo.state().updates, state.steps, &round.episode_returns);
+        let (mean_return, episodes, recent) = hub.returns();
+        state.episodes = episodes;
+        state.recent_returns = recent;
+        state.next_actor_id = hub.next_actor_id();
+        report(&RoundReport { update: ppo.state().updates, policy_version: ppo.state().policy_version, steps: state.steps, actors, mean_return, episodes, wall_s: t0.elapsed().as_secs_f64(), stats });
+        if let Some(out) = out {
+            if checkpoint_every > 0 && ppo.state().updates % checkpoint_every == 0 {
+                let dir = save_checkpoint(out, ppo, state)?;
+                tracing::info!(path = %dir.display(), "checkpoint");
+            }
+        }
+        if stop.load(Ordering::SeqCst) {
+            return Ok(RoundsEnd::Stopped);
+        }
+    }
+    Ok(RoundsEnd::Done)
+}
+
+/// Makes `path` (a progress.jsonl) end at update `last_update`: lines of later updates
+/// describe work a crash lost (they came after the checkpoint a resume starts from), so they
+/// are dropped, keeping the curve free of duplicates. Rewritten atomically (a temporary file
+/// renamed over it); lines that do not parse are kept. Returns how many lines were dropped.
+pub fn trim_progress(path: &Path, last_update: u64) -> Result<usize> {
+    let io = |source| RuntimeError::Io { path: path.to_path_buf(), source };
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
+        Err(e) => return Err(io(e)),
+    };
+    let mut kept = String::with_capacity(text.len());
+    let mut dropped = 0;
+    for line in text.lines() {
+        let update = serde_json::from_str::<serde_json::Value>(line).ok().and_then(|v| v["update"].as_u64());
+        if update.is_some_and(|u| u > last_update) {
+            dropped += 1;
+        } else if !line.trim().is_empty() {
+            kept.push_str(line);
+            kept.push('\n');
+        }
+    }
+    if dropped > 0 {
+        let tmp = path.with_extension("jsonl.tmp");
+        std::fs::write(&tmp, kept).map_err(io)?;
+        std::fs::rename(&tmp, path).map_err(io)?;
+    }
+    Ok(dropped)
+}
+
+/// A learner's status as one JSON object (what `learner --status-of URL` prints).
+pub fn status_json(s: &devvfs_transport::grpc::LearnerStatus) -> serde_json::Value {
+    let rejections: serde_json::Map<String, serde_json::Value> = s
+        .rejections
+        .iter()
+        .map(|r| {
+            let name = reject_name(r.reason);
+            (name, serde_json::Value::from(r.count))
+        })
+        .collect();
+    serde_json::json!({
+        "run_id": s.run_id,
+        "env_id": s.env_id,
+        "policy_version": s.policy_version,
+        "updates": s.updates,
+        "steps": s.steps,
+        "live_actors": s.live_actors,
+        "mean_return": s.mean_return.is_finite().then_some(s.mean_return),
+        "episodes": s.episodes,
+        "last_round_actors": s.last_round_actors,
+        "actors_timed_out": s.actors_timed_out,
+        "rejections": rejections,
+        "finished": s.finished,
+        "env_steps_per_s": s.env_steps_per_s,
+        "updates_per_s": s.updates_per_s,
+        "inbox_depth": s.inbox_depth,
+        "max_inbox_depth": s.max_inbox_depth,
+        "assembling_streams": s.assembling_streams,
+        "max_assembling_streams": s.max_assembling_streams,
+        "inflight_pushes": s.inflight_pushes,
+        "max_inflight_pushes": s.max_inflight_pushes,
+        "last_policy_lag": s.last_policy_lag,
+        "max_policy_lag": s.max_policy_lag,
+        "allowed_policy_lag": s.allowed_policy_lag,
+        "rollouts_accepted": s.rollouts_accepted,
+        "bytes_received": s.bytes_received,
+    })
+}
+
+/// `REJECT_REASON_BAD_SHAPE` -> `bad_shape`; unknown numbers as they are.
+fn reject_name(reason: i32) -> String {
+    match devvfs_transport::RejectKind::ALL.into_iter().find(|k| k.to_proto() as i32 == reason) {
+        Some(k) => k.to_proto().as_str_name().trim_start_matches("REJECT_REASON_").to_ascii_lowercase(),
+        None => reason.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trim_progress_drops_lines_after_the_checkpoint() {
+        let dir = std::env::temp_dir().join(format!("devvfs-trim-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("progress.jsonl");
+        assert_eq!(trim_progress(&p, 3).unwrap(), 0, "no file: nothing to do");
+        let lines: Vec<String> = (1..=7).map(|u| format!("{{\"update\":{u},\"steps\":{}}}", u * 10)).collect();
+        std::fs::write(&p, lines.join("\n") + "\nnot json\n").unwrap();
+        assert_eq!(trim_progress(&p, 4).unwrap(), 3);
+        let kept = std::fs::read_to_string(&p).unwrap();
+        assert_eq!(kept, lines[..4].join("\n") + "\nnot json\n");
+        assert_eq!(trim_progress(&p, 4).unwrap(), 0, "idempotent");
+        assert!(!p.with_extension("jsonl.tmp").exists());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
