@@ -11,7 +11,7 @@ if [ ! -x .venv-bench/bin/python ] || ! .venv-bench/bin/python -c 'import envpoo
   python3 -m venv .venv-bench
   .venv-bench/bin/pip install -q --disable-pip-version-check envpool==1.2.5 gymnasium==1.4.0 box2d==2.3.10 pygame==2.6.1
 fi
-cargo build --release -q -p devvfs-actor --bin devvfs-bench-envs
+cargo build --release -q -p devvfs-envs --bin devvfs-bench-envs
 mkdir -p out/bench
 raw=out/bench/envs.jsonl
 : > "$raw"

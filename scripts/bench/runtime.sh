@@ -15,6 +15,6 @@ if [ ! -f .venv-sb3/.installed ] || ! cmp -s scripts/bench/requirements-sb3.txt 
   .venv-sb3/bin/pip install -q -r scripts/bench/requirements-sb3.txt
   cp scripts/bench/requirements-sb3.txt .venv-sb3/.installed
 fi
-cargo build --release --locked -p devvfs-learner-runtime --bin devvfs-bench-runtime
+cargo build --release --locked -p devvfs-learner --bin devvfs-bench-runtime
 target/release/devvfs-bench-runtime "$@"
 .venv-sb3/bin/python scripts/bench/sb3_ppo.py "${SB3_STEPS:-32768}"
