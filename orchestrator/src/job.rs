@@ -9,8 +9,10 @@
 //!     run.json                 the resolved run (with its fingerprint)
 //!     state.json               the run's state (atomic: tmp + rename)
 //!     checkpoints/update-N/    (learner, selector) or checkpoint/ (devvfs-train-ppo)
-//!     progress.jsonl | curve.csv   the binary's own progress
-//!     metrics/metrics.csv + metrics/events.out.tfevents.*   (fed from the progress lines)
+//!     progress.jsonl           the learner's and selector's own progress lines
+//!     metrics/metrics.csv + metrics/events.out.tfevents.*   every update's metrics, written by
+//!                              the trainer (devvfs_algos::metrics; names: docs/spec.md); the
+//!                              job's status follows metrics.csv
 //!     logs/PROC.out, logs/PROC.err
 //!     recordings/eval-seed-S.mcap   one deterministic evaluation episode (PPO runs: recorded
 //!                              here; selector runs: by devvfs-train-selector, named in summary.json)
@@ -33,7 +35,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use serde::{Deserialize, Serialize};
 
-use crate::launcher::{final_checkpoint, LaunchError, Launcher, ProgressSource, RunContext, RunHandle, RunPoll};
+use crate::launcher::{final_checkpoint, LaunchError, Launcher, RunContext, RunHandle, RunPoll};
 use crate::plan::{Plan, RunKind, RunPlan, RunWork};
 
 /// Why a job could not run.
@@ -220,46 +222,42 @@ pub fn check(plan: &Plan, launcher: &dyn Launcher) -> Result<(), JobError> {
     Ok(())
 }
 
-/// Reads a run's progress file incrementally and feeds its metrics.
+/// Follows a run's `metrics/metrics.csv` (its trainer writes it) for the run's status: steps,
+/// updates, mean return and an ETA. Reads what was appended since the last call; a file
+/// replaced by another (new columns, or a restarted run trimming it) is read again from the
+/// start.
 struct Tracker {
-    source: ProgressSource,
+    path: PathBuf,
+    /// The file last read (device and inode), how far, its columns.
+    file: Option<(u64, u64)>,
     offset: u64,
+    columns: Vec<String>,
     partial: String,
-    metrics: Option<devvfs_telemetry::metrics::MetricsWriter>,
-    metrics_dir: PathBuf,
-    /// Steps already in metrics.csv (rows at or below it are not written again).
-    metrics_step: Option<u64>,
     samples: VecDeque<(Instant, u64)>,
 }
 
-#[derive(Default)]
+/// The status fields of one metrics row.
 struct Line {
     steps: u64,
     update: u64,
     mean_return: Option<f64>,
-    episodes: Option<f64>,
 }
 
 impl Tracker {
-    fn new(source: ProgressSource, run_dir: &Path) -> Self {
-        let metrics_dir = run_dir.join("metrics");
-        let metrics_step = devvfs_telemetry::metrics::read_csv(&metrics_dir.join("metrics.csv"))
-            .ok()
-            .and_then(|(_, rows)| rows.iter().filter_map(|r| r.first().copied().flatten()).map(|s| s as u64).max());
-        Tracker { source, offset: 0, partial: String::new(), metrics: None, metrics_dir, metrics_step, samples: VecDeque::new() }
+    fn new(run_dir: &Path) -> Self {
+        let path = run_dir.join(devvfs_algos::metrics::METRICS_DIR).join(devvfs_telemetry::metrics::CSV_FILE);
+        Tracker { path, file: None, offset: 0, columns: Vec::new(), partial: String::new(), samples: VecDeque::new() }
     }
 
-    /// New complete lines since the last call.
+    /// New complete rows since the last call.
     fn read_new(&mut self) -> Vec<Line> {
-        let (path, csv) = match &self.source {
-            ProgressSource::JsonLines(p) => (p.clone(), false),
-            ProgressSource::CurveCsv(p) => (p.clone(), true),
-        };
-        let Ok(mut f) = std::fs::File::open(&path) else { return Vec::new() };
-        let len = f.metadata().map(|m| m.len()).unwrap_or(0);
-        if len < self.offset {
-            // Rewritten from the start (a run that starts over).
-            self.offset = 0;
+        use std::os::unix::fs::MetadataExt;
+        let Ok(mut f) = std::fs::File::open(&self.path) else { return Vec::new() };
+        let Ok(meta) = f.metadata() else { return Vec::new() };
+        let file = Some((meta.dev(), meta.ino()));
+        if file != self.file || meta.len() < self.offset {
+            (self.file, self.offset) = (file, 0);
+            self.columns.clear();
             self.partial.clear();
         }
         if f.seek(SeekFrom::Start(self.offset)).is_err() {
@@ -272,20 +270,18 @@ impl Tracker {
         let mut out = Vec::new();
         while let Some(i) = self.partial.find('\n') {
             let line: String = self.partial.drain(..=i).collect();
-            let line = line.trim();
-            if csv {
-                let cols: Vec<&str> = line.split(',').collect();
-                let Some(steps) = cols.first().and_then(|s| s.parse::<u64>().ok()) else { continue };
-                out.push(Line {
-                    steps,
-                    mean_return: cols.get(2).and_then(|s| s.parse().ok()),
-                    update: cols.get(3).and_then(|s| s.parse().ok()).unwrap_or(0),
-                    episodes: cols.get(4).and_then(|s| s.parse().ok()),
-                });
-            } else if let Ok(v) = serde_json::from_str::<serde_json::Value>(line) {
-                let Some(steps) = v["steps"].as_u64() else { continue };
-                out.push(Line { steps, update: v["update"].as_u64().unwrap_or(0), mean_return: v["mean_return"].as_f64(), episodes: v["episodes"].as_f64() });
+            let fields: Vec<&str> = line.trim_end().split(',').collect();
+            if self.columns.is_empty() {
+                self.columns = fields.iter().map(|c| c.to_string()).collect();
+                continue;
             }
+            let col = |name: &str| self.columns.iter().position(|c| c == name).and_then(|k| fields.get(k)).and_then(|v| v.parse::<f64>().ok());
+            let Some(steps) = fields.first().and_then(|s| s.parse::<u64>().ok()) else { continue };
+            out.push(Line {
+                steps,
+                update: col(devvfs_algos::metrics::names::UPDATES).map_or(0, |u| u as u64),
+                mean_return: col(devvfs_algos::metrics::names::EPISODIC_RETURN),
+            });
         }
         out
     }
@@ -306,36 +302,6 @@ impl Tracker {
             if dt > 0.5 && s1 > s0 {
                 st.eta_s = Some(st.budget_steps.saturating_sub(s1) as f64 / ((s1 - s0) as f64 / dt));
             }
-        }
-        for l in &lines {
-            if self.metrics_step.is_some_and(|m| l.steps <= m) {
-                continue;
-            }
-            if self.metrics.is_none() {
-                match devvfs_telemetry::metrics::MetricsWriter::create(&self.metrics_dir) {
-                    Ok(w) => self.metrics = Some(w),
-                    Err(e) => {
-                        tracing::warn!(dir = %self.metrics_dir.display(), error = %e, "metrics writer");
-                        return true;
-                    }
-                }
-            }
-            let mut values: Vec<(&str, f64)> = vec![("update", l.update as f64)];
-            if let Some(m) = l.mean_return {
-                values.push(("mean_return", m));
-            }
-            if let Some(e) = l.episodes {
-                values.push(("episodes", e));
-            }
-            if let Some(w) = self.metrics.as_mut() {
-                if let Err(e) = w.write(l.steps, &values) {
-                    tracing::warn!(error = %e, "metrics row");
-                }
-            }
-            self.metrics_step = Some(l.steps);
-        }
-        if let Some(w) = self.metrics.as_mut() {
-            let _ = w.flush();
         }
         true
     }
@@ -573,7 +539,7 @@ pub fn run_job(plan: &Plan, spec_text: &str, launcher: &dyn Launcher, opts: &Job
                     Ok(handle) => {
                         st.state = RunState::Running;
                         st.message = handle.note();
-                        let tracker = Tracker::new(handle.progress(), &dir);
+                        let tracker = Tracker::new(&dir);
                         active.push(Active { index: k, handle, tracker, started: Instant::now() });
                         used += r.resources.cores;
                         tracing::info!(run = %r.id, note = %st.message, "run started");
@@ -627,7 +593,7 @@ fn draw_curves(plan: &Plan, root: &Path) {
         (&[RunKind::Skill, RunKind::Baseline][..], "curves.png", "mean return - env steps"),
         (&[RunKind::Selector][..], "selector-curves.png", "selector mean return - decisions"),
     ] {
-        if let Err(e) = devvfs_telemetry::metrics::plot_metric(&csvs(kinds), "mean_return", title, &root.join(file)) {
+        if let Err(e) = devvfs_telemetry::metrics::plot_metric(&csvs(kinds), devvfs_algos::metrics::names::EPISODIC_RETURN, title, &root.join(file)) {
             tracing::warn!(error = %e, file, "could not draw the learning curves");
         }
     }

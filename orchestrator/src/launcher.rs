@@ -27,7 +27,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use devvfs_algos::runner::presets;
+use devvfs_algos::presets;
 
 use crate::plan::{RunPlan, RunWork, SelectorLearner};
 
@@ -48,19 +48,11 @@ pub enum LaunchError {
     Encode { run: String, what: String },
 }
 
-/// Where a run's training writes its progress, for metrics and status.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub enum ProgressSource {
-    /// JSON lines with `steps`, `update`, `mean_return`, `wall_s` (learner, selector trainer).
-    JsonLines(PathBuf),
-    /// `devvfs-train-ppo`'s curve.csv (`steps,wall_s,mean_return,update,...`).
-    CurveCsv(PathBuf),
-}
-
 /// Everything a launcher needs besides the run itself.
 #[derive(Clone, Debug)]
 pub struct RunContext {
-    /// The run's folder: the training's `--out`, `logs/` inside it.
+    /// The run's folder: the training's `--out`, `logs/` inside it; its trainer writes
+    /// `metrics/metrics.csv` there, which the job loop follows for the run's status.
     pub run_dir: PathBuf,
     /// The run folders of the runs this one depends on, by run id.
     pub dep_dirs: BTreeMap<String, PathBuf>,
@@ -84,7 +76,6 @@ pub trait RunHandle: Send {
     fn cancel(&mut self, grace: Duration);
     /// Log files (stdout / stderr per process).
     fn logs(&self) -> Vec<PathBuf>;
-    fn progress(&self) -> ProgressSource;
     /// How the run was started (for status messages): e.g. "resumed from update-00000010".
     fn note(&self) -> String;
 }
@@ -216,10 +207,10 @@ impl Launcher for LocalLauncher {
         std::fs::create_dir_all(&logs).map_err(|source| LaunchError::Io { path: logs.clone(), source })?;
         let out = ctx.run_dir.to_string_lossy().to_string();
         let id = run.id.as_str();
-        let mut h = LocalRun { run: run.id.clone(), procs: Vec::new(), logs: logs.clone(), pending_actors: None, progress: ProgressSource::JsonLines(ctx.run_dir.join("progress.jsonl")), note: String::new(), started: Instant::now() };
+        let mut h = LocalRun { run: run.id.clone(), procs: Vec::new(), logs: logs.clone(), pending_actors: None, note: String::new(), started: Instant::now() };
         match &run.work {
             RunWork::Ppo { env_id, ppo, run: rc, .. } => {
-                let preset = presets::NAMES.iter().find(|(e, _)| e == env_id).map(|(_, n)| n[0]).unwrap_or("zoo");
+                let preset = presets::default_named(env_id);
                 if ppo_route(&run.work) == Some(PpoRoute::Distributed) {
                     let addr = ctx.run_dir.join("learner.addr");
                     let _ = std::fs::remove_file(&addr);
@@ -242,15 +233,14 @@ impl Launcher for LocalLauncher {
                     h.pending_actors = Some((self.bin(id, "actor")?, actors, addr));
                 } else {
                     let steps = run.budget_steps.to_string();
-                    // Starts over: the in-process trainer cannot resume.
-                    let _ = std::fs::remove_file(ctx.run_dir.join("curve.csv"));
+                    // Starts over: the in-process trainer cannot resume (its metrics start
+                    // empty).
                     let args = [
                         "--env", env_id, "--preset", preset, "--seed", &run.seed.to_string(), "--steps", &steps, "--out", &out, "--eval-episodes", "0", "--report-every-s", "2",
                         "--ppo-json", &json(id, ppo)?, "--run-json", &json(id, rc)?,
                     ]
                     .map(String::from);
                     h.spawn(self.bin(id, "devvfs-train-ppo")?, "train-ppo", &args)?;
-                    h.progress = ProgressSource::CurveCsv(ctx.run_dir.join("curve.csv"));
                 }
             }
             RunWork::Selector { env_id, skills, learner, run: rc, options, t_option, .. } => {
@@ -301,7 +291,6 @@ struct LocalRun {
     logs: PathBuf,
     /// Actors still to start once the learner wrote its address: (binary, count, addr file).
     pending_actors: Option<(PathBuf, u32, PathBuf)>,
-    progress: ProgressSource,
     note: String,
     started: Instant,
 }
@@ -429,10 +418,6 @@ impl RunHandle for LocalRun {
             v.push(self.logs.join(format!("{}.err", p.label)));
         }
         v
-    }
-
-    fn progress(&self) -> ProgressSource {
-        self.progress.clone()
     }
 
     fn note(&self) -> String {

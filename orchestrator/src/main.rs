@@ -1,22 +1,13 @@
 //! `orchestrator`: submit, watch, cancel and replay devvfs jobs; `serve` runs the daemon.
 //!
-//! ```text
-//! orchestrator submit FILE [--dry-run] [--foreground] [--detach] [--server URL]
-//! orchestrator serve [--listen ADDR] [--addr-file FILE] [--token-file FILE]
-//!                    [--tls-cert PEM --tls-key PEM --client-ca PEM]
-//! orchestrator status [JOB | JOB_FOLDER] [--server URL]
-//! orchestrator cancel JOB [--server URL]
-//! orchestrator logs JOB|JOB_FOLDER [RUN] [--lines N] [--server URL]
-//! orchestrator replay FILE.mcap [--out DIR] [--no-video]
-//! ```
+//! Commands and flags: [`Cli`] (`orchestrator --help`, `orchestrator COMMAND --help`).
 //!
 //! `submit` checks the spec here first (nothing starts on a bad one), then sends it to the
 //! daemon at `--server` (default `$DEVVFS_ORCHESTRATOR` or http://127.0.0.1:50061) and
 //! watches it, or, when no daemon answers (or with `--foreground`), runs the job in this
 //! process with one progress line per run on stderr (redrawn on a terminal, plain lines
 //! otherwise). Ctrl-C / SIGTERM cancels the foreground job (learners checkpoint); submitting
-//! the same spec again resumes it. A token for the daemon comes from `--token-file` or
-//! `$DEVVFS_TOKEN`. Binaries are taken from the orchestrator's own folder (or
+//! the same spec again resumes it. Binaries are taken from the orchestrator's own folder (or
 //! `$DEVVFS_BIN_DIR`). Exit status: 0 job done, 1 failed or cancelled, 2 bad spec or usage.
 
 use std::path::{Path, PathBuf};
@@ -31,45 +22,107 @@ use devvfs_orchestrator::launcher::LocalLauncher;
 use devvfs_orchestrator::service::{job_state_name, plan_from_text, run_state_name, serve, to_proto, Daemon};
 use devvfs_proto::v1 as pb;
 use devvfs_proto::v1::orchestrator_client::OrchestratorClient;
-use devvfs_transport::{AuthConfig, ClientAuth, ServerTls, Token};
+use clap::{Args, Parser, Subcommand};
+use devvfs_telemetry::cli::ReplayArgs;
+use devvfs_transport::cli::{init_tracing, ServerAuthArgs, TokenArgs};
+use devvfs_transport::ClientAuth;
 
-const USAGE: &str = "usage: orchestrator submit FILE [--dry-run] [--foreground] [--detach] [--server URL]
-       orchestrator serve [--listen ADDR] [--addr-file FILE] [--token-file FILE] [--tls-cert PEM --tls-key PEM --client-ca PEM]
-       orchestrator status [JOB | JOB_FOLDER] [--server URL]
-       orchestrator cancel JOB [--server URL]
-       orchestrator logs JOB|JOB_FOLDER [RUN] [--lines N] [--server URL]
-       orchestrator replay FILE.mcap [--out DIR] [--no-video]";
-
-const DEFAULT_SERVER: &str = "http://127.0.0.1:50061";
-
-/// Flags (`--name value` or `--switch`) and positional arguments.
+/// Submits, watches, cancels and replays devvfs jobs; `serve` runs the daemon. Exit status: 0
+/// job done, 1 failed or cancelled, 2 bad spec, usage or error.
+#[derive(Parser)]
+#[command(name = "orchestrator", version, arg_required_else_help = true)]
 struct Cli {
-    pos: Vec<String>,
-    flags: std::collections::BTreeMap<String, String>,
+    #[command(subcommand)]
+    command: Command,
 }
 
-fn parse_cli(args: &[String], switches: &[&str], valued: &[&str]) -> anyhow::Result<Cli> {
-    let mut c = Cli { pos: Vec::new(), flags: Default::default() };
-    let mut it = args.iter();
-    while let Some(a) = it.next() {
-        if let Some(name) = a.strip_prefix("--") {
-            if switches.contains(&name) {
-                c.flags.insert(name.into(), String::new());
-            } else if valued.contains(&name) {
-                let v = it.next().with_context(|| format!("{a} needs a value"))?;
-                c.flags.insert(name.into(), v.clone());
-            } else {
-                bail!("unknown option {a}");
-            }
-        } else {
-            c.pos.push(a.clone());
-        }
-    }
-    Ok(c)
+#[derive(Subcommand)]
+enum Command {
+    /// Checks a job spec, then runs it: on the daemon (watching it), or here when no daemon answers (or with --foreground)
+    Submit(SubmitArgs),
+    /// Runs the daemon: jobs submitted to it run on this host
+    Serve(ServeArgs),
+    /// A job's status (from a job folder's status.json, or the daemon), or every job on the daemon
+    Status(StatusArgs),
+    /// Cancels a job on the daemon (a foreground job stops with Ctrl-C)
+    Cancel(CancelArgs),
+    /// The last lines of a job's run logs
+    Logs(LogsArgs),
+    /// Re-simulates a recording (FILE.mcap), checks it matches, draws its filmstrip and plots
+    Replay(ReplayArgs),
 }
 
-fn server_url(c: &Cli) -> String {
-    c.flags.get("server").cloned().or_else(|| std::env::var("DEVVFS_ORCHESTRATOR").ok()).unwrap_or_else(|| DEFAULT_SERVER.into())
+/// `--server URL` and its token: how a command reaches the daemon.
+#[derive(Args)]
+struct DaemonArgs {
+    /// The daemon's URL
+    #[arg(long, value_name = "URL", env = "DEVVFS_ORCHESTRATOR", default_value = "http://127.0.0.1:50061")]
+    server: String,
+    #[command(flatten)]
+    token: TokenArgs,
+}
+
+#[derive(Args)]
+struct SubmitArgs {
+    /// The job spec (YAML)
+    #[arg(value_name = "FILE")]
+    file: String,
+    /// Print the plan (its runs, their order and budgets) and exit
+    #[arg(long)]
+    dry_run: bool,
+    /// Run the job in this process even when a daemon answers
+    #[arg(long)]
+    foreground: bool,
+    /// Return once the daemon took the job (do not watch it)
+    #[arg(long)]
+    detach: bool,
+    #[command(flatten)]
+    daemon: DaemonArgs,
+}
+
+#[derive(Args)]
+struct ServeArgs {
+    /// Address to serve on; any but a loopback one needs credentials (--token-file or mutual TLS)
+    #[arg(long, value_name = "HOST:PORT", default_value = "127.0.0.1:50061")]
+    listen: std::net::SocketAddr,
+    /// Write the bound address (HOST:PORT) to FILE once listening
+    #[arg(long, value_name = "FILE")]
+    addr_file: Option<PathBuf>,
+    #[command(flatten)]
+    auth: ServerAuthArgs,
+}
+
+#[derive(Args)]
+struct StatusArgs {
+    /// A job's name on the daemon, or a job folder (default: every job on the daemon)
+    #[arg(value_name = "JOB | JOB_FOLDER")]
+    job: Option<String>,
+    #[command(flatten)]
+    daemon: DaemonArgs,
+}
+
+#[derive(Args)]
+struct CancelArgs {
+    /// The job's name on the daemon
+    #[arg(value_name = "JOB")]
+    job: String,
+    #[command(flatten)]
+    daemon: DaemonArgs,
+}
+
+#[derive(Args)]
+struct LogsArgs {
+    /// A job's name on the daemon, or a job folder
+    #[arg(value_name = "JOB | JOB_FOLDER")]
+    job: String,
+    /// Only this run's logs, e.g. skill/balance/seed-1 (default: every run's)
+    #[arg(value_name = "RUN")]
+    run: Option<String>,
+    /// Lines shown from the end of each log
+    #[arg(long, value_name = "N", default_value_t = 20)]
+    lines: usize,
+    #[command(flatten)]
+    daemon: DaemonArgs,
 }
 
 fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
@@ -78,13 +131,10 @@ fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
 
 type Client = OrchestratorClient<devvfs_transport::auth::AuthChannel>;
 
-/// A client for the daemon at `url`, if one answers within a second.
-async fn connect(url: &str, token_file: Option<&Path>) -> anyhow::Result<Option<Client>> {
-    let auth = match Token::from_file_or_env(token_file)? {
-        Some(t) => ClientAuth::Token(t),
-        None => ClientAuth::None,
-    };
-    let endpoint = auth.endpoint(url)?.connect_timeout(Duration::from_secs(1)).timeout(Duration::from_secs(30));
+/// A client for the daemon at `--server`, if one answers within a second.
+async fn connect(d: &DaemonArgs) -> anyhow::Result<Option<Client>> {
+    let auth = d.token.token()?.map_or(ClientAuth::None, ClientAuth::Token);
+    let endpoint = auth.endpoint(&d.server)?.connect_timeout(Duration::from_secs(1)).timeout(Duration::from_secs(30));
     match tokio::time::timeout(Duration::from_secs(2), endpoint.connect()).await {
         Ok(Ok(ch)) => Ok(Some(OrchestratorClient::new(auth.wrap(ch)))),
         _ => Ok(None),
@@ -191,9 +241,8 @@ fn exit_for(state: i32) -> ExitCode {
     }
 }
 
-fn submit(args: &[String]) -> anyhow::Result<ExitCode> {
-    let c = parse_cli(args, &["dry-run", "foreground", "detach"], &["server", "token-file"])?;
-    let [file] = c.pos.as_slice() else { bail!("submit takes one spec FILE") };
+fn submit(c: SubmitArgs) -> anyhow::Result<ExitCode> {
+    let file = &c.file;
     let path = PathBuf::from(file);
     let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
     let cwd = std::env::current_dir()?;
@@ -204,7 +253,7 @@ fn submit(args: &[String]) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(2));
         }
     };
-    if c.flags.contains_key("dry-run") {
+    if c.dry_run {
         print!("{}", plan.render_table());
         return Ok(ExitCode::SUCCESS);
     }
@@ -213,18 +262,17 @@ fn submit(args: &[String]) -> anyhow::Result<ExitCode> {
         eprintln!("orchestrator: {e}; nothing was started");
         return Ok(ExitCode::from(2));
     }
-    if !c.flags.contains_key("foreground") {
+    if !c.foreground {
         let rt = runtime()?;
-        let url = server_url(&c);
-        let token = c.flags.get("token-file").map(PathBuf::from);
-        if let Some(mut client) = rt.block_on(connect(&url, token.as_deref()))? {
+        let url = &c.daemon.server;
+        if let Some(mut client) = rt.block_on(connect(&c.daemon))? {
             let abs = std::fs::canonicalize(&path).unwrap_or(path.clone());
             let r = rt
                 .block_on(client.submit_job(pb::SubmitJobRequest { spec_yaml: text, spec_path: abs.display().to_string(), working_dir: cwd.display().to_string() }))
                 .map_err(|s| anyhow::anyhow!("{}", s.message()))?
                 .into_inner();
             eprintln!("submitted job {} to {url} (folder {}){}", r.name, r.out_dir, if r.skipped.is_empty() { String::new() } else { format!("; {} runs already done", r.skipped.len()) });
-            if c.flags.contains_key("detach") {
+            if c.detach {
                 return Ok(ExitCode::SUCCESS);
             }
             return watch(&rt, &mut client, &r.name);
@@ -273,18 +321,16 @@ fn as_folder(arg: &str) -> Option<JobFolder> {
     p.join("plan.json").exists().then(|| JobFolder::new(p))
 }
 
-fn status(args: &[String]) -> anyhow::Result<ExitCode> {
-    let c = parse_cli(args, &[], &["server", "token-file"])?;
-    if let Some(f) = c.pos.first().and_then(|a| as_folder(a)) {
+fn status(c: StatusArgs) -> anyhow::Result<ExitCode> {
+    if let Some(f) = c.job.as_deref().and_then(as_folder) {
         let s = f.read_status().with_context(|| format!("{} has no status.json yet", f.root.display()))?;
         print_status(&to_proto(&s));
         return Ok(ExitCode::SUCCESS);
     }
     let rt = runtime()?;
-    let url = server_url(&c);
-    let token = c.flags.get("token-file").map(PathBuf::from);
-    let Some(mut client) = rt.block_on(connect(&url, token.as_deref()))? else { bail!("no orchestrator daemon at {url} (give a job folder to read its status.json)") };
-    match c.pos.first() {
+    let url = &c.daemon.server;
+    let Some(mut client) = rt.block_on(connect(&c.daemon))? else { bail!("no orchestrator daemon at {url} (give a job folder to read its status.json)") };
+    match &c.job {
         Some(job) => print_status(&rt.block_on(client.get_job(pb::GetJobRequest { name: job.clone() })).map_err(|s| anyhow::anyhow!("{}", s.message()))?.into_inner()),
         None => {
             let jobs = rt.block_on(client.list_jobs(pb::ListJobsRequest {})).map_err(|s| anyhow::anyhow!("{}", s.message()))?.into_inner().jobs;
@@ -299,29 +345,24 @@ fn status(args: &[String]) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn cancel(args: &[String]) -> anyhow::Result<ExitCode> {
-    let c = parse_cli(args, &[], &["server", "token-file"])?;
-    let [job] = c.pos.as_slice() else { bail!("cancel takes one JOB name") };
+fn cancel(c: CancelArgs) -> anyhow::Result<ExitCode> {
+    let job = &c.job;
     let rt = runtime()?;
-    let url = server_url(&c);
-    let token = c.flags.get("token-file").map(PathBuf::from);
-    let Some(mut client) = rt.block_on(connect(&url, token.as_deref()))? else { bail!("no orchestrator daemon at {url} (a foreground job stops with Ctrl-C)") };
+    let url = &c.daemon.server;
+    let Some(mut client) = rt.block_on(connect(&c.daemon))? else { bail!("no orchestrator daemon at {url} (a foreground job stops with Ctrl-C)") };
     rt.block_on(client.cancel_job(pb::CancelJobRequest { name: job.clone() })).map_err(|s| anyhow::anyhow!("{}", s.message()))?;
     eprintln!("cancelling job {job}");
     Ok(ExitCode::SUCCESS)
 }
 
-fn logs(args: &[String]) -> anyhow::Result<ExitCode> {
-    let c = parse_cli(args, &[], &["server", "token-file", "lines"])?;
-    let Some(job) = c.pos.first() else { bail!("logs takes JOB (or a job folder) and optionally RUN") };
-    let lines: usize = c.flags.get("lines").map(|v| v.parse()).transpose().context("--lines")?.unwrap_or(20);
+fn logs(c: LogsArgs) -> anyhow::Result<ExitCode> {
+    let (job, lines) = (&c.job, c.lines);
     let folder = match as_folder(job) {
         Some(f) => f,
         None => {
             let rt = runtime()?;
-            let url = server_url(&c);
-            let token = c.flags.get("token-file").map(PathBuf::from);
-            let Some(mut client) = rt.block_on(connect(&url, token.as_deref()))? else { bail!("no orchestrator daemon at {url}; give the job folder instead") };
+            let url = &c.daemon.server;
+            let Some(mut client) = rt.block_on(connect(&c.daemon))? else { bail!("no orchestrator daemon at {url}; give the job folder instead") };
             let s = rt.block_on(client.get_job(pb::GetJobRequest { name: job.clone() })).map_err(|s| anyhow::anyhow!("{}", s.message()))?.into_inner();
             JobFolder::new(PathBuf::from(s.out_dir))
         }
@@ -340,7 +381,7 @@ fn logs(args: &[String]) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    match c.pos.get(1) {
+    match &c.run {
         Some(run) => dirs.push(folder.run_dir(run).join("logs")),
         None => find_logs(&runs_root, &mut dirs),
     }
@@ -360,39 +401,24 @@ fn logs(args: &[String]) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn replay(args: &[String]) -> anyhow::Result<ExitCode> {
-    let c = parse_cli(args, &["no-video"], &["out"])?;
-    let [file] = c.pos.as_slice() else { bail!("replay takes one FILE.mcap") };
-    let path = PathBuf::from(file);
-    let out = c.flags.get("out").map(PathBuf::from).unwrap_or_else(|| path.with_extension("replay"));
-    let opts = devvfs_telemetry::replay::ReplayOptions { video: !c.flags.contains_key("no-video"), ..Default::default() };
-    let r = devvfs_telemetry::replay::replay(&path, &out, opts)?;
+fn replay(a: ReplayArgs) -> anyhow::Result<ExitCode> {
+    let path = &a.file;
+    let r = devvfs_telemetry::replay::replay(path, &a.out_dir(), a.options())?;
     println!("{}", serde_json::to_string_pretty(&r)?);
     eprintln!("replay of {}: {} steps, {}; filmstrip {}", path.display(), r.steps, if r.matches { "matches the recording" } else { "DOES NOT match the recording" }, r.filmstrip.display());
     Ok(if r.matches { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }
 
-fn serve_cmd(args: &[String]) -> anyhow::Result<ExitCode> {
-    let c = parse_cli(args, &[], &["listen", "addr-file", "token-file", "tls-cert", "tls-key", "client-ca"])?;
-    if !c.pos.is_empty() {
-        bail!("serve takes no positional arguments");
-    }
-    let listen: std::net::SocketAddr = c.flags.get("listen").map(|s| s.as_str()).unwrap_or("127.0.0.1:50061").parse().context("--listen: expected HOST:PORT")?;
-    let auth = match (c.flags.get("tls-cert"), c.flags.get("tls-key"), c.flags.get("client-ca")) {
-        (Some(cert), Some(key), Some(ca)) => AuthConfig::MutualTls(ServerTls::from_files(Path::new(cert), Path::new(key), Path::new(ca))?),
-        (None, None, None) => match Token::from_file_or_env(c.flags.get("token-file").map(Path::new))? {
-            Some(t) => AuthConfig::Token(t),
-            None => AuthConfig::None,
-        },
-        _ => bail!("mutual TLS needs all of --tls-cert, --tls-key and --client-ca"),
-    };
+fn serve_cmd(c: ServeArgs) -> anyhow::Result<ExitCode> {
+    let listen = c.listen;
+    let auth = c.auth.config()?;
     auth.check_bind(&listen)?;
     let daemon = Daemon::new(Arc::new(LocalLauncher::beside_current_exe()), JobOptions::default());
     let rt = runtime()?;
     let listener = rt.block_on(tokio::net::TcpListener::bind(listen)).with_context(|| format!("binding {listen}"))?;
     let addr = listener.local_addr()?;
-    if let Some(f) = c.flags.get("addr-file") {
-        devvfs_orchestrator::job::write_atomic(Path::new(f), addr.to_string().as_bytes())?;
+    if let Some(f) = &c.addr_file {
+        devvfs_orchestrator::job::write_atomic(f, addr.to_string().as_bytes())?;
     }
     eprintln!("orchestrator serving on {addr}");
     let stop = Arc::new(AtomicBool::new(false));
@@ -414,33 +440,19 @@ fn serve_cmd(args: &[String]) -> anyhow::Result<ExitCode> {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "warn".into())).with_writer(std::io::stderr).init();
-    let argv: Vec<String> = std::env::args().skip(1).collect();
-    let Some(cmd) = argv.first() else {
-        eprintln!("{USAGE}");
-        return ExitCode::from(2);
-    };
-    let rest = &argv[1..];
-    let res = match cmd.as_str() {
-        "submit" => submit(rest),
-        "serve" => serve_cmd(rest),
-        "status" => status(rest),
-        "cancel" => cancel(rest),
-        "logs" => logs(rest),
-        "replay" => replay(rest),
-        "-h" | "--help" | "help" => {
-            println!("{USAGE}");
-            Ok(ExitCode::SUCCESS)
-        }
-        other => {
-            eprintln!("orchestrator: unknown command {other:?}\n{USAGE}");
-            return ExitCode::from(2);
-        }
+    init_tracing("warn");
+    let res = match Cli::parse().command {
+        Command::Submit(a) => submit(a),
+        Command::Serve(a) => serve_cmd(a),
+        Command::Status(a) => status(a),
+        Command::Cancel(a) => cancel(a),
+        Command::Logs(a) => logs(a),
+        Command::Replay(a) => replay(a),
     };
     match res {
         Ok(c) => c,
         Err(e) => {
-            eprintln!("orchestrator: {e:#}");
+            eprintln!("orchestrator: {}", devvfs_transport::cli::chain(&e));
             ExitCode::from(2)
         }
     }

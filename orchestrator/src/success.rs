@@ -3,29 +3,12 @@
 
 use std::path::Path;
 
-/// What success means on a task.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Criterion {
-    /// The episode reaches the time limit without terminating (CartPole: the pole stays up
-    /// for all 500 steps).
-    TimeLimit,
-    /// The episode terminates with the lander at rest: Gymnasium's +100 terminal reward (a
-    /// crash or leaving the screen is -100; running out of time is no landing).
-    Landed,
-    /// The episode terminates at the end of the terrain: a termination whose reward is not
-    /// the -100 of a fall (running out of time is no success).
-    ReachedEnd,
-}
+use devvfs_envs::spec::Success;
 
-/// The criterion of a Gymnasium environment id; `None` where the task has no goal to reach
-/// (Pendulum) or none defined here yet (Humanoid: the thesis's postures need their targets).
-pub fn criterion(env_id: &str) -> Option<Criterion> {
-    match env_id {
-        id if id.starts_with("CartPole") => Some(Criterion::TimeLimit),
-        id if id.starts_with("LunarLander") => Some(Criterion::Landed),
-        id if id.starts_with("BipedalWalker") => Some(Criterion::ReachedEnd),
-        _ => None,
-    }
+/// The success rule of a registered environment (its `EnvSpec::success`); `None` where the
+/// task has none or the id is not registered.
+pub fn criterion(env_id: &str) -> Option<Success> {
+    devvfs_envs::registry::spec(env_id).ok()?.success
 }
 
 /// How an evaluation episode ended.
@@ -37,16 +20,15 @@ pub struct EpisodeEnd {
     pub last_reward: Option<f64>,
 }
 
-impl Criterion {
-    /// Whether `e` succeeded; `None` where the episode does not say (a reward-based criterion
-    /// without the last reward, or an episode that neither terminated nor was truncated).
-    pub fn judge(self, e: &EpisodeEnd) -> Option<bool> {
-        match self {
-            Criterion::TimeLimit => (e.terminated || e.truncated).then_some(e.truncated && !e.terminated),
-            Criterion::Landed | Criterion::ReachedEnd if !e.terminated => e.truncated.then_some(false),
-            Criterion::Landed => e.last_reward.map(|r| r == 100.0),
-            Criterion::ReachedEnd => e.last_reward.map(|r| r != -100.0),
-        }
+/// Whether `e` succeeded under `rule`; `None` where the episode does not say (a reward-based
+/// rule without the last reward, or an episode that neither terminated nor was truncated).
+pub fn judge(rule: Success, e: &EpisodeEnd) -> Option<bool> {
+    match rule {
+        Success::ReachesTimeLimit => (e.terminated || e.truncated).then_some(e.truncated && !e.terminated),
+        _ if !e.terminated => e.truncated.then_some(false),
+        Success::Terminates => Some(true),
+        Success::FinalRewardAtLeast(r) => e.last_reward.map(|last| last >= r),
+        Success::TerminatesWithoutReward(r) => e.last_reward.map(|last| last != r),
     }
 }
 
@@ -54,7 +36,7 @@ impl Criterion {
 /// (those that say); `None` where the task has no criterion or no episode says.
 pub fn rate(env_id: &str, episodes: &[EpisodeEnd]) -> Option<(f64, usize)> {
     let c = criterion(env_id)?;
-    let judged: Vec<bool> = episodes.iter().filter_map(|e| c.judge(e)).collect();
+    let judged: Vec<bool> = episodes.iter().filter_map(|e| judge(c, e)).collect();
     (!judged.is_empty()).then(|| (judged.iter().filter(|&&s| s).count() as f64 / judged.len() as f64, judged.len()))
 }
 
@@ -92,17 +74,17 @@ mod tests {
     #[test]
     fn criteria_per_task() {
         let c = criterion("CartPole-v1").unwrap();
-        assert_eq!(c.judge(&end(false, true, Some(1.0))), Some(true));
-        assert_eq!(c.judge(&end(true, false, Some(1.0))), Some(false));
-        assert_eq!(c.judge(&end(false, false, None)), None);
+        assert_eq!(judge(c, &end(false, true, Some(1.0))), Some(true));
+        assert_eq!(judge(c, &end(true, false, Some(1.0))), Some(false));
+        assert_eq!(judge(c, &end(false, false, None)), None);
         let l = criterion("LunarLander-v3").unwrap();
-        assert_eq!(l.judge(&end(true, false, Some(100.0))), Some(true));
-        assert_eq!(l.judge(&end(true, false, Some(-100.0))), Some(false));
-        assert_eq!(l.judge(&end(false, true, Some(0.3))), Some(false));
-        assert_eq!(l.judge(&end(true, false, None)), None);
+        assert_eq!(judge(l, &end(true, false, Some(100.0))), Some(true));
+        assert_eq!(judge(l, &end(true, false, Some(-100.0))), Some(false));
+        assert_eq!(judge(l, &end(false, true, Some(0.3))), Some(false));
+        assert_eq!(judge(l, &end(true, false, None)), None);
         let b = criterion("BipedalWalkerHardcore-v3").unwrap();
-        assert_eq!(b.judge(&end(true, false, Some(0.2))), Some(true));
-        assert_eq!(b.judge(&end(true, false, Some(-100.0))), Some(false));
+        assert_eq!(judge(b, &end(true, false, Some(0.2))), Some(true));
+        assert_eq!(judge(b, &end(true, false, Some(-100.0))), Some(false));
         assert_eq!(criterion("Pendulum-v1"), None);
         assert_eq!(criterion("Humanoid-v5"), None);
         assert_eq!(rate("CartPole-v1", &[end(false, true, None), end(true, false, None), end(false, true, None), end(false, false, None)]), Some((2.0 / 3.0, 3)));

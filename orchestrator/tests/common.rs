@@ -1,20 +1,34 @@
-//! Shared by the orchestrator's tests: specs in a fresh folder, the processes of a job folder,
-//! a status client for `orchestrator serve`.
+//! Shared by the orchestrator's tests: job specs in a fresh folder, the processes of a job
+//! folder, their logs (the process helpers themselves are devvfs-e2e's).
 
 #![allow(dead_code, unused_imports)]
 
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
-pub use devvfs_e2e::{test_dir, wait_until, Proc};
-
-pub const S: Duration = Duration::from_secs(1);
+pub use devvfs_e2e::{server_url, test_dir, wait_until, Proc, S};
 
 /// Writes `yaml` (with `OUTPUT` replaced by `out`) to `dir/NAME.yaml`.
 pub fn spec(dir: &Path, name: &str, yaml: &str, out: &Path) -> PathBuf {
     let p = dir.join(format!("{name}.yaml"));
     std::fs::write(&p, yaml.replace("OUTPUT", &out.display().to_string())).unwrap();
     p
+}
+
+/// A skill's resources: one actor of 8 environments on one core.
+pub const ONE_ACTOR: &str = "resources: { actors: 1, envs_per_actor: 8, cores: 1 }";
+
+/// The YAML of job `name` (output `OUTPUT`, see [`spec`]): CartPole-v1 skills on the local
+/// launcher with `max_cores`, one seed; each skill is `(name, steps, more)`, `more` a line of
+/// its other fields (e.g. [`ONE_ACTOR`]) or empty.
+pub fn cartpole_job(name: &str, seed: u64, max_cores: u32, skills: &[(&str, u64, &str)]) -> String {
+    let mut y = format!("name: {name}\noutput: OUTPUT\nseeds: [{seed}]\nlauncher: {{ kind: local, max_cores: {max_cores} }}\ntasks:\n  cartpole: {{ env: CartPole-v1 }}\nskills:\n");
+    for (skill, steps, more) in skills {
+        y.push_str(&format!("  {skill}:\n    task: cartpole\n    steps: {steps}\n"));
+        if !more.is_empty() {
+            y.push_str(&format!("    {more}\n"));
+        }
+    }
+    y
 }
 
 /// Pids of live processes whose command line mentions `needle` (a job folder).

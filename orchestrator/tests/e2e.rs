@@ -7,7 +7,29 @@
 
 mod common;
 
+use std::path::Path;
+
 use common::*;
+use devvfs_e2e::Picture;
+use devvfs_telemetry::plot::COLORS;
+use devvfs_telemetry::replay::{filmstrip_size, ReplayOptions};
+
+/// A line plot of devvfs_telemetry::plot: 800x450, white at the corner, grid, axes, labels and
+/// the first series' colour on it.
+fn assert_plot(path: &Path) -> Picture {
+    let p = devvfs_e2e::assert_png(path, (800, 450), 4, &[((0, 0), [255; 3])]);
+    assert!(p.count(COLORS[0]) > 0, "{}: {p:?}", path.display());
+    p
+}
+
+/// The filmstrip `orchestrator replay` draws of a CartPole episode of `steps` steps (frames
+/// of 600x400, four to a row): the first frame's time label (dark on white), white sky and
+/// the black track along row 299; black cart, brown pole, blue axle.
+fn assert_cartpole_filmstrip(path: &Path, steps: usize) {
+    let o = ReplayOptions::default();
+    let size = filmstrip_size(o.filmstrip_frames.clamp(1, steps + 1), o.per_row, 600, 400);
+    devvfs_e2e::assert_png(path, size, 4, &[((3, 3), [255; 3]), ((6, 6), [20; 3]), ((599, 0), [255; 3]), ((0, 299), [0; 3]), ((599, 299), [0; 3])]);
+}
 
 #[test]
 fn cartpole_vfs_curriculum_end_to_end() {
@@ -37,11 +59,23 @@ fn cartpole_vfs_curriculum_end_to_end() {
         let done = read_json(&d.join("done.json")).unwrap();
         assert!(std::path::Path::new(done["checkpoint"].as_str().unwrap()).join("model.safetensors").exists(), "{id}");
         let (cols, rows) = devvfs_telemetry::metrics::read_csv(&d.join("metrics/metrics.csv")).unwrap();
-        assert!(cols.iter().any(|c| c == "mean_return") && !rows.is_empty(), "{id}: {cols:?}");
+        assert!(!rows.is_empty(), "{id}: {cols:?}");
         let events: Vec<_> = std::fs::read_dir(d.join("metrics")).unwrap().flatten().filter(|e| e.file_name().to_string_lossy().starts_with("events.out.tfevents.")).collect();
         assert_eq!(events.len(), 1, "{id}");
         let ev = devvfs_telemetry::metrics::read_events(&events[0].path()).unwrap();
         assert!(ev.len() > rows.len(), "{id}: the events file holds the rows (and its version record)");
+        // The trainer's own metrics, under CleanRL's names, in both files (docs/spec.md): PPO's
+        // losses for the PPO runs (distributed learner), DDQN's for the selector.
+        let tags: std::collections::HashSet<&str> = ev.iter().flat_map(|e| e.values.iter().map(|(t, _)| t.as_str())).collect();
+        let algo: &[&str] = if id.starts_with("selector/") {
+            &["charts/epsilon", "charts/task_steps", "losses/td_loss", "losses/q_values", "losses/grad_norm"]
+        } else {
+            &["losses/approx_kl", "losses/old_approx_kl", "losses/clipfrac", "losses/explained_variance", "losses/policy_loss", "losses/value_loss", "losses/entropy", "charts/learning_rate"]
+        };
+        for name in algo.iter().chain(&["charts/SPS", "charts/updates_per_s", "charts/episodic_return", "charts/updates"]) {
+            assert!(cols.iter().any(|c| c == name), "{id}: {name} not in metrics.csv {cols:?}");
+            assert!(tags.contains(name), "{id}: {name} not in the events file {tags:?}");
+        }
         let rec = done["recording"].as_str().unwrap_or_else(|| panic!("{id}: no recording"));
         assert!(rec.contains(&format!("{id}/recordings/eval-seed-1000001.mcap")), "{id}: {rec}");
         let back = devvfs_telemetry::record::read_recording(std::path::Path::new(rec)).unwrap();
@@ -57,9 +91,9 @@ fn cartpole_vfs_curriculum_end_to_end() {
         assert_eq!(r["success_rate"].as_f64(), Some(want), "{id}: {r}");
         assert_eq!(done["success_episodes"].as_u64(), Some(ends.len() as u64), "{id}: {done}");
     }
-    for png in ["curves.png", "selector-curves.png"] {
-        assert!(std::fs::metadata(job.join(png)).map(|m| m.len() > 1000).unwrap_or(false), "{png}");
-    }
+    // The job's learning curves: one line per run (the skills and the baseline; the selector).
+    assert!(assert_plot(&job.join("curves.png")).count(COLORS[2]) > 0, "three runs' curves");
+    assert_plot(&job.join("selector-curves.png"));
     // The skills learnt something (random play averages about 22 on CartPole-v1).
     assert!(runs[0]["mean_return"].as_f64().unwrap() > 60.0, "{}", runs[0]);
     let summary = read_json(&job.join("runs/selector/vfs/ddqn-t25/seed-1/summary.json")).unwrap();
@@ -93,8 +127,9 @@ fn cartpole_vfs_curriculum_end_to_end() {
     let st = replay.wait_exit(60 * S).expect("the replay finishes");
     assert!(st.success(), "replay: {st:?}\n{}", logs(&dir, "replay"));
     assert!(std::fs::read_to_string(dir.join("replay.err")).unwrap().contains("matches the recording"), "{}", logs(&dir, "replay"));
-    for png in ["filmstrip.png", "reward.png", "return.png"] {
-        assert!(std::fs::metadata(replay_dir.join(png)).map(|m| m.len() > 1000).unwrap_or(false), "{png}");
+    assert_cartpole_filmstrip(&replay_dir.join("filmstrip.png"), devvfs_telemetry::record::read_recording(Path::new(&rec)).unwrap().steps.len());
+    for png in ["reward.png", "return.png"] {
+        assert_plot(&replay_dir.join(png));
     }
     // The selector's recording replays too, with its Z(s) and skill plots.
     let sel_replay = dir.join("replay-selector");
@@ -102,8 +137,9 @@ fn cartpole_vfs_curriculum_end_to_end() {
     let st = replay.wait_exit(60 * S).expect("the selector replay finishes");
     assert!(st.success(), "replay: {st:?}\n{}", logs(&dir, "replay-selector"));
     assert!(std::fs::read_to_string(dir.join("replay-selector.err")).unwrap().contains("matches the recording"), "{}", logs(&dir, "replay-selector"));
-    for png in ["filmstrip.png", "vfs.png", "skill.png"] {
-        assert!(std::fs::metadata(sel_replay.join(png)).map(|m| m.len() > 1000).unwrap_or(false), "selector {png}");
+    assert_cartpole_filmstrip(&sel_replay.join("filmstrip.png"), back.steps.len());
+    for png in ["vfs.png", "skill.png"] {
+        assert_plot(&sel_replay.join(png));
     }
     // Submitting again skips every finished run.
     let mut again = Proc::spawn("orchestrator", "submit-again", &["submit", s, "--foreground"], &dir);

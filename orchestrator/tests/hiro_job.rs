@@ -26,8 +26,7 @@ fn a_hiro_baseline_trains_through_the_local_launcher() {
     let s = spec(&dir, "hiro", SPEC, &out);
     let mut orch = Proc::spawn("orchestrator", "submit", &["submit", s.to_str().unwrap(), "--foreground"], &dir);
     let st = orch.wait_exit(120 * S).expect("the HIRO job finishes");
-    let logs = || format!("{}{}", std::fs::read_to_string(dir.join("submit.out")).unwrap_or_default(), std::fs::read_to_string(dir.join("submit.err")).unwrap_or_default());
-    assert!(st.success(), "submit: {st:?}\n{}", logs());
+    assert!(st.success(), "submit: {st:?}\n{}", logs(&dir, "submit"));
     let job = out.join("hiro-baseline");
     let status = read_json(&job.join("status.json")).unwrap();
     let run = &status["runs"][0];
@@ -40,6 +39,9 @@ fn a_hiro_baseline_trains_through_the_local_launcher() {
     let meta = std::fs::read_to_string(ck.join("meta.json")).unwrap();
     assert!(meta.contains("high") && meta.contains("low"), "both levels in the checkpoint");
     let (cols, rows) = devvfs_telemetry::metrics::read_csv(&d.join("metrics/metrics.csv")).unwrap();
-    assert!(cols.iter().any(|c| c == "mean_return") && rows.len() >= 2, "{cols:?} {} rows", rows.len());
+    for name in ["charts/episodic_return", "charts/SPS", "low/losses/approx_kl", "high/losses/approx_kl"] {
+        assert!(cols.iter().any(|c| c == name), "{name} not in {cols:?}");
+    }
+    assert!(rows.len() >= 2, "{cols:?} {} rows", rows.len());
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -9,28 +9,14 @@ use common::*;
 use devvfs_proto::v1 as pb;
 use devvfs_proto::v1::orchestrator_client::OrchestratorClient;
 
-const LONG_JOB: &str = "name: long
-output: OUTPUT
-seeds: [3]
-launcher: { kind: local, max_cores: 2 }
-tasks:
-  cartpole: { env: CartPole-v1 }
-skills:
-  endless:
-    task: cartpole
-    steps: 50000000
-    resources: { actors: 1, envs_per_actor: 8, cores: 1 }
-";
-
 #[test]
 fn serve_reports_status_and_cancel_ends_the_processes() {
     let dir = test_dir("orch-cancel");
     let out = dir.join("jobs");
-    let spec = spec(&dir, "long", LONG_JOB, &out);
+    let spec = spec(&dir, "long", &cartpole_job("long", 3, 2, &[("endless", 50_000_000, ONE_ACTOR)]), &out);
     let addr_file = dir.join("serve.addr");
     let serve = Proc::spawn("orchestrator", "serve", &["serve", "--listen", "127.0.0.1:0", "--addr-file", addr_file.to_str().unwrap()], &dir);
-    let addr = wait_until(20 * S, "serve.addr", || std::fs::read_to_string(&addr_file).ok().filter(|s| !s.is_empty()));
-    let url = format!("http://{}", addr.trim());
+    let url = server_url(&addr_file, "http");
     let mut submit = Proc::spawn("orchestrator", "submit", &["submit", spec.to_str().unwrap(), "--server", &url, "--detach"], &dir);
     let st = submit.wait_exit(30 * S).expect("submit --detach returns");
     assert!(st.success(), "submit: {st:?}\n{}", logs(&dir, "submit"));
@@ -73,23 +59,6 @@ fn serve_reports_status_and_cancel_ends_the_processes() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-const TWO_SKILLS: &str = "name: two
-output: OUTPUT
-seeds: [2]
-launcher: { kind: local, max_cores: 1 }
-tasks:
-  cartpole: { env: CartPole-v1 }
-skills:
-  short:
-    task: cartpole
-    steps: 2560
-    resources: { actors: 1, envs_per_actor: 8, cores: 1 }
-  long:
-    task: cartpole
-    steps: 51200
-    resources: { actors: 1, envs_per_actor: 8, cores: 1 }
-";
-
 fn updates(progress: &std::path::Path) -> Vec<u64> {
     std::fs::read_to_string(progress).unwrap_or_default().lines().filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok()?["update"].as_u64()).collect()
 }
@@ -98,7 +67,7 @@ fn updates(progress: &std::path::Path) -> Vec<u64> {
 fn kill_9_loses_no_finished_run_and_submit_resumes_the_interrupted_one() {
     let dir = test_dir("orch-resume");
     let out = dir.join("jobs");
-    let spec = spec(&dir, "two", TWO_SKILLS, &out);
+    let spec = spec(&dir, "two", &cartpole_job("two", 2, 1, &[("short", 2560, ONE_ACTOR), ("long", 51200, ONE_ACTOR)]), &out);
     let job_dir = out.join("two");
     let (short, long) = (job_dir.join("runs/skill/short/seed-2"), job_dir.join("runs/skill/long/seed-2"));
     let s = spec.to_str().unwrap();

@@ -13,19 +13,6 @@ use devvfs_e2e::{bin, write_token};
 use devvfs_proto::v1 as pb;
 use devvfs_proto::v1::orchestrator_client::OrchestratorClient;
 
-const TINY_JOB: &str = "name: tiny
-output: OUTPUT
-seeds: [2]
-launcher: { kind: local, max_cores: 1 }
-tasks:
-  cartpole: { env: CartPole-v1 }
-skills:
-  balance:
-    task: cartpole
-    preset: zoo
-    steps: 2048
-";
-
 /// `orchestrator ARGS` under `env` with `vars` set and DEVVFS_TOKEN otherwise unset.
 fn orchestrator_env(label: &str, vars: &[(&str, &str)], args: &[&str], dir: &Path) -> Proc {
     let exe = bin("orchestrator");
@@ -52,9 +39,8 @@ fn serve_off_loopback_needs_a_token_and_checks_it() {
     let tf = token_file.to_str().unwrap();
     let addr_file = dir.join("serve.addr");
     let _serve = orchestrator_env("serve", &[], &["serve", "--listen", "0.0.0.0:0", "--token-file", tf, "--addr-file", addr_file.to_str().unwrap()], &dir);
-    let addr = wait_until(20 * S, "serve.addr", || std::fs::read_to_string(&addr_file).ok().filter(|s| !s.is_empty()));
-    let port = addr.trim().rsplit(':').next().unwrap().to_string();
-    let url = format!("http://127.0.0.1:{port}");
+    // Bound on 0.0.0.0, called on 127.0.0.1.
+    let url = server_url(&addr_file, "http");
 
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
     let mut bare = rt.block_on(OrchestratorClient::connect(url.clone())).unwrap();
@@ -88,7 +74,7 @@ fn serve_off_loopback_needs_a_token_and_checks_it() {
     // A job through the guarded daemon reports its success rate (CartPole: the recorded
     // episode reached the 500-step limit or not) in GetJob and `status`.
     let out = dir.join("jobs");
-    let spec = spec(&dir, "tiny", TINY_JOB, &out);
+    let spec = spec(&dir, "tiny", &cartpole_job("tiny", 2, 1, &[("balance", 2048, "preset: zoo")]), &out);
     let mut submit = orchestrator_env("submit", &[("DEVVFS_TOKEN", &token)], &["submit", spec.to_str().unwrap(), "--server", &url, "--detach"], &dir);
     assert!(submit.wait_exit(30 * S).expect("submit --detach returns").success(), "{}", logs(&dir, "submit"));
     let job = wait_until(120 * S, "the tiny job to finish", || {

@@ -10,8 +10,9 @@
 #   TASKS="LunarLander-v3 BipedalWalker-v3"     tasks, in order
 #   PRESET=zoo                                  runner preset (zoo | thesis)
 #   EVAL_EPISODES=20                            deterministic evaluation episodes at the end
-# Each run writes out/results/ppo_standard/<task>-<preset>-seed<S>/{command.txt,train.log,curve.csv,summary.json,checkpoint/}
-# and copies curve.csv and summary.json to docs/results/ppo_standard/<task>-<preset>-seed<S>/.
+# Each run writes out/results/ppo_standard/<task>-<preset>-seed<S>/{command.txt,train.log,metrics/,summary.json,checkpoint/}
+# (metrics/: metrics.csv and a TensorBoard events file, names in docs/spec.md) and copies
+# metrics.csv and summary.json to docs/results/ppo_standard/<task>-<preset>-seed<S>/.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/../.."
 seeds="${SEEDS:-0}"
@@ -34,11 +35,11 @@ for task in $tasks; do
     "${cmd[@]}" 2>&1 | tee "$dir/train.log"
     # The small records go beside the pictures (out/ is not committed).
     mkdir -p "docs/results/ppo_standard/$(basename "$dir")"
-    cp "$dir/curve.csv" "$dir/summary.json" "docs/results/ppo_standard/$(basename "$dir")/"
+    cp "$dir/metrics/metrics.csv" "$dir/summary.json" "docs/results/ppo_standard/$(basename "$dir")/"
   done
   # Every seed run so far for this task and preset (sorted: seed0, seed1, ...), one line each.
   target/release/devvfs-plot-curve --out "docs/results/ppo_${task}_${preset}.png" --target "${target[$task]:-0}" \
-    "$root/$task-$preset"-seed*/curve.csv
+    "$root/$task-$preset"-seed*/metrics/metrics.csv
 done
 # One line per run: task, seed, steps, wall time, first step where the training mean reached the
 # target, last-100 training mean, evaluation mean +- std.
@@ -51,10 +52,11 @@ for p in sorted(pathlib.Path(sys.argv[1]).glob("*/summary.json")):
     s = json.loads(p.read_text())
     t = targets.get(s["env"])
     first = "-"
-    with open(p.parent / "curve.csv") as f:
+    with open(p.parent / "metrics" / "metrics.csv") as f:
         for row in csv.DictReader(f):
-            if t is not None and row["mean_return"] and float(row["mean_return"]) >= t:
-                first = row["steps"]
+            ret = row.get("charts/episodic_return")
+            if t is not None and ret and float(ret) >= t:
+                first = row["step"]
                 break
     print(f"| {s['env']} | {s['preset']} | {s['seed']} | {s['steps']} | {s['train_wall_s']:.0f} | {first} | "
           f"{s['train_mean_return_last_100']:.1f} | {s['eval_episodes']} | {s['eval_mean']:.1f} +- {s['eval_std']:.1f} |")

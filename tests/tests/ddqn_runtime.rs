@@ -4,13 +4,9 @@
 //! malformed transition batch is refused and counted; SIGTERM checkpoints (with the replay
 //! buffer) and `--resume` continues the run. Every wait is bounded; processes die with the test.
 
-use std::time::Duration;
-
-use devvfs_e2e::{learner_url, progress, test_dir, wait_until, Proc, StatusClient};
+use devvfs_e2e::{test_dir, Carrier, Cluster, LearnerArgs, LearnerStatus, S};
 use devvfs_proto::v1::RejectReason;
-use devvfs_transport::{ActorCarrier, GrpcCarrier, RejectKind, TransitionBatch};
-
-const S: Duration = Duration::from_secs(1);
+use devvfs_transport::{ActorCarrier, GrpcCarrier, RejectKind};
 
 /// A smaller Q-network than the in-process preset's [256, 256], so the CI run stays short.
 const DDQN_JSON: &str = r#"{"network":{"hidden":[64,64],"activation":"relu","init":"torch"}}"#;
@@ -23,46 +19,30 @@ fn ingested(line: &serde_json::Value) -> Vec<(String, u64)> {
 fn two_actors_train_ddqn_asynchronously_over_grpc() {
     let t0 = std::time::Instant::now();
     let out = test_dir("ddqn");
-    let o = out.to_str().unwrap();
-    let mut learner = Proc::spawn(
-        "learner",
-        "learner",
-        &["--algo", "ddqn", "--env", "CartPole-v1", "--seed", "1", "--steps", "30000", "--out", o, "--listen", "127.0.0.1:0", "--ddqn-json", DDQN_JSON, "--eval-episodes", "10", "--checkpoint-every", "1000"],
-        &out,
-    );
-    let url = learner_url(&out, 20 * S);
+    let learner = LearnerArgs::new(&["--algo", "ddqn", "--env", "CartPole-v1", "--seed", "1", "--steps", "30000", "--ddqn-json", DDQN_JSON, "--eval-episodes", "10", "--checkpoint-every", "1000"]);
+    let mut c = Cluster::start(&out, learner, &[], Carrier::Grpc);
     // A malformed batch (a NaN observation) from a registered client: refused, typed, counted.
-    let mut bad = GrpcCarrier::new(&url).unwrap();
+    let mut bad = GrpcCarrier::new(&c.url).unwrap();
     let a = bad.register("malformed").unwrap();
     assert!(a.off_policy.is_some(), "the assignment says DDQN: {a:?}");
-    let mut b = TransitionBatch::new(4, 0);
-    b.obs = vec![0.0, f32::NAN, 0.0, 0.0];
-    b.next_obs = vec![0.0; 4];
-    b.actions = vec![1];
-    b.rewards = vec![1.0];
-    b.terminated = vec![false];
-    b.truncated = vec![false];
-    b.taus = vec![1];
+    let mut b = devvfs_core::fixtures::transitions(1, 4, 2, 0);
+    b.obs[1] = f32::NAN;
     let ack = bad.deliver_transitions(&b).unwrap();
     assert_eq!(ack.result.unwrap_err().kind, RejectKind::NonFinite);
     b.obs[1] = 0.0;
     b.actions = vec![7];
     assert_eq!(bad.deliver_transitions(&b).unwrap().result.unwrap_err().kind, RejectKind::BadShape);
-    let mut st = StatusClient::new(&url);
-    let count = |s: &devvfs_transport::grpc::LearnerStatus, r: RejectReason| s.rejections.iter().find(|c| c.reason == r as i32).map_or(0, |c| c.count);
-    let s = st.get().unwrap();
+    let count = |s: &LearnerStatus, r: RejectReason| s.rejections.iter().find(|c| c.reason == r as i32).map_or(0, |c| c.count);
+    let s = c.status().unwrap();
     assert_eq!((count(&s, RejectReason::NonFinite), count(&s, RejectReason::BadShape)), (1, 1), "{s:?}");
     drop(bad);
 
-    let mut actor_a = Proc::spawn("actor", "actor-a", &["--learner", &url, "--name", "a", "--transport", "grpc"], &out);
-    let mut actor_b = Proc::spawn("actor", "actor-b", &["--learner", &url, "--name", "b", "--transport", "grpc"], &out);
-    let status = learner.wait_exit(120 * S).expect("the learner finishes its transition budget");
-    assert!(status.success(), "learner exit {status:?}");
-    for (p, name) in [(&mut actor_a, "a"), (&mut actor_b, "b")] {
-        let s = p.wait_exit(20 * S).unwrap_or_else(|| panic!("actor {name} stops when the run ends"));
-        assert!(s.success(), "actor {name} exit {s:?}");
+    for name in ["a", "b"] {
+        c.add_actor(name, Carrier::Grpc, &[]);
     }
-    let lines = progress(&out);
+    c.learner_finishes(120 * S);
+    c.actors_finish(20 * S);
+    let lines = c.progress();
     assert!(lines.len() >= 20, "{} progress lines", lines.len());
     let (first, last) = (&lines[0], lines.last().unwrap());
     // An update every 256 transitions: the last one within 256 of the budget.
@@ -96,36 +76,21 @@ fn two_actors_train_ddqn_asynchronously_over_grpc() {
 #[test]
 fn ddqn_sigterm_checkpoints_and_resume_continues() {
     let out = test_dir("ddqn-resume");
-    let o = out.to_str().unwrap();
-    let args = ["--algo", "ddqn", "--env", "CartPole-v1", "--seed", "3", "--steps", "10000000", "--out", o, "--listen", "127.0.0.1:0", "--ddqn-json", DDQN_JSON, "--checkpoint-every", "100000"];
-    let mut learner = Proc::spawn("learner", "learner", &args, &out);
-    let url = learner_url(&out, 20 * S);
-    let mut actor = Proc::spawn("actor", "actor", &["--learner", &url, "--transport", "grpc"], &out);
-    let mut st = StatusClient::new(&url);
-    wait_until(60 * S, "3 updates", || st.get().ok().filter(|s| s.updates >= 3));
-    learner.terminate();
-    let status = learner.wait_exit(30 * S).expect("the learner stops on SIGTERM");
-    assert!(status.success(), "learner exit {status:?}");
-    actor.kill();
-    let lines = progress(&out);
+    let learner = LearnerArgs::new(&["--algo", "ddqn", "--env", "CartPole-v1", "--seed", "3", "--steps", "10000000", "--ddqn-json", DDQN_JSON, "--checkpoint-every", "100000"]);
+    let mut c = Cluster::start(&out, learner, &["a"], Carrier::Grpc);
+    let lines = c.stop_when(60 * S, "3 updates", |s| s.updates >= 3);
     let last = lines.last().expect("progress lines");
     let (updates, transitions) = (last["update"].as_u64().unwrap(), last["transitions"].as_u64().unwrap());
     let ck = std::fs::read_dir(out.join("checkpoints")).unwrap().filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().to_string()).max().unwrap();
     let saved: u64 = ck.trim_start_matches("update-").parse().unwrap();
     assert!(saved >= updates, "checkpoint {ck} after update {updates}");
-    std::fs::remove_file(out.join("learner.addr")).unwrap();
     // About four more updates (256 transitions each) after the checkpoint.
     let budget = (transitions + (saved - updates + 4) * 256).to_string();
-    let mut learner = Proc::spawn("learner", "learner-resumed", &["--resume", "--out", o, "--steps", &budget, "--listen", "127.0.0.1:0"], &out);
-    let url = learner_url(&out, 20 * S);
-    let mut actor = Proc::spawn("actor", "actor-resumed", &["--learner", &url, "--transport", "grpc"], &out);
-    let status = learner.wait_exit(60 * S).expect("the resumed learner finishes");
-    assert!(status.success(), "resumed learner exit {status:?}");
-    let lines = progress(&out);
-    let updates_after: Vec<u64> = lines.iter().map(|l| l["update"].as_u64().unwrap()).collect();
+    c.resume(LearnerArgs::new(&["--steps", &budget]), &["resumed"], Carrier::Grpc);
+    c.learner_finishes(60 * S);
+    let updates_after: Vec<u64> = c.progress().iter().map(|l| l["update"].as_u64().unwrap()).collect();
     assert!(updates_after.windows(2).all(|w| w[1] > w[0]), "the resumed run continues the update count: {updates_after:?}");
     assert!(*updates_after.last().unwrap() > saved, "{updates_after:?}");
-    let s = actor.wait_exit(20 * S).expect("the actor stops when the run ends");
-    assert!(s.success(), "actor exit {s:?}");
+    c.actors_finish(20 * S);
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -6,9 +6,8 @@
 
 use std::time::Duration;
 
-use devvfs_e2e::{bin, free_port, learner_url, log_field, progress, stderr_of, test_dir, vm_rss_kib, wait_until, Proc, StatusClient};
-use devvfs_core::Rollout;
-use devvfs_nets::Actions;
+use devvfs_core::fixtures::rollout;
+use devvfs_e2e::{bin, free_port, log_field, test_dir, vm_rss_kib, Carrier, Cluster, LearnerArgs, S};
 use devvfs_proto::v1::learner_client::LearnerClient;
 use devvfs_proto::v1::{Dtype, HeartbeatRequest, PushAck, RegisterRequest, RejectReason, RunAssignment, TrajectoryChunk};
 use devvfs_transport::codec::{f32_tensor, rollout_to_chunks, ChunkHeader};
@@ -16,7 +15,6 @@ use serde_json::Value;
 use tonic::codegen::{tokio_stream, Bytes};
 use tonic::transport::Channel;
 
-const S: Duration = Duration::from_secs(1);
 /// Environment steps of one actor's rollout with CartPole-v1's zoo preset (8 envs x 32 steps).
 const ROLLOUT_STEPS: u64 = 256;
 
@@ -35,23 +33,19 @@ fn ids(line: &Value) -> Vec<u64> {
 #[test]
 fn learner_killed_mid_run_resumes_from_its_checkpoint() {
     let out = test_dir("learner-kill9");
-    let o = out.to_str().unwrap();
     // The restarted learner comes back on the same address, so the running actor finds it.
     let listen = format!("127.0.0.1:{}", free_port());
-    let url = format!("http://{listen}");
     let total_updates = 16u64;
     let budget = (total_updates * ROLLOUT_STEPS).to_string();
-    let common = ["--listen", listen.as_str(), "--actor-timeout-s", "1.5", "--no-shm"];
+    let common = ["--actor-timeout-s", "1.5", "--no-shm"];
     // 150 ms per update (fault injection) so that the kill lands between two checkpoints.
-    let mut args = vec!["--env", "CartPole-v1", "--seed", "3", "--steps", &budget, "--out", o, "--checkpoint-every", "4", "--update-delay-ms", "150"];
+    let mut args = vec!["--env", "CartPole-v1", "--seed", "3", "--steps", &budget, "--checkpoint-every", "4", "--update-delay-ms", "150"];
     args.extend(common);
-    let mut learner = Proc::spawn("learner", "learner", &args, &out);
-    learner_url(&out, 20 * S);
-    let mut actor = Proc::spawn("actor", "actor", &["--learner", &url, "--name", "a", "--max-backoff-s", "0.5"], &out);
-    let mut st = StatusClient::new(&url);
-    let killed_at = wait_until(60 * S, "an update past a checkpoint", || st.get().ok().filter(|s| s.updates >= 5 && s.updates % 4 != 0).map(|s| s.updates));
-    learner.kill();
-    let before = progress(&out);
+    let mut c = Cluster::start(&out, LearnerArgs::new(&args).listen(&listen), &[], Carrier::Auto);
+    c.add_actor("a", Carrier::Auto, &["--max-backoff-s", "0.5"]);
+    let killed_at = c.wait_status(60 * S, "an update past a checkpoint", |s| s.updates >= 5 && s.updates % 4 != 0).updates;
+    c.learner.kill();
+    let before = c.progress();
     let ck = newest_checkpoint(&out);
     assert!(ck >= 4 && ck % 4 == 0 && ck <= before.len() as u64, "checkpoint {ck}, {} progress lines, killed at update {killed_at}", before.len());
     let meta: Value = serde_json::from_str(&std::fs::read_to_string(out.join("checkpoints").join(format!("update-{ck:08}")).join("meta.json")).unwrap()).unwrap();
@@ -60,17 +54,12 @@ fn learner_killed_mid_run_resumes_from_its_checkpoint() {
     assert_eq!(ck_steps, ck * ROLLOUT_STEPS, "one actor's rollout per update");
     assert!(next_id >= 1, "the actor's registration is in the checkpoint");
     let lost = before.len() as u64 - ck;
-    std::fs::remove_file(out.join("learner.addr")).unwrap();
 
-    let mut args = vec!["--resume", "--out", o];
-    args.extend(common);
-    let mut learner = Proc::spawn("learner", "learner-resumed", &args, &out);
-    let status = learner.wait_exit(90 * S).expect("the resumed learner finishes its budget");
-    assert!(status.success(), "resumed learner exit {status:?}");
-    let s = actor.wait_exit(30 * S).expect("the actor stops when the run ends");
-    assert!(s.success(), "actor exit {s:?}");
+    c.resume(LearnerArgs::new(&common).listen(&listen), &[], Carrier::Auto);
+    c.learner_finishes(90 * S);
+    c.actors_finish(30 * S);
 
-    let lines = progress(&out);
+    let lines = c.progress();
     let updates: Vec<u64> = lines.iter().map(|l| l["update"].as_u64().unwrap()).collect();
     assert_eq!(updates, (1..=total_updates).collect::<Vec<_>>(), "one line per update: the {lost} lost after the checkpoint were dropped");
     let versions: Vec<u64> = lines.iter().map(|l| l["policy_version"].as_u64().unwrap()).collect();
@@ -83,7 +72,7 @@ fn learner_killed_mid_run_resumes_from_its_checkpoint() {
     assert!(lines[..ck as usize].iter().all(|l| ids(l).iter().all(|&id| id < next_id)));
     assert!(resumed.iter().all(|l| ids(l).iter().all(|&id| id >= next_id)), "actor ids continue after the checkpoint's next_actor_id {next_id}");
     // Registrations, as the actor logged them: ids never reused, seeds = seed + 1000 * id.
-    let log = stderr_of(&out, "actor");
+    let log = c.stderr("actor-a");
     let regs: Vec<(u64, u64)> =
         log.lines().filter(|l| l.contains("registered env=")).map(|l| (log_field(l, " actor=").expect("actor id"), log_field(l, "seed=").expect("seed"))).collect();
     assert!(regs.len() >= 2, "registered before and after the crash: {regs:?}");
@@ -98,22 +87,13 @@ fn learner_killed_mid_run_resumes_from_its_checkpoint() {
 #[test]
 fn slow_learner_holds_actors_back_and_memory_stays_flat() {
     let out = test_dir("slow-learner");
-    let o = out.to_str().unwrap();
     let total_updates = 36u64;
     let delay_ms = 250u64;
     let budget = (total_updates * 2 * ROLLOUT_STEPS).to_string();
     let delay = delay_ms.to_string();
-    let mut learner = Proc::spawn(
-        "learner",
-        "learner",
-        &["--env", "CartPole-v1", "--seed", "4", "--steps", &budget, "--out", o, "--listen", "127.0.0.1:0", "--min-actors", "2", "--update-delay-ms", &delay, "--no-shm"],
-        &out,
-    );
-    let url = learner_url(&out, 20 * S);
-    let mut a = Proc::spawn("actor", "actor-a", &["--learner", &url, "--name", "a"], &out);
-    let mut b = Proc::spawn("actor", "actor-b", &["--learner", &url, "--name", "b"], &out);
-    let pids = [learner.pid(), a.pid(), b.pid()];
-    let mut st = StatusClient::new(&url);
+    let learner = LearnerArgs::new(&["--env", "CartPole-v1", "--seed", "4", "--steps", &budget, "--min-actors", "2", "--update-delay-ms", &delay, "--no-shm"]);
+    let mut c = Cluster::start(&out, learner, &["a", "b"], Carrier::Auto);
+    let pids = [c.learner.pid(), c.actors[0].pid(), c.actors[1].pid()];
     // Memory after a warm-up (allocator arenas, burn's first passes, connections).
     const WARM_UP_UPDATES: u64 = 8;
     let mut base: Option<[u64; 3]> = None;
@@ -121,9 +101,9 @@ fn slow_learner_holds_actors_back_and_memory_stays_flat() {
     let (mut max_inbox, mut max_assembling, mut max_inflight, mut max_steps_per_s) = (0u32, 0u32, 0u32, 0f64);
     let mut last = None;
     let t = std::time::Instant::now();
-    while learner.running() {
+    while c.learner.running() {
         assert!(t.elapsed() < 120 * S, "the slow learner did not finish in 120 s");
-        if let Ok(s) = st.get() {
+        if let Ok(s) = c.status() {
             max_inbox = max_inbox.max(s.inbox_depth);
             max_assembling = max_assembling.max(s.assembling_streams);
             max_inflight = max_inflight.max(s.inflight_pushes);
@@ -145,12 +125,8 @@ fn slow_learner_holds_actors_back_and_memory_stays_flat() {
         }
         std::thread::sleep(Duration::from_millis(200));
     }
-    let status = learner.wait_exit(10 * S).expect("exited");
-    assert!(status.success(), "learner exit {status:?}");
-    for p in [&mut a, &mut b] {
-        let s = p.wait_exit(20 * S).expect("the actors stop when the run ends");
-        assert!(s.success(), "{} exit {s:?}", p.name);
-    }
+    c.learner_finishes(10 * S);
+    c.actors_finish(20 * S);
     let base = base.expect("memory sampled after the warm-up");
     eprintln!("VmRSS after warm-up (KiB) learner/a/b: {base:?}, growth at most {peak:?}; max inbox {max_inbox}, assembling {max_assembling}, in flight {max_inflight} (sampled; high-water marks {} / {} / {}); steps/s up to {max_steps_per_s:.0}", last.as_ref().map_or(0, |s| s.max_inbox_depth), last.as_ref().map_or(0, |s| s.max_assembling_streams), last.as_ref().map_or(0, |s| s.max_inflight_pushes));
     // An actor that kept collecting while the learner sleeps would pile up rollouts of about
@@ -173,40 +149,21 @@ fn slow_learner_holds_actors_back_and_memory_stays_flat() {
     assert!(last.rollouts_accepted <= 2 * (last.updates + 1), "{} rollouts accepted for {} updates", last.rollouts_accepted, last.updates);
     assert!(last.bytes_received >= last.rollouts_accepted * 8 * 32 * 16, "{} bytes for {} rollouts", last.bytes_received, last.rollouts_accepted);
     // Held back: every update took exactly one rollout of each actor.
-    let lines = progress(&out);
+    let lines = c.progress();
     assert_eq!(lines.len() as u64, total_updates);
     assert!(lines.iter().all(|l| ids(l).len() == 2), "both actors in every round");
     for label in ["actor-a", "actor-b"] {
-        let log = stderr_of(&out, label);
+        let log = c.stderr(label);
         let delivered = log.lines().find(|l| l.contains("actor done")).and_then(|l| log_field(l, "delivered=")).expect("the actor's summary");
         assert!(delivered <= total_updates + 1, "{label} delivered {delivered} rollouts for {total_updates} updates");
     }
     let _ = std::fs::remove_dir_all(&out);
 }
 
-fn zero_rollout(n: usize, t: usize, d: usize, version: u64) -> Rollout {
-    let k = n * t;
-    Rollout {
-        num_envs: n,
-        num_steps: t,
-        obs_dim: d,
-        obs: vec![0.0; k * d],
-        actions: Actions::Discrete(vec![0; k]),
-        log_probs: vec![-0.69; k],
-        values: vec![0.0; k],
-        rewards: vec![1.0; k],
-        terminated: vec![false; k],
-        truncated: vec![false; k],
-        truncation_values: vec![0.0; k],
-        last_values: vec![0.0; n],
-        policy_version: version,
-    }
-}
-
 /// The chunks of one rollout from actor `a`, spoilt as `kind` says (Unspecified: well formed).
 fn chunks(kind: RejectReason, a: &RunAssignment, obs_dim: usize, version: u64, allowed_lag: u64) -> Vec<TrajectoryChunk> {
     let (n, t) = (a.num_envs as usize, a.rollout_length as usize);
-    let mut r = zero_rollout(n, t, obs_dim, version);
+    let mut r = rollout(n, t, obs_dim, version);
     let mut h = ChunkHeader { run_id: a.run_id.clone(), actor_id: a.actor_id, rollout_seq: 0 };
     match kind {
         RejectReason::NonFinite => r.obs[3] = f32::NAN,
@@ -236,18 +193,10 @@ async fn push(client: &mut LearnerClient<Channel>, chunks: Vec<TrajectoryChunk>)
 #[test]
 fn malformed_chunks_are_refused_counted_and_logged() {
     let out = test_dir("malformed");
-    let o = out.to_str().unwrap();
-    let mut learner = Proc::spawn(
-        "learner",
-        "learner",
-        &["--env", "CartPole-v1", "--seed", "5", "--steps", "10000000", "--out", o, "--listen", "127.0.0.1:0", "--actor-timeout-s", "1.5", "--no-shm"],
-        &out,
-    );
-    let url = learner_url(&out, 20 * S);
-    let mut actor = Proc::spawn("actor", "actor", &["--learner", &url, "--name", "real"], &out);
-    let mut st = StatusClient::new(&url);
-    wait_until(60 * S, "3 updates", || st.get().ok().filter(|s| s.policy_version >= 3));
-    let allowed_lag = st.get().unwrap().allowed_policy_lag;
+    let learner = LearnerArgs::new(&["--env", "CartPole-v1", "--seed", "5", "--steps", "10000000", "--actor-timeout-s", "1.5", "--no-shm"]);
+    let mut c = Cluster::start(&out, learner, &["real"], Carrier::Auto);
+    let url = c.url.clone();
+    let allowed_lag = c.wait_status(60 * S, "3 updates", |s| s.policy_version >= 3).allowed_policy_lag;
     let kinds = [
         RejectReason::UnknownRun,
         RejectReason::UnknownActor,
@@ -302,10 +251,8 @@ fn malformed_chunks_are_refused_counted_and_logged() {
     assert_eq!(accepted, 1, "exactly one of six concurrent pushes of one rollout is taken: {others:?}");
     assert!(others.iter().all(|&r| r == RejectReason::Duplicate as i32 || r == RejectReason::StaleVersion as i32), "{others:?}");
     // The raw actor falls silent and is dropped; the real one trains on.
-    let s = wait_until(30 * S, "the real actor to train on alone", || {
-        st.get().ok().filter(|s| s.live_actors == 1 && s.actors_timed_out >= 1 && s.policy_version >= version + 3 && s.last_round_actors == 1)
-    });
-    assert!(learner.running() && actor.running(), "learner and real actor are up");
+    let s = c.wait_status(30 * S, "the real actor to train on alone", |s| s.live_actors == 1 && s.actors_timed_out >= 1 && s.policy_version >= version + 3 && s.last_round_actors == 1);
+    assert!(c.learner.running() && c.actor("real").running(), "learner and real actor are up");
     let count = |k: RejectReason| s.rejections.iter().find(|r| r.reason == k as i32).map(|r| r.count).unwrap_or(0);
     for k in kinds {
         assert!(count(k) >= 1, "{k:?} counted in GetStatus: {:?}", s.rejections);
@@ -325,16 +272,14 @@ fn malformed_chunks_are_refused_counted_and_logged() {
     }
     assert!(j["live_actors"].as_u64() == Some(1) && j["rollouts_accepted"].as_u64().unwrap() >= 4, "{j}");
     // The learner logged each refusal with the sender.
-    let log = stderr_of(&out, "learner");
+    let log = c.stderr("learner");
     let refusals: Vec<&str> = log.lines().filter(|l| l.contains("rejected a rollout")).collect();
     for k in kinds {
         let sender = if k == RejectReason::UnknownActor { "actor=999999".to_string() } else { format!("actor={}", raw.actor_id) };
         assert!(refusals.iter().any(|l| l.contains(&sender) && l.contains(&format!("kind={k:?}"))), "no log line names {sender} for {k:?}:\n{}", refusals.join("\n"));
     }
     assert!(refusals.iter().any(|l| l.contains("raw-bad")), "the sender's name is logged");
-    learner.terminate();
-    let status = learner.wait_exit(30 * S).expect("the learner stops on SIGTERM");
-    assert!(status.success(), "learner exit {status:?}");
-    drop(actor);
+    c.stop_learner();
+    drop(c);
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -7,12 +7,9 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::time::Duration;
 
-use devvfs_e2e::{bin, progress, test_dir, wait_until, write_token, Proc, StatusClient};
+use devvfs_e2e::{bin, test_dir, write_token, Carrier, Cluster, LearnerArgs, Proc, S};
 use devvfs_transport::{ClientAuth, Token};
-
-const S: Duration = Duration::from_secs(1);
 
 fn ip(args: &[&str]) -> Result<(), String> {
     let o = Command::new("ip").args(args).output().map_err(|e| format!("ip {}: {e}", args.join(" ")))?;
@@ -116,42 +113,26 @@ fn actors_in_their_own_network_namespaces_train_with_a_learner_on_the_bridge() {
         }
     };
     let out = test_dir("multi-host");
-    let o = path(&out);
     let (token_file, token) = write_token(&out);
-    let listen = format!("{}:0", net.host_ip);
     // 4 updates of two actors' 256 steps each.
-    let mut learner = Proc::spawn(
-        "learner",
-        "learner",
-        &["--env", "CartPole-v1", "--seed", "5", "--steps", "2048", "--no-shm", "--out", o, "--listen", &listen, "--token-file", path(&token_file), "--min-actors", "2"],
-        &out,
-    );
-    let addr = wait_until(20 * S, "learner.addr", || std::fs::read_to_string(out.join("learner.addr")).ok().filter(|s| !s.is_empty()));
-    assert!(addr.starts_with(&net.host_ip), "the learner is on the bridge: {addr}");
-    let url = format!("http://{}", addr.trim());
+    let learner = LearnerArgs::new(&["--env", "CartPole-v1", "--seed", "5", "--steps", "2048", "--no-shm", "--token-file", path(&token_file), "--min-actors", "2"]);
+    let listen = format!("{}:0", net.host_ip);
+    let mut c = Cluster::start(&out, learner.listen(&listen).auth(ClientAuth::Token(Token::new(&token).unwrap())), &[], Carrier::Auto);
+    assert!(c.url.starts_with(&format!("http://{}:", net.host_ip)), "the learner is on the bridge: {}", c.url);
     let actor_bin: PathBuf = bin("actor");
     let ip_bin = PathBuf::from("ip");
-    let mut actors: Vec<Proc> = net
-        .namespaces
-        .iter()
-        .enumerate()
-        .map(|(i, ns)| {
-            let name = format!("host{i}");
-            Proc::spawn_cmd(&ip_bin, &format!("actor-{i}"), &["netns", "exec", ns, path(&actor_bin), "--learner", &url, "--token-file", path(&token_file), "--name", &name], &out)
-        })
-        .collect();
-    let mut st = StatusClient::with_auth(&url, &ClientAuth::Token(Token::new(&token).unwrap()));
-    let s = wait_until(60 * S, "a round with both namespaced actors", || st.get().ok().filter(|s| s.last_round_actors == 2 && s.policy_version >= 2));
-    assert_eq!(s.live_actors, 2);
-    let status = learner.wait_exit(60 * S).expect("the learner finishes its budget");
-    assert!(status.success(), "learner exit {status:?}");
-    for a in &mut actors {
-        let s = a.wait_exit(20 * S).expect("each actor stops when the run ends");
-        assert!(s.success(), "{} exit {s:?}", a.name);
+    for (i, ns) in net.namespaces.iter().enumerate() {
+        let name = format!("host{i}");
+        let actor = Proc::spawn_cmd(&ip_bin, &format!("actor-{i}"), &["netns", "exec", ns, path(&actor_bin), "--learner", &c.url, "--token-file", path(&token_file), "--name", &name], &out);
+        c.actors.push(actor);
     }
-    let lines = progress(&out);
+    let s = c.wait_status(60 * S, "a round with both namespaced actors", |s| s.last_round_actors == 2 && s.policy_version >= 2);
+    assert_eq!(s.live_actors, 2);
+    c.learner_finishes(60 * S);
+    c.actors_finish(20 * S);
+    let lines = c.progress();
     assert_eq!(lines.len(), 4, "{lines:?}");
     assert!(lines.iter().all(|l| l["actors"].as_array().map(|a| a.len()) == Some(2)), "both actors in every round: {lines:?}");
-    eprintln!("multi_host: {} updates over {} namespaces ({:?}) to {url}", lines.len(), net.namespaces.len(), net.ns_ips);
+    eprintln!("multi_host: {} updates over {} namespaces ({:?}) to {}", lines.len(), net.namespaces.len(), net.ns_ips, c.url);
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -4,28 +4,16 @@
 //! actor with them trains. Certificates are made here (rcgen), so nothing on disk expires.
 
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
-use devvfs_e2e::{test_dir, wait_until, write_token, Proc, StatusClient};
+use devvfs_e2e::{stderr_of, test_dir, write_token, Carrier, Cluster, LearnerArgs, Proc, S};
 use devvfs_proto::v1::learner_client::LearnerClient;
 use devvfs_proto::v1::{LearnerStatus, RegisterRequest, StatusRequest};
 use devvfs_transport::{ClientAuth, ClientTls, Token};
 use tonic::transport::{Certificate, ClientTlsConfig, Endpoint, Identity};
 use tonic::{Code, Request, Status};
 
-const S: Duration = Duration::from_secs(1);
 /// 5 updates of one actor (CartPole-v1 zoo preset: 8 envs x 32 steps).
 const STEPS: &str = "1280";
-
-fn stderr_of(dir: &Path, label: &str) -> String {
-    std::fs::read_to_string(dir.join(format!("{label}.err"))).unwrap_or_default()
-}
-
-/// The port in `out/learner.addr` (the learner binds 0.0.0.0:0; the tests call 127.0.0.1).
-fn learner_port(out: &Path) -> u16 {
-    let addr = wait_until(20 * S, "learner.addr", || std::fs::read_to_string(out.join("learner.addr")).ok().filter(|s| !s.is_empty()));
-    addr.trim().rsplit(':').next().unwrap().parse().unwrap()
-}
 
 /// One raw call on a fresh connection: GetStatus, or Register when `register`.
 fn call(endpoint: Endpoint, token: Option<&str>, register: bool) -> Result<LearnerStatus, Status> {
@@ -85,12 +73,11 @@ fn binding_all_interfaces_without_credentials_is_refused() {
 #[test]
 fn token_guards_every_call_and_an_actor_with_it_trains() {
     let out = test_dir("sec-token");
-    let o = out.to_str().unwrap();
     let (token_file, token) = write_token(&out);
     let tf = token_file.to_str().unwrap();
-    let mut learner = Proc::spawn("learner", "learner", &["--env", "CartPole-v1", "--seed", "3", "--steps", STEPS, "--no-shm", "--out", o, "--listen", "0.0.0.0:0", "--token-file", tf], &out);
-    let port = learner_port(&out);
-    let url = format!("http://127.0.0.1:{port}");
+    let learner = LearnerArgs::new(&["--env", "CartPole-v1", "--seed", "3", "--steps", STEPS, "--no-shm", "--token-file", tf]);
+    let mut c = Cluster::start(&out, learner.listen("0.0.0.0:0").auth(ClientAuth::Token(Token::new(&token).unwrap())), &[], Carrier::Auto);
+    let port = c.port();
     // No token, a wrong token: UNAUTHENTICATED, status calls included.
     let wrong = format!("{}x", &token[..token.len() - 1]);
     assert_eq!(call(plain(port), None, false).unwrap_err().code(), Code::Unauthenticated);
@@ -100,19 +87,21 @@ fn token_guards_every_call_and_an_actor_with_it_trains() {
     let st = call(plain(port), Some(&token), false).expect("the right token is let in");
     assert_eq!(st.live_actors, 0, "no actor got in without the token");
     // An actor without the token is refused for good (exit 1), not retried.
-    let mut bare = Proc::spawn("actor", "actor-bare", &["--learner", &url, "--give-up-after-s", "60"], &out);
-    let s = bare.wait_exit(30 * S).expect("the actor without a token gives up");
+    let s = c.add_actor("bare", Carrier::Auto, &["--give-up-after-s", "60"]).wait_exit(30 * S).expect("the actor without a token gives up");
     assert_eq!(s.code(), Some(1));
-    assert!(stderr_of(&out, "actor-bare").contains("Unauthenticated"), "{}", stderr_of(&out, "actor-bare"));
+    assert!(c.stderr("actor-bare").contains("Unauthenticated"), "{}", c.stderr("actor-bare"));
     // With it, an actor trains the run to its end.
-    let mut actor = Proc::spawn("actor", "actor", &["--learner", &url, "--token-file", tf], &out);
-    let mut st = StatusClient::with_auth(&url, &ClientAuth::Token(Token::new(&token).unwrap()));
-    wait_until(60 * S, "2 updates", || st.get().ok().filter(|s| s.policy_version >= 2));
-    let status = learner.wait_exit(60 * S).expect("the learner finishes its budget");
-    assert!(status.success(), "learner exit {status:?}");
-    assert!(actor.wait_exit(20 * S).expect("the actor stops at the end").success());
-    assert_eq!(devvfs_e2e::progress(&out).len(), 5);
+    an_actor_trains_the_run(&mut c, &["--token-file", tf]);
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// An actor with `credentials` trains the learner's run (STEPS) to its end: 5 updates.
+fn an_actor_trains_the_run(c: &mut Cluster, credentials: &[&str]) {
+    c.add_actor("a", Carrier::Auto, credentials);
+    c.wait_status(60 * S, "2 updates", |s| s.policy_version >= 2);
+    c.learner_finishes(60 * S);
+    c.actors_finish(20 * S);
+    assert_eq!(c.progress().len(), 5);
 }
 
 /// A CA and what it signs, as PEM files in a folder.
@@ -151,7 +140,6 @@ fn write(dir: &Path, name: &str, pem: &str) -> PathBuf {
 #[test]
 fn mutual_tls_needs_a_client_certificate_from_the_ca() {
     let out = test_dir("sec-mtls");
-    let o = out.to_str().unwrap();
     let (ca, foreign) = (Pki::new("devvfs test CA"), Pki::new("someone else's CA"));
     let (server_cert, server_key) = ca.leaf(&["localhost", "127.0.0.1"], true);
     let (client_cert, client_key) = ca.leaf(&["actor"], false);
@@ -161,14 +149,10 @@ fn mutual_tls_needs_a_client_certificate_from_the_ca() {
     let (cc, ck) = (write(&out, "client.pem", &client_cert), write(&out, "client.key", &client_key));
     let path = |p: &PathBuf| p.to_str().unwrap().to_string();
     let (ca_s, sc_s, sk_s, cc_s, ck_s) = (path(&ca_file), path(&sc), path(&sk), path(&cc), path(&ck));
-    let mut learner = Proc::spawn(
-        "learner",
-        "learner",
-        &["--env", "CartPole-v1", "--seed", "4", "--steps", STEPS, "--no-shm", "--out", o, "--listen", "0.0.0.0:0", "--tls-cert", &sc_s, "--tls-key", &sk_s, "--tls-client-ca", &ca_s],
-        &out,
-    );
-    let port = learner_port(&out);
-    let url = format!("https://127.0.0.1:{port}");
+    let learner = LearnerArgs::new(&["--env", "CartPole-v1", "--seed", "4", "--steps", STEPS, "--no-shm", "--tls-cert", &sc_s, "--tls-key", &sk_s, "--tls-client-ca", &ca_s]);
+    let auth = ClientAuth::MutualTls(ClientTls::from_files(&ca_file, &cc, &ck).unwrap());
+    let mut c = Cluster::start(&out, learner.listen("0.0.0.0:0").auth(auth), &[], Carrier::Auto);
+    let (port, url) = (c.port(), c.url.clone());
     let tls = |identity: Option<(&str, &str)>| {
         let mut t = ClientTlsConfig::new().ca_certificate(Certificate::from_pem(ca.ca_cert.pem()));
         if let Some((c, k)) = identity {
@@ -191,13 +175,6 @@ fn mutual_tls_needs_a_client_certificate_from_the_ca() {
     assert!(call(plain(port), None, false).is_err());
     // A valid certificate: calls go through, and an actor trains the run to its end.
     assert_eq!(call(tls(Some((&client_cert, &client_key))), None, false).expect("a valid client certificate is let in").live_actors, 0);
-    let mut actor = Proc::spawn("actor", "actor", &["--learner", &url, "--tls-ca", &ca_s, "--tls-cert", &cc_s, "--tls-key", &ck_s], &out);
-    let auth = ClientAuth::MutualTls(ClientTls::from_files(&ca_file, &cc, &ck).unwrap());
-    let mut st = StatusClient::with_auth(&url, &auth);
-    wait_until(60 * S, "2 updates", || st.get().ok().filter(|s| s.policy_version >= 2));
-    let status = learner.wait_exit(60 * S).expect("the learner finishes its budget");
-    assert!(status.success(), "learner exit {status:?}");
-    assert!(actor.wait_exit(20 * S).expect("the actor stops at the end").success());
-    assert_eq!(devvfs_e2e::progress(&out).len(), 5);
+    an_actor_trains_the_run(&mut c, &["--tls-ca", &ca_s, "--tls-cert", &cc_s, "--tls-key", &ck_s]);
     let _ = std::fs::remove_dir_all(&out);
 }

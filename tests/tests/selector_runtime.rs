@@ -6,34 +6,18 @@
 //! selector must balance the pole far longer than a random choice of skills.
 
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
-use devvfs_e2e::{learner_url, progress, test_dir, wait_until, Proc, StatusClient};
 use devvfs_algos::selector::evaluate_selector;
-use devvfs_sampling::SelectorSpec;
 use devvfs_algos::{NetworkConfig, Ppo, PpoConfig};
-use devvfs_nets::safetensors::Values;
-use devvfs_nets::{Activation, Checkpoint, Rng};
 use devvfs_core::Space;
+use devvfs_e2e::{test_dir, Carrier, Cluster, LearnerArgs, S};
+use devvfs_nets::fixtures::set_weights;
+use devvfs_nets::{Activation, Rng};
+use devvfs_sampling::SelectorSpec;
 
-const S: Duration = Duration::from_secs(1);
 const T_OPTION: u32 = 2;
 /// Pole feature the critics read: `4 theta + theta_dot` (positive: the pole falls right).
 const POLE: [f32; 4] = [0.0, 0.0, 4.0, 1.0];
-
-/// Replaces every network tensor of `ck` (checking none is left as initialised).
-fn set_weights(ck: &mut Checkpoint, weights: &[(&str, Vec<f32>)]) {
-    for (name, v) in weights {
-        let t = ck.tensors.iter_mut().find(|t| t.name == *name).unwrap_or_else(|| panic!("no tensor {name}"));
-        assert_eq!(t.shape.iter().product::<usize>(), v.len(), "{name}");
-        t.values = Values::F32(v.clone());
-    }
-    for t in &ck.tensors {
-        if !t.name.starts_with("optim.") {
-            assert!(weights.iter().any(|(n, _)| *n == t.name), "tensor {} not set by hand", t.name);
-        }
-    }
-}
 
 /// A CartPole skill that always pushes `action` (logits +-5, deterministic), with the critic
 /// `sign * tanh(4 theta + theta_dot)`: "right" values a pole falling right, "left" the opposite.
@@ -71,25 +55,13 @@ fn ddqn_selector_trains_over_grpc_with_option_transitions() {
     let t0 = std::time::Instant::now();
     let out = test_dir("selector-runtime");
     let (left, right) = (write_skill(&out, "skill-left", 0, -1.0), write_skill(&out, "skill-right", 1, 1.0));
-    let o = out.to_str().unwrap();
     let seed = std::env::var("DEVVFS_SEED").unwrap_or_else(|_| "1".into());
     let (l, r) = (format!("left={}", left.display()), format!("right={}", right.display()));
-    let mut learner = Proc::spawn(
-        "learner",
-        "learner",
-        &["--algo", "ddqn", "--env", "CartPole-v1", "--skill", &l, "--skill", &r, "--t-option", &T_OPTION.to_string(), "--domain", "lunar_lander", "--seed", &seed, "--steps", "4000", "--out", o, "--listen", "127.0.0.1:0", "--eval-episodes", "10", "--checkpoint-every", "100000"],
-        &out,
-    );
-    let url = learner_url(&out, 20 * S);
-    let mut actor_a = Proc::spawn("actor", "actor-a", &["--learner", &url, "--name", "a", "--transport", "grpc"], &out);
-    let mut actor_b = Proc::spawn("actor", "actor-b", &["--learner", &url, "--name", "b", "--transport", "grpc"], &out);
-    let status = learner.wait_exit(120 * S).expect("the learner finishes its decision budget");
-    assert!(status.success(), "learner exit {status:?}");
-    for (p, name) in [(&mut actor_a, "a"), (&mut actor_b, "b")] {
-        let s = p.wait_exit(20 * S).unwrap_or_else(|| panic!("actor {name} stops when the run ends"));
-        assert!(s.success(), "actor {name} exit {s:?}");
-    }
-    let lines = progress(&out);
+    let args = ["--algo", "ddqn", "--env", "CartPole-v1", "--skill", &l, "--skill", &r, "--t-option", &T_OPTION.to_string(), "--domain", "lunar_lander", "--seed", &seed, "--steps", "4000", "--eval-episodes", "10", "--checkpoint-every", "100000"];
+    let mut c = Cluster::start(&out, LearnerArgs::new(&args), &["a", "b"], Carrier::Grpc);
+    c.learner_finishes(120 * S);
+    c.actors_finish(20 * S);
+    let lines = c.progress();
     let last = lines.last().expect("progress lines");
     // The budget counts decisions (transitions), as devvfs-train-selector's --steps does; the
     // task steps they span are about T_OPTION times as many.
@@ -142,28 +114,15 @@ fn ddqn_selector_trains_over_grpc_with_option_transitions() {
 fn selector_run_resumes_with_its_skills() {
     let out = test_dir("selector-resume");
     let (left, right) = (write_skill(&out, "skill-left", 0, -1.0), write_skill(&out, "skill-right", 1, 1.0));
-    let o = out.to_str().unwrap();
     let (l, r) = (format!("left={}", left.display()), format!("right={}", right.display()));
-    let args = ["--algo", "ddqn", "--env", "CartPole-v1", "--skill", &l, "--skill", &r, "--t-option", "2", "--seed", "3", "--steps", "10000000", "--out", o, "--listen", "127.0.0.1:0", "--checkpoint-every", "100000"];
-    let mut learner = Proc::spawn("learner", "learner", &args, &out);
-    let url = learner_url(&out, 20 * S);
-    let mut actor = Proc::spawn("actor", "actor", &["--learner", &url, "--transport", "grpc"], &out);
-    let mut st = StatusClient::new(&url);
-    wait_until(60 * S, "3 updates", || st.get().ok().filter(|s| s.updates >= 3));
-    learner.terminate();
-    let status = learner.wait_exit(30 * S).expect("the learner stops on SIGTERM");
-    assert!(status.success(), "learner exit {status:?}");
-    actor.kill();
-    let before = progress(&out).last().expect("progress lines")["transitions"].as_u64().unwrap();
-    std::fs::remove_file(out.join("learner.addr")).unwrap();
+    let args = ["--algo", "ddqn", "--env", "CartPole-v1", "--skill", &l, "--skill", &r, "--t-option", "2", "--seed", "3", "--steps", "10000000", "--checkpoint-every", "100000"];
+    let mut c = Cluster::start(&out, LearnerArgs::new(&args), &["a"], Carrier::Grpc);
+    let before = c.stop_when(60 * S, "3 updates", |s| s.updates >= 3).last().expect("progress lines")["transitions"].as_u64().unwrap();
     let budget = (before + 500).to_string();
-    let mut learner = Proc::spawn("learner", "learner-resumed", &["--resume", "--out", o, "--steps", &budget, "--listen", "127.0.0.1:0", "--eval-episodes", "2"], &out);
-    let url = learner_url(&out, 20 * S);
-    let mut actor = Proc::spawn("actor", "actor-resumed", &["--learner", &url, "--transport", "grpc"], &out);
-    let status = learner.wait_exit(60 * S).expect("the resumed learner finishes");
-    assert!(status.success(), "resumed learner exit {status:?}");
-    assert!(actor.wait_exit(20 * S).is_some_and(|s| s.success()), "the actor stops when the run ends");
-    let last = progress(&out).last().cloned().unwrap();
+    c.resume(LearnerArgs::new(&["--steps", &budget, "--eval-episodes", "2"]), &["resumed"], Carrier::Grpc);
+    c.learner_finishes(60 * S);
+    c.actors_finish(20 * S);
+    let last = c.progress().last().cloned().unwrap();
     let (n, taus) = (per_actor(&last, "ingested"), per_actor(&last, "ingested_steps"));
     assert!(last["transitions"].as_u64().unwrap() > before, "{last}");
     // The resumed process counts only its own ingestion: options of 2 steps again.

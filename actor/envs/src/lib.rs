@@ -6,15 +6,17 @@
 
 pub mod box2d;
 pub mod classic;
+pub mod cli;
 pub mod mujoco;
 pub mod registry;
 pub mod rng;
+pub mod spec;
 pub mod time_limit;
 pub mod vec_env;
 
 // Each environment by its own name too (`devvfs_envs::lunar_lander`), whatever engine runs it.
 pub use box2d::{bipedal_walker, lunar_lander};
-pub use classic::classic_control;
+pub use classic::{classic_control, mountain_car};
 pub use mujoco::humanoid;
 pub use time_limit::TimeLimit;
 pub use vec_env::{BatchActions, VecEnv};

@@ -1,38 +1,260 @@
-//! Environments by Gymnasium id, as `gym.make(id)` builds them (with `TimeLimit`).
+//! Every environment, declared once ([`ENVS`], one [`EnvSpec`] each): `make(id)` and
+//! `make_with(id, kwargs)` build them as `gym.make` does, and the job spec, success rates,
+//! recordings and replay read the same entries. Adding an environment is adding an entry.
 
-use super::bipedal_walker::{BipedalWalker, BipedalWalkerConfig};
-use super::classic_control::{CartPole, Pendulum};
-use super::humanoid::HumanoidConfig;
-use super::lunar_lander::{LunarLander, LunarLanderConfig};
-use super::{Env, EnvError};
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
 
-/// Every id `make` knows.
-pub const ENV_IDS: [&str; 8] = [
-    "CartPole-v1",
-    "Pendulum-v1",
-    "LunarLander-v3",
-    "LunarLanderContinuous-v3",
-    "BipedalWalker-v3",
-    "BipedalWalkerHardcore-v3",
-    "Humanoid-v4",
-    "Humanoid-v5",
+use crate::bipedal_walker::{BipedalWalker, BipedalWalkerConfig};
+use crate::classic_control::{CartPole, Pendulum};
+use crate::humanoid::{Humanoid, HumanoidConfig, HumanoidVersion};
+use crate::lunar_lander::{LunarLander, LunarLanderConfig};
+use crate::mountain_car::{MountainCar, MountainCarConfig};
+use crate::spec::{defaults_of, typed, Build, DefaultPresets, Domain, Engine, EnvSpec, KwargsSchema, Success};
+use crate::{Env, EnvError};
+
+const TABLE: &[EnvSpec] = &[
+    EnvSpec {
+        id: "CartPole-v1",
+        engine: Engine::Classic,
+        domain: None,
+        max_episode_steps: 500,
+        dt: 0.02,
+        success: Some(Success::ReachesTimeLimit),
+        renders: true,
+        presets: DefaultPresets::new("zoo", "zoo"),
+        kwargs: KwargsSchema::NONE,
+        configure: |_| Ok(Build::new(|| Ok(CartPole::new()))),
+    },
+    EnvSpec {
+        id: "Pendulum-v1",
+        engine: Engine::Classic,
+        domain: None,
+        max_episode_steps: 200,
+        dt: 0.05,
+        success: None,
+        renders: true,
+        presets: DefaultPresets::new("zoo", "zoo"),
+        kwargs: KwargsSchema::NONE,
+        configure: |_| Ok(Build::new(|| Pendulum::new(10.0))),
+    },
+    EnvSpec {
+        id: "LunarLander-v3",
+        engine: Engine::Box2d,
+        domain: Some(Domain::LunarLander),
+        max_episode_steps: 1000,
+        dt: 0.02,
+        success: Some(Success::FinalRewardAtLeast(100.0)),
+        renders: true,
+        presets: DefaultPresets::new("C.1", "C.4"),
+        kwargs: LUNAR_KWARGS,
+        configure: |k| lunar_lander(false, k),
+    },
+    EnvSpec {
+        id: "LunarLanderContinuous-v3",
+        engine: Engine::Box2d,
+        domain: Some(Domain::LunarLander),
+        max_episode_steps: 1000,
+        dt: 0.02,
+        success: Some(Success::FinalRewardAtLeast(100.0)),
+        renders: true,
+        presets: DefaultPresets::new("C.1", "C.4"),
+        kwargs: LUNAR_KWARGS,
+        configure: |k| lunar_lander(true, k),
+    },
+    EnvSpec {
+        id: "BipedalWalker-v3",
+        engine: Engine::Box2d,
+        domain: Some(Domain::BipedalWalker),
+        max_episode_steps: 1600,
+        dt: 0.02,
+        success: Some(Success::TerminatesWithoutReward(-100.0)),
+        renders: true,
+        presets: DefaultPresets::new("D.1", "D.4"),
+        kwargs: KwargsSchema::NONE,
+        configure: |_| Ok(Build::new(|| BipedalWalker::new(BipedalWalkerConfig { hardcore: false }))),
+    },
+    EnvSpec {
+        id: "BipedalWalkerHardcore-v3",
+        engine: Engine::Box2d,
+        domain: Some(Domain::BipedalWalker),
+        max_episode_steps: 2000,
+        dt: 0.02,
+        success: Some(Success::TerminatesWithoutReward(-100.0)),
+        renders: true,
+        presets: DefaultPresets::new("D.1", "D.4"),
+        kwargs: KwargsSchema::NONE,
+        configure: |_| Ok(Build::new(|| BipedalWalker::new(BipedalWalkerConfig { hardcore: true }))),
+    },
+    EnvSpec {
+        id: "Humanoid-v4",
+        engine: Engine::Mujoco,
+        domain: Some(Domain::Humanoid),
+        max_episode_steps: 1000,
+        dt: 0.015,
+        success: None,
+        renders: true,
+        presets: DefaultPresets::new("E.1", "E.4"),
+        kwargs: KwargsSchema {
+            defaults: || defaults_of(&HumanoidConfig::v4(), &["version"]),
+            reward_weights: &["forward_reward_weight", "ctrl_cost_weight", "healthy_reward"],
+            init_noise: Some("reset_noise_scale"),
+        },
+        configure: |k| humanoid(HumanoidVersion::V4, k),
+    },
+    EnvSpec {
+        id: "Humanoid-v5",
+        engine: Engine::Mujoco,
+        domain: Some(Domain::Humanoid),
+        max_episode_steps: 1000,
+        dt: 0.015,
+        success: None,
+        renders: true,
+        presets: DefaultPresets::new("E.1", "E.4"),
+        kwargs: KwargsSchema {
+            defaults: || defaults_of(&HumanoidConfig::v5(), &["version"]),
+            reward_weights: &["forward_reward_weight", "ctrl_cost_weight", "contact_cost_weight", "healthy_reward"],
+            init_noise: Some("reset_noise_scale"),
+        },
+        configure: |k| humanoid(HumanoidVersion::V5, k),
+    },
+    EnvSpec {
+        id: "MountainCar-v0",
+        engine: Engine::Classic,
+        domain: None,
+        max_episode_steps: 200,
+        dt: 1.0 / 30.0,
+        success: Some(Success::Terminates),
+        renders: true,
+        presets: DefaultPresets::NONE,
+        kwargs: KwargsSchema { defaults: || defaults_of(&MountainCarConfig::default(), &[]), ..KwargsSchema::NONE },
+        configure: |k| {
+            let config: MountainCarConfig = typed(k)?;
+            config.validate()?;
+            Ok(Build::new(move || MountainCar::new(config)))
+        },
+    },
+    // The thesis's hard LunarLander and its tasks (box2d/lunar_lander_hard.rs, lunar_lander_tasks.rs).
+    crate::box2d::lunar_lander_hard::HARD_SPEC,
+    crate::box2d::lunar_lander_tasks::TASK_SPECS[0],
+    crate::box2d::lunar_lander_tasks::TASK_SPECS[1],
+    crate::box2d::lunar_lander_tasks::TASK_SPECS[2],
+    crate::box2d::lunar_lander_tasks::TASK_SPECS[3],
+    crate::box2d::lunar_lander_tasks::TASK_SPECS[4],
+    crate::box2d::lunar_lander_tasks::TASK_SPECS[5],
+    crate::box2d::lunar_lander_tasks::TASK_SPECS[6],
+    // The thesis's BipedalWalker terrains and tasks (box2d/bipedal_walker_course.rs, bipedal_walker_tasks.rs).
+    crate::box2d::bipedal_walker_tasks::BIPEDAL_WALKER_SPECS[0],
+    crate::box2d::bipedal_walker_tasks::BIPEDAL_WALKER_SPECS[1],
+    crate::box2d::bipedal_walker_tasks::BIPEDAL_WALKER_SPECS[2],
+    crate::box2d::bipedal_walker_tasks::BIPEDAL_WALKER_SPECS[3],
+    crate::box2d::bipedal_walker_tasks::BIPEDAL_WALKER_SPECS[4],
+    crate::box2d::bipedal_walker_tasks::BIPEDAL_WALKER_SPECS[5],
+    crate::box2d::bipedal_walker_tasks::BIPEDAL_WALKER_SPECS[6],
+    crate::box2d::bipedal_walker_tasks::BIPEDAL_WALKER_SPECS[7],
+    crate::box2d::bipedal_walker_tasks::BIPEDAL_WALKER_SPECS[8],
 ];
 
-fn lunar(continuous: bool) -> LunarLanderConfig {
-    LunarLanderConfig { continuous, ..LunarLanderConfig::default() }
+/// Every environment `make` knows, in the order listings show them.
+pub static ENVS: &[EnvSpec] = TABLE;
+
+/// Every id `make` knows.
+pub const ENV_IDS: [&str; TABLE.len()] = {
+    let mut ids = [""; TABLE.len()];
+    let mut i = 0;
+    while i < ids.len() {
+        ids[i] = TABLE[i].id;
+        i += 1;
+    }
+    ids
+};
+
+/// The entry of `id`, or an error listing the known ids.
+pub fn spec(id: &str) -> Result<&'static EnvSpec, EnvError> {
+    ENVS.iter().find(|s| s.id == id).ok_or_else(|| EnvError::UnknownEnv(id.into(), ENV_IDS.join(", ")))
 }
 
 /// `gym.make(id)` with Gymnasium's default arguments.
 pub fn make(id: &str) -> Result<Box<dyn Env>, EnvError> {
-    Ok(match id {
-        "CartPole-v1" => Box::new(CartPole::make()),
-        "Pendulum-v1" => Box::new(Pendulum::make()),
-        "LunarLander-v3" => Box::new(LunarLander::make(lunar(false))?),
-        "LunarLanderContinuous-v3" => Box::new(LunarLander::make(lunar(true))?),
-        "BipedalWalker-v3" => Box::new(BipedalWalker::make(BipedalWalkerConfig { hardcore: false })?),
-        "BipedalWalkerHardcore-v3" => Box::new(BipedalWalker::make(BipedalWalkerConfig { hardcore: true })?),
-        "Humanoid-v4" => Box::new(super::humanoid::make(HumanoidConfig::v4())?),
-        "Humanoid-v5" => Box::new(super::humanoid::make(HumanoidConfig::v5())?),
-        _ => return Err(EnvError::UnknownEnv(id.into(), ENV_IDS.join(", "))),
-    })
+    spec(id)?.make(&Value::Null)
+}
+
+/// `gym.make(id, **kwargs)`: `kwargs` a JSON object of the entry's keyword arguments (missing
+/// ones keep their defaults), checked by the environment's own validation.
+pub fn make_with(id: &str, kwargs: &Value) -> Result<Box<dyn Env>, EnvError> {
+    spec(id)?.make(kwargs)
+}
+
+/// LunarLander's `gym.make` kwargs (`continuous` comes from the id), as [`LunarLanderConfig`].
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct LunarKwargs {
+    gravity: f64,
+    enable_wind: bool,
+    wind_power: f64,
+    turbulence_power: f64,
+}
+
+impl Default for LunarKwargs {
+    fn default() -> Self {
+        let d = LunarLanderConfig::default();
+        LunarKwargs { gravity: d.gravity, enable_wind: d.enable_wind, wind_power: d.wind_power, turbulence_power: d.turbulence_power }
+    }
+}
+
+const LUNAR_KWARGS: KwargsSchema = KwargsSchema { defaults: || defaults_of(&LunarKwargs::default(), &[]), ..KwargsSchema::NONE };
+
+fn lunar_lander(continuous: bool, kwargs: &Map<String, Value>) -> Result<Build, EnvError> {
+    let k: LunarKwargs = typed(kwargs)?;
+    let config = LunarLanderConfig { continuous, gravity: k.gravity, enable_wind: k.enable_wind, wind_power: k.wind_power, turbulence_power: k.turbulence_power };
+    config.validate()?;
+    Ok(Build::new(move || LunarLander::new(config)))
+}
+
+fn humanoid(version: HumanoidVersion, kwargs: &Map<String, Value>) -> Result<Build, EnvError> {
+    let config = HumanoidConfig { version, ..typed(kwargs)? };
+    config.validate()?;
+    Ok(Build::new(move || Humanoid::new(config)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// (That every entry builds, steps and draws as declared: tests/vec_env_and_registry.rs.)
+    #[test]
+    fn every_entry_is_declared_once_and_its_kwargs_defaults_pass_its_own_check() {
+        for (i, s) in ENVS.iter().enumerate() {
+            assert!(ENVS[..i].iter().all(|o| o.id != s.id), "{} is declared twice", s.id);
+            let defaults = Value::Object(s.kwargs_defaults());
+            s.check(&defaults).unwrap_or_else(|e| panic!("{}: its defaults fail its own check: {e}", s.id));
+            for key in s.kwargs.reward_weights.iter().chain(&s.kwargs.init_noise) {
+                assert!(defaults.get(*key).is_some_and(Value::is_number), "{}: `{key}` is no numeric kwarg", s.id);
+            }
+            assert!(s.dt > 0.0 && s.max_episode_steps > 0, "{}", s.id);
+            assert!(matches!(s.check(&serde_json::json!({ "no_such_argument": 1 })), Err(EnvError::Config(_))), "{}", s.id);
+        }
+    }
+
+    #[test]
+    fn kwargs_are_checked_by_the_environment_and_unknown_ids_list_the_known() {
+        let lunar = spec("LunarLander-v3").unwrap();
+        lunar.check(&serde_json::json!({ "gravity": -5.0, "enable_wind": true })).unwrap();
+        let e = lunar.check(&serde_json::json!({ "gravity": 3.0 })).unwrap_err().to_string();
+        assert!(e.contains("-12 < gravity < 0"), "{e}");
+        let e = lunar.check(&serde_json::json!({ "wind_power": "fast" })).unwrap_err().to_string();
+        assert!(e.starts_with("invalid type: string \"fast\", expected f64"), "{e}");
+        let e = make_with("LunarLander-v3", &serde_json::json!({ "gravty": -5.0 })).err().unwrap().to_string();
+        assert!(e.contains("no keyword argument `gravty`") && e.contains("gravity"), "{e}");
+        let e = make_with("CartPole-v1", &serde_json::json!({ "length": 2 })).err().unwrap().to_string();
+        assert!(e.contains("CartPole-v1 takes no keyword arguments"), "{e}");
+        let v4 = spec("Humanoid-v4").unwrap();
+        assert!(!v4.kwargs_defaults().contains_key("version"), "the id gives the version");
+        assert!(v4.check(&serde_json::json!({ "version": "v5" })).is_err());
+        let e = v4.check(&serde_json::json!({ "contact_cost_weight": 1.0 })).unwrap_err().to_string();
+        assert!(e.contains("Humanoid-v5 argument"), "{e}");
+        let e = make("Nope-v0").err().unwrap();
+        assert_eq!(e, EnvError::UnknownEnv("Nope-v0".into(), ENV_IDS.join(", ")));
+        assert!(e.to_string().contains("CartPole-v1, Pendulum-v1"), "{e}");
+    }
 }

@@ -1,6 +1,6 @@
 //! The batched form and the registry: auto-reset keeps final observations, a bad batch steps
-//! nothing, every registered id builds, steps and draws.
-use devvfs_envs::registry::{self, ENV_IDS};
+//! nothing, every registered id builds from its kwargs defaults, steps and draws as declared.
+use devvfs_envs::registry;
 use devvfs_envs::{Action, BatchActions, EnvError, Space, VecEnv};
 
 #[test]
@@ -54,9 +54,10 @@ fn mixed_spaces_are_refused() {
 }
 
 #[test]
-fn every_registered_env_builds_steps_and_draws() {
-    for id in ENV_IDS {
-        let mut env = registry::make(id).unwrap();
+fn every_registered_env_builds_from_its_kwargs_defaults_steps_and_draws() {
+    for spec in registry::ENVS {
+        let id = spec.id;
+        let mut env = registry::make_with(id, &serde_json::Value::Object(spec.kwargs_defaults())).unwrap();
         assert_eq!(env.id(), id);
         let mut obs = vec![0f32; env.observation_space().flat_dim()];
         env.reset(Some(0), &mut obs).unwrap();
@@ -67,7 +68,8 @@ fn every_registered_env_builds_steps_and_draws() {
         };
         env.step(action, &mut obs).unwrap();
         assert!(obs.iter().all(|v| v.is_finite()), "{id}");
-        let picture = env.render().unwrap_or_else(|| panic!("{id} has no picture"));
+        assert_eq!(env.render().is_some(), spec.renders, "{id}: `renders` says whether it draws");
+        let Some(picture) = env.render() else { continue };
         let distinct: std::collections::HashSet<_> =
             (0..picture.height).step_by(7).flat_map(|y| (0..picture.width).step_by(7).map(move |x| (x, y))).map(|(x, y)| picture.pixel(x, y)).collect();
         assert!(distinct.len() >= 3, "{id}'s picture has only {} colours", distinct.len());

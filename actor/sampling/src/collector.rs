@@ -3,13 +3,12 @@
 //! values RND needs); the distributed actor runs this same collector. Also the run settings
 //! that are not hyperparameters ([`RunConfig`]) and the checkpointable collector state.
 
-use std::collections::VecDeque;
-
 use devvfs_core::{Actions, Rollout, Space};
 use devvfs_envs::{BatchActions, Env, EnvError, VecEnv};
 use devvfs_nets::{ActorCritic, RunningMeanStd, Rng};
 use serde::{Deserialize, Serialize};
 
+use crate::episodes::EpisodeWindow;
 use crate::error::{Result, SamplingError};
 
 /// Run settings that are not PPO hyperparameters.
@@ -98,10 +97,7 @@ pub struct Collector {
     reward_norm: Option<ReturnNormalizer>,
     raw_obs: Vec<f32>,
     rng: Rng,
-    ep_return: Vec<f64>,
-    ep_len: Vec<u64>,
-    recent: VecDeque<f64>,
-    episodes: u64,
+    episodes: EpisodeWindow,
     steps: u64,
     device: devvfs_nets::burn::tensor::Device,
 }
@@ -131,10 +127,7 @@ impl Collector {
         let reward_norm = run.normalize_reward.then(|| ReturnNormalizer { rms: RunningMeanStd::new(1), returns: vec![0.0; run.num_envs], gamma });
         Ok(Collector {
             rng: Rng::derive(run.seed, 0x4143_54),
-            ep_return: vec![0.0; run.num_envs],
-            ep_len: vec![0; run.num_envs],
-            recent: VecDeque::new(),
-            episodes: 0,
+            episodes: EpisodeWindow::new(run.num_envs),
             steps: 0,
             env,
             run,
@@ -160,10 +153,10 @@ impl Collector {
     }
     /// Mean return of the last (up to) 100 finished episodes.
     pub fn mean_recent_return(&self) -> Option<f64> {
-        (!self.recent.is_empty()).then(|| self.recent.iter().sum::<f64>() / self.recent.len() as f64)
+        self.episodes.mean_recent_return()
     }
     pub fn episodes(&self) -> u64 {
-        self.episodes
+        self.episodes.episodes
     }
     pub fn steps(&self) -> u64 {
         self.steps
@@ -244,17 +237,7 @@ impl Collector {
             r.terminated.extend_from_slice(term);
             r.truncated.extend_from_slice(trunc);
             for i in 0..n {
-                self.ep_return[i] += rew[i];
-                self.ep_len[i] += 1;
-                if dones[i] {
-                    self.episodes += 1;
-                    self.recent.push_back(self.ep_return[i]);
-                    if self.recent.len() > 100 {
-                        self.recent.pop_front();
-                    }
-                    self.ep_return[i] = 0.0;
-                    self.ep_len[i] = 0;
-                }
+                self.episodes.step(i, rew[i], dones[i]);
             }
             // Bootstrap truncated episodes from their final observation, under the statistics
             // the policy acted with.
@@ -299,10 +282,10 @@ impl Collector {
             obs_norm: self.obs_norm.clone(),
             reward_norm: self.reward_norm.clone(),
             rng: self.rng.state(),
-            episode_returns: self.ep_return.clone(),
-            episode_lengths: self.ep_len.clone(),
-            recent_returns: self.recent.iter().cloned().collect(),
-            episodes: self.episodes,
+            episode_returns: self.episodes.returns.clone(),
+            episode_lengths: self.episodes.lengths.clone(),
+            recent_returns: self.episodes.recent.iter().cloned().collect(),
+            episodes: self.episodes.episodes,
             steps: self.steps,
         }
     }
@@ -324,10 +307,7 @@ impl Collector {
         self.obs_norm = s.obs_norm.clone();
         self.reward_norm = s.reward_norm.clone();
         self.rng = Rng::from_state(s.rng);
-        self.ep_return = s.episode_returns.clone();
-        self.ep_len = s.episode_lengths.clone();
-        self.recent = s.recent_returns.iter().cloned().collect();
-        self.episodes = s.episodes;
+        self.episodes = EpisodeWindow { returns: s.episode_returns.clone(), lengths: s.episode_lengths.clone(), recent: s.recent_returns.iter().cloned().collect(), episodes: s.episodes };
         self.steps = s.steps;
         Ok(())
     }

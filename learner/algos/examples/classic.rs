@@ -3,7 +3,8 @@
 
 use devvfs_envs::classic_control::{CartPole, Pendulum};
 use devvfs_envs::Env;
-use devvfs_algos::runner::{evaluate, presets, Trainer};
+use devvfs_algos::presets;
+use devvfs_algos::runner::{evaluate, Trainer};
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();

@@ -4,13 +4,14 @@
 
 use devvfs_envs::classic_control::CartPole;
 use devvfs_envs::Env;
-use devvfs_algos::ddqn_runner::{evaluate_greedy, presets, DdqnTrainer};
+use devvfs_algos::ddqn_runner::{evaluate_greedy, DdqnTrainer};
+use devvfs_algos::presets;
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let seed: u64 = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(1);
     let make = || Ok(Box::new(CartPole::make()) as Box<dyn Env>);
-    let (ddqn, run) = presets::cartpole(seed);
+    let (ddqn, run) = presets::ddqn_cartpole(seed);
     let merge = |base: serde_json::Value, var: &str| -> anyhow::Result<serde_json::Value> {
         let mut base = base;
         if let Ok(s) = std::env::var(var) {

@@ -1,6 +1,6 @@
 //! PPO hyperparameters, named as in the thesis's appendix tables (C.1-E.4) and defaulting to
-//! Table C.1 (LunarLander skills), with presets for the other tables and validation that
-//! names the offending field and its allowed range.
+//! Table C.1 (LunarLander skills; the tables themselves are in [`crate::presets`]), with
+//! validation that names the offending field and its allowed range.
 
 use devvfs_nets::{Activation, GoalConfig};
 use serde::{Deserialize, Serialize};
@@ -17,44 +17,66 @@ pub struct NetworkConfig {
     /// Critic hidden sizes; the actor's when absent.
     #[serde(default)]
     pub critic_hidden: Option<Vec<usize>>,
+    /// The hidden layers' activation (the tables' "activation"; tanh in all of them).
     pub activation: Activation,
     /// "Network architecture (goal)": goal branch for goal-conditioned skills (Table E.1).
     #[serde(default)]
     pub goal: Option<GoalConfig>,
+    /// Initial log sigma of the Gaussian policy's state-independent standard deviation.
     #[serde(default)]
     pub log_std_init: f64,
 }
 
+/// PPO hyperparameters (thesis section 2.1.2; Schulman et al. 2017, whose symbols the field
+/// docs give), named as the thesis's tables name them, with SB3's name where it differs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PpoConfig {
+    /// The actor-critic's shape ("network architecture", activation, goal branch).
     pub network: NetworkConfig,
+    /// "Actor learning rate": Adam's step size alpha for the policy (and its log sigma).
     pub actor_learning_rate: f64,
+    /// "Critic learning rate": Adam's step size alpha for the value function.
     pub critic_learning_rate: f64,
-    /// Steps per environment per rollout (thesis "rollout length"; SB3 `n_steps`).
+    /// T, steps per environment per rollout (thesis "rollout length"; SB3 `n_steps`).
     pub rollout_length: usize,
+    /// K, passes over each rollout ("PPO epochs"; SB3 `n_epochs`).
     pub ppo_epochs: usize,
-    /// Samples per gradient step (SB3 `batch_size`, default 64).
+    /// M, samples per gradient step (SB3 `batch_size`, default 64).
     pub minibatch_size: usize,
+    /// epsilon, the clip range of the probability ratio r in L^CLIP (SB3 `clip_range`).
     pub clip_epsilon: f64,
+    /// gamma, the discount factor.
     pub gamma: f64,
+    /// lambda of generalised advantage estimation (SB3 `gae_lambda`).
     pub gae_lambda: f64,
+    /// c_2, the weight of the entropy bonus S[pi] (SB3 `ent_coef`).
     pub entropy_coef: f64,
+    /// c_1, the weight of the value loss L^VF = 0.5 (V - R)^2 (SB3's `vf_coef` weighs
+    /// (V - R)^2 without the 0.5, so SB3's 0.5 is 1 here).
     pub value_coef: f64,
+    /// The global L2 norm the gradient is clipped to ("max gradient norm").
     pub max_grad_norm: f64,
     /// Clip the value prediction to within this of the old value (SB3 `clip_range_vf`);
     /// `None`: unclipped.
     pub clip_value_loss: Option<f64>,
+    /// Normalise the advantages A within each minibatch to mean 0 and (sample) std 1.
     pub normalize_advantages: bool,
     /// Anneal both learning rates linearly to 0 over the run (CleanRL `anneal_lr`).
     pub anneal_lr: bool,
-    /// Stop an update's epochs early when the approximate KL exceeds this.
+    /// Early stopping (SB3 `target_kl`): after an epoch whose mean approx_kl over its
+    /// gradient steps ([`crate::UpdateStats::approx_kl`]) exceeds this, the update's remaining
+    /// epochs are skipped (SB3 checks every minibatch against 1.5 x this, CleanRL the last
+    /// minibatch's KL after each epoch). `None`: every update runs `ppo_epochs` epochs.
     pub target_kl: Option<f64>,
     /// The run fails after this many consecutive gradient steps with a NaN or infinite loss
     /// or gradient (each is skipped).
     pub max_consecutive_bad_updates: u32,
+    /// beta_1, Adam's decay rate of the gradient's first moment.
     pub adam_beta1: f64,
+    /// beta_2, Adam's decay rate of the gradient's second moment.
     pub adam_beta2: f64,
+    /// Adam's epsilon in the denominator (1e-5, as SB3 and CleanRL set it for PPO).
     pub adam_eps: f64,
     /// Random Network Distillation (the thesis's RND baseline, appendix A; Tables C.5, D.5,
     /// E.5): adds an intrinsic value head and the intrinsic advantage. `None`: plain PPO.
@@ -68,65 +90,7 @@ impl Default for PpoConfig {
     }
 }
 
-fn net(hidden: &[usize]) -> NetworkConfig {
-    NetworkConfig { hidden: hidden.to_vec(), critic_hidden: None, activation: Activation::Tanh, goal: None, log_std_init: 0.0 }
-}
-
 impl PpoConfig {
-    /// Table C.1: LunarLander PPO skills.
-    pub fn lunar_lander_skill() -> Self {
-        PpoConfig {
-            network: net(&[32, 32]),
-            actor_learning_rate: 3e-4,
-            critic_learning_rate: 1e-3,
-            rollout_length: 1024,
-            ppo_epochs: 5,
-            minibatch_size: 64,
-            clip_epsilon: 0.2,
-            gamma: 0.999,
-            gae_lambda: 0.98,
-            entropy_coef: 1e-4,
-            value_coef: 0.5,
-            max_grad_norm: 1.0,
-            clip_value_loss: None,
-            normalize_advantages: true,
-            anneal_lr: false,
-            target_kl: None,
-            max_consecutive_bad_updates: 10,
-            adam_beta1: 0.9,
-            adam_beta2: 0.999,
-            adam_eps: 1e-5,
-            rnd: None,
-        }
-    }
-    /// Table C.2: LunarLander PPO selector.
-    pub fn lunar_lander_selector() -> Self {
-        PpoConfig { network: net(&[16, 16]), actor_learning_rate: 1e-3, critic_learning_rate: 1e-4, rollout_length: 128, gae_lambda: 0.95, entropy_coef: 0.01, ..Self::lunar_lander_skill() }
-    }
-    /// Table C.4: LunarLander PPO baselines (entropy 1e-3 or 1e-4; 1e-3 here).
-    pub fn lunar_lander_baseline() -> Self {
-        PpoConfig { network: net(&[16, 16]), entropy_coef: 1e-3, ..Self::lunar_lander_skill() }
-    }
-    /// Table D.1 (and D.4): BipedalWalker PPO skills and baselines.
-    pub fn bipedal_walker_skill() -> Self {
-        PpoConfig { network: net(&[64, 64]), critic_learning_rate: 3e-3, rollout_length: 256, gamma: 0.99, gae_lambda: 0.95, entropy_coef: 0.01, ..Self::lunar_lander_skill() }
-    }
-    /// Table D.2 / E.2: BipedalWalker and Humanoid PPO selectors.
-    pub fn bipedal_walker_selector() -> Self {
-        PpoConfig { network: net(&[16, 16]), actor_learning_rate: 1e-3, critic_learning_rate: 1e-4, rollout_length: 128, gamma: 0.999, gae_lambda: 0.95, entropy_coef: 0.01, ..Self::lunar_lander_skill() }
-    }
-    /// Table E.1: Humanoid PPO skills: base MLP [256] over the observation, goal MLP [32]
-    /// over a goal vector of `goal_dim` values.
-    pub fn humanoid_skill(goal_dim: usize) -> Self {
-        let mut network = net(&[256]);
-        network.goal = Some(GoalConfig { dim: goal_dim, hidden: vec![32] });
-        PpoConfig { network, actor_learning_rate: 1e-4, critic_learning_rate: 1e-3, rollout_length: 1024, gamma: 0.99, gae_lambda: 0.95, entropy_coef: 1e-3, ..Self::lunar_lander_skill() }
-    }
-    /// Table E.4: Humanoid PPO baselines.
-    pub fn humanoid_baseline() -> Self {
-        PpoConfig { network: net(&[256, 256]), ..Self::humanoid_skill(1) }
-    }
-
     /// Checks every field; the error names the first bad one and its allowed range.
     pub fn validate(&self) -> Result<()> {
         fn bad(field: &'static str, value: impl std::fmt::Display, allowed: &'static str) -> LearnerError {

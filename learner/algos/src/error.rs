@@ -1,5 +1,5 @@
 //! The learner's errors: bad configuration, malformed batches, diverged training, and the
-//! errors of the networks and environments underneath.
+//! errors of the networks, environments and metrics files underneath.
 
 #[derive(Debug, thiserror::Error)]
 pub enum LearnerError {
@@ -21,6 +21,9 @@ pub enum LearnerError {
     Sampling(#[from] devvfs_sampling::SamplingError),
     #[error("environment: {0}")]
     Env(#[from] devvfs_envs::EnvError),
+    /// The run's metrics files could not be written.
+    #[error("metrics: {0}")]
+    Metrics(#[from] devvfs_telemetry::TelemetryError),
 }
 
 pub type Result<T, E = LearnerError> = std::result::Result<T, E>;

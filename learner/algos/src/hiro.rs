@@ -15,8 +15,6 @@
 //! each environment's segments into one stream (`num_envs = 1`), whose last segment per
 //! environment is marked truncated and bootstraps from V_hi of the state reached.
 
-use std::collections::VecDeque;
-
 use devvfs_envs::{BatchActions, Env, EnvError, Space, VecEnv};
 use devvfs_nets::checkpoint::FORMAT_VERSION;
 use devvfs_nets::{burn, ActorCritic, Actions, Checkpoint, GoalConfig, Rng, RunningMeanStd};
@@ -24,10 +22,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{NetworkConfig, PpoConfig};
 use crate::error::{LearnerError, Result};
+use crate::metrics::{names, Row, RunMetrics};
 use crate::ppo::{Ppo, UpdateStats};
+use crate::train_loop::{run_loop, updates_in, Reported};
 use devvfs_core::Rollout;
 use devvfs_sampling::collector::clip_to;
-use devvfs_sampling::{EnvStateJson, RunConfig};
+use devvfs_sampling::{EnvStateJson, EpisodeWindow, RunConfig};
 
 /// HIRO-PPO hyperparameters (thesis Tables C.6 and E.6); the default is Table C.6
 /// (LunarLander).
@@ -157,6 +157,26 @@ pub struct HiroProgress {
     pub high: UpdateStats,
 }
 
+impl HiroProgress {
+    /// Its metrics row: the episodes, the levels' statistics (under `low/` and `high/`), the
+    /// low-level reward and the proposals.
+    pub fn metrics(&self) -> Row {
+        let mut row = Row::new();
+        row.episodes(self.mean_return, self.episodes).ppo("low/", &self.low).ppo("high/", &self.high);
+        row.put(names::LOW_REWARD, self.mean_low_reward).put(names::PROPOSALS, self.proposals as f64);
+        row
+    }
+}
+
+impl Reported for HiroProgress {
+    fn update(&self) -> u64 {
+        self.update
+    }
+    fn log(&self, trainer: &str) {
+        tracing::info!(trainer, update = self.update, steps = self.steps, mean_return = ?self.mean_return, low_reward = self.mean_low_reward, "progress");
+    }
+}
+
 /// Runner state written into checkpoints so a resumed run continues exactly.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct HiroRunnerState {
@@ -209,12 +229,12 @@ pub struct HiroPpo {
     obs_norm: Option<RunningMeanStd>,
     raw_obs: Vec<f32>,
     rng: Rng,
-    ep_return: Vec<f64>,
-    recent: VecDeque<f64>,
-    episodes: u64,
+    episodes: EpisodeWindow,
     steps: u64,
     updates: u64,
     device: burn::tensor::Device,
+    /// Where each step's metrics go, once [`HiroPpo::record_metrics`] was called.
+    metrics: Option<RunMetrics>,
 }
 
 const HIGH: &str = "high.";
@@ -259,9 +279,7 @@ impl HiroPpo {
         }
         Ok(HiroPpo {
             rng: Rng::derive(run.seed, 0x4849_524f),
-            ep_return: vec![0.0; run.num_envs],
-            recent: VecDeque::new(),
-            episodes: 0,
+            episodes: EpisodeWindow::new(run.num_envs),
             steps: 0,
             updates: 0,
             config,
@@ -273,7 +291,15 @@ impl HiroPpo {
             obs_norm,
             raw_obs,
             device: devvfs_nets::inference_device(),
+            metrics: None,
         })
+    }
+
+    /// From now on every [`step`](Self::step) writes its metrics row into `out/metrics/`
+    /// (what it holds beyond the current step is dropped).
+    pub fn record_metrics(&mut self, out: &std::path::Path) -> Result<()> {
+        self.metrics = Some(RunMetrics::open(out, self.steps, self.updates)?);
+        Ok(())
     }
 
     pub fn obs_norm(&self) -> Option<&RunningMeanStd> {
@@ -286,14 +312,14 @@ impl HiroPpo {
         self.updates
     }
     pub fn total_updates(&self) -> u64 {
-        self.run.total_timesteps.div_ceil((self.config.rollout_length * self.run.num_envs) as u64)
+        updates_in(self.run.total_timesteps, self.config.rollout_length, self.run.num_envs)
     }
     pub fn done(&self) -> bool {
         self.updates >= self.total_updates()
     }
     /// Mean extrinsic return of the last (up to) 100 finished episodes.
     pub fn mean_recent_return(&self) -> Option<f64> {
-        (!self.recent.is_empty()).then(|| self.recent.iter().sum::<f64>() / self.recent.len() as f64)
+        self.episodes.mean_recent_return()
     }
 
     fn normalized(&self, raw: &[f32]) -> Vec<f32> {
@@ -310,28 +336,25 @@ impl HiroPpo {
         let low = self.low.update(&lo)?;
         let high = self.high.update(&hi)?;
         self.updates += 1;
-        Ok(HiroProgress {
+        let p = HiroProgress {
             update: self.updates,
             steps: self.steps,
-            episodes: self.episodes,
+            episodes: self.episodes.episodes,
             mean_return: self.mean_recent_return(),
             mean_low_reward,
             proposals: hi.num_steps,
             low,
             high,
-        })
+        };
+        if let Some(m) = self.metrics.as_mut() {
+            m.write(p.steps, p.update, &p.metrics())?;
+        }
+        Ok(p)
     }
 
     /// Trains until `run.total_timesteps`, reporting every `report_every` updates.
-    pub fn run(&mut self, report_every: u64, mut report: impl FnMut(&HiroProgress)) -> Result<()> {
-        while !self.done() {
-            let p = self.step()?;
-            if report_every > 0 && (p.update % report_every == 0 || self.done()) {
-                tracing::info!(update = p.update, steps = p.steps, mean_return = ?p.mean_return, low_reward = p.mean_low_reward, "hiro-ppo progress");
-                report(&p);
-            }
-        }
-        Ok(())
+    pub fn run(&mut self, report_every: u64, report: impl FnMut(&HiroProgress)) -> Result<()> {
+        run_loop(self, "hiro-ppo", Self::done, Self::step, report_every, report)
     }
 
     /// One rollout: the low level's batch, the high level's (one concatenated stream) and
@@ -442,15 +465,7 @@ impl HiroPpo {
                     inp.extend_from_slice(&goals[i * gd..(i + 1) * gd]);
                     lo_boot.push((i, inp));
                 }
-                self.ep_return[i] += rew[i];
-                if done {
-                    self.episodes += 1;
-                    self.recent.push_back(self.ep_return[i]);
-                    if self.recent.len() > 100 {
-                        self.recent.pop_front();
-                    }
-                    self.ep_return[i] = 0.0;
-                }
+                self.episodes.step(i, rew[i], done);
                 if seg_end {
                     let mut seg = open[i].take().ok_or_else(|| LearnerError::Rollout("internal: no open segment".into()))?;
                     seg.terminated = term[i];
@@ -530,9 +545,9 @@ impl HiroPpo {
             env_states: (0..self.env.num_envs()).map(|i| EnvStateJson::from(&self.env.env(i).state())).collect(),
             raw_obs: self.raw_obs.clone(),
             rng: self.rng.state(),
-            episode_returns: self.ep_return.clone(),
-            recent_returns: self.recent.iter().copied().collect(),
-            episodes: self.episodes,
+            episode_returns: self.episodes.returns.clone(),
+            recent_returns: self.episodes.recent.iter().copied().collect(),
+            episodes: self.episodes.episodes,
             steps: self.steps,
             updates: self.updates,
         };
@@ -580,9 +595,10 @@ impl HiroPpo {
             ck.load_normalizer("obs_norm.", nm)?;
         }
         h.rng = Rng::from_state(s.rng);
-        h.ep_return = s.episode_returns.clone();
-        h.recent = s.recent_returns.iter().copied().collect();
-        (h.episodes, h.steps, h.updates) = (s.episodes, s.steps, s.updates);
+        h.episodes.returns = s.episode_returns.clone();
+        h.episodes.recent = s.recent_returns.iter().copied().collect();
+        h.episodes.episodes = s.episodes;
+        (h.steps, h.updates) = (s.steps, s.updates);
         Ok(h)
     }
 }

@@ -12,18 +12,24 @@
 //! - [`hiro::HiroPpo`]: HIRO-PPO, a goal-proposing high-level PPO over a goal-conditioned
 //!   low-level PPO; [`toy::PointMass`] is the toy task its proof runs on.
 //! - [`selector`]: the VFS selectors (DDQN, PPO with SMDP GAE) over the actor's option layer.
+//! - [`metrics`]: the metrics every trainer writes (CleanRL / SB3 names) and their writer.
+//! - [`presets`]: every named configuration (thesis tables, RL Zoo presets, domain presets).
 
 pub mod config;
 pub mod ddqn;
+pub mod ddqn_config;
 pub mod ddqn_runner;
 pub mod error;
 pub mod hiro;
+pub mod metrics;
 pub mod ppo;
+pub mod presets;
 pub mod replay;
 pub mod rnd;
 pub mod runner;
 pub mod selector;
 pub mod toy;
+pub mod train_loop;
 
 pub use config::{with_overrides, NetworkConfig, PpoConfig};
 pub use ddqn::{Ddqn, DdqnConfig, DdqnLoss, DdqnStats, QNetworkConfig};

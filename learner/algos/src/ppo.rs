@@ -20,20 +20,39 @@ use crate::rnd::{Rnd, RndState};
 use devvfs_sampling::IntrinsicStream;
 use devvfs_core::Rollout;
 
-/// Statistics of one `update`.
+/// Statistics of one `update`: means over the gradient steps it took, with r the probability
+/// ratio pi(a|s) / pi_old(a|s). [`crate::metrics`] names them for metrics files.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct UpdateStats {
+    /// The clipped surrogate loss L^CLIP = -mean(min(r A, clip(r, 1 - eps, 1 + eps) A)).
     pub policy_loss: f64,
+    /// 0.5 mean((V - R)^2) (clipped by `clip_value_loss`), summed over the value heads.
     pub value_loss: f64,
+    /// Mean entropy of the policy on the minibatch.
     pub entropy: f64,
+    /// mean((r - 1) - log r): the unbiased low-variance KL(pi_old || pi) estimator
+    /// (CleanRL's `approx_kl`); what `target_kl` compares against.
     pub approx_kl: f64,
+    /// mean(-log r): the older, naive estimator (CleanRL's `old_approx_kl`).
+    #[serde(default)]
+    pub old_approx_kl: f64,
+    /// Fraction of samples with |r - 1| > clip_epsilon.
     pub clip_fraction: f64,
+    /// 1 - Var(R - V_old) / Var(R) of the rollout (extrinsic head); NaN when Var(R) = 0.
     pub explained_variance: f64,
+    /// Global gradient norm before clipping.
     pub grad_norm: f64,
     pub grad_steps: u64,
     /// Gradient steps skipped in this update for a non-finite loss or gradient.
     pub skipped_steps: u64,
+    /// Epochs run (fewer than `ppo_epochs` when `target_kl` stopped the update).
     pub epochs_run: usize,
+    /// The actor's learning rate in this update (after annealing).
+    #[serde(default)]
+    pub actor_learning_rate: f64,
+    /// The critic's learning rate in this update (after annealing).
+    #[serde(default)]
+    pub critic_learning_rate: f64,
     /// RND only: mean normalised intrinsic reward of the rollout.
     #[serde(default)]
     pub intrinsic_reward: f64,
@@ -149,6 +168,7 @@ struct MbLoss {
     value_loss: f64,
     entropy: f64,
     approx_kl: f64,
+    old_approx_kl: f64,
     clip_fraction: f64,
     g_out: Vec<f32>,
     g_values: Vec<f32>,
@@ -192,7 +212,7 @@ fn minibatch_loss(c: &PpoConfig, action: &ActionSpec, out: &[f32], values: &[f32
     }
     // Clipped surrogate: pg = -mean(min(r A, clip(r) A)); d pg / d log p_i.
     let (lo, hi) = (1.0 - c.clip_epsilon, 1.0 + c.clip_epsilon);
-    let (mut pg, mut kl, mut cf) = (0.0f64, 0.0f64, 0.0f64);
+    let (mut pg, mut kl, mut old_kl, mut cf) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     let mut dlogp = vec![0.0f64; b];
     for i in 0..b {
         let lr = logp[i] - old_lp[i] as f64;
@@ -207,6 +227,7 @@ fn minibatch_loss(c: &PpoConfig, action: &ActionSpec, out: &[f32], values: &[f32
             dlogp[i] = -a * r / bf;
         }
         kl += (r - 1.0) - lr;
+        old_kl -= lr;
         cf += f64::from(u8::from((r - 1.0).abs() > c.clip_epsilon));
     }
     let pg = -pg / bf;
@@ -264,7 +285,105 @@ fn minibatch_loss(c: &PpoConfig, action: &ActionSpec, out: &[f32], values: &[f32
             g_log_std = Some(gl.into_iter().map(|x| x as f32).collect());
         }
     }
-    Ok(MbLoss { loss, policy_loss: pg, value_loss: vl, entropy, approx_kl: kl / bf, clip_fraction: cf / bf, g_out, g_values, g_log_std })
+    Ok(MbLoss { loss, policy_loss: pg, value_loss: vl, entropy, approx_kl: kl / bf, old_approx_kl: old_kl / bf, clip_fraction: cf / bf, g_out, g_values, g_log_std })
+}
+
+/// Values per action in a batch: 1 (an index) or the Gaussian's dimension.
+fn action_width(action: &ActionSpec) -> usize {
+    match *action {
+        ActionSpec::Discrete { .. } => 1,
+        ActionSpec::Gaussian { dim } => dim,
+    }
+}
+
+/// An epoch's minibatches: consecutive chunks of its shuffled sample order, of
+/// `minibatch_size` samples (the whole rollout if smaller). A trailing chunk of one sample is
+/// left out: it cannot normalise advantages (SB3 would drop it too with its fixed batches).
+fn minibatches(order: &[usize], minibatch_size: usize) -> impl Iterator<Item = &[usize]> {
+    order.chunks(minibatch_size.min(order.len()).max(1)).filter(|chunk| chunk.len() >= 2)
+}
+
+/// One minibatch: the rows `chunk` of a rollout's per-sample arrays, per value head for
+/// returns and old values.
+struct Minibatch {
+    obs: Vec<f32>,
+    actions: MbActions,
+    old_log_probs: Vec<f32>,
+    advantages: Vec<f32>,
+    returns: Vec<Vec<f32>>,
+    old_values: Vec<Vec<f32>>,
+}
+
+impl Minibatch {
+    /// Gathers the rows; with `normalize_advantages` the advantages become
+    /// (A - mean) / (std + 1e-8) within the minibatch (sample std, as SB3 and CleanRL).
+    fn gather(rollout: &Rollout, chunk: &[usize], width: usize, adv: &[f32], rets: &[&[f32]], old_values: &[&[f32]], normalize_advantages: bool) -> Self {
+        let (b, od, heads) = (chunk.len(), rollout.obs_dim, rets.len());
+        let mut obs = Vec::with_capacity(b * od);
+        let (mut old_log_probs, mut advantages) = (Vec::with_capacity(b), Vec::with_capacity(b));
+        let mut returns: Vec<Vec<f32>> = (0..heads).map(|_| Vec::with_capacity(b)).collect();
+        let mut olds: Vec<Vec<f32>> = (0..heads).map(|_| Vec::with_capacity(b)).collect();
+        for &k in chunk {
+            obs.extend_from_slice(&rollout.obs[k * od..(k + 1) * od]);
+            old_log_probs.push(rollout.log_probs[k]);
+            advantages.push(adv[k]);
+            for h in 0..heads {
+                returns[h].push(rets[h][k]);
+                olds[h].push(old_values[h][k]);
+            }
+        }
+        if normalize_advantages {
+            let m = advantages.iter().map(|&x| x as f64).sum::<f64>() / b as f64;
+            let var = advantages.iter().map(|&x| (x as f64 - m).powi(2)).sum::<f64>() / (b as f64 - 1.0);
+            let s = var.sqrt() + 1e-8;
+            advantages.iter_mut().for_each(|x| *x = ((*x as f64 - m) / s) as f32);
+        }
+        let actions = match &rollout.actions {
+            Actions::Discrete(a) => MbActions::Discrete(chunk.iter().map(|&k| a[k] as usize).collect()),
+            Actions::Continuous(a) => {
+                let mut v = Vec::with_capacity(b * width);
+                for &k in chunk {
+                    v.extend_from_slice(&a[k * width..(k + 1) * width]);
+                }
+                MbActions::Continuous(v)
+            }
+        };
+        Minibatch { obs, actions, old_log_probs, advantages, returns, old_values: olds }
+    }
+}
+
+/// The diagnostics of an update's gradient steps, averaged into its [`UpdateStats`].
+#[derive(Default)]
+struct StepLog {
+    policy_loss: Vec<f64>,
+    value_loss: Vec<f64>,
+    entropy: Vec<f64>,
+    approx_kl: Vec<f64>,
+    old_approx_kl: Vec<f64>,
+    clip_fraction: Vec<f64>,
+    grad_norm: Vec<f64>,
+}
+
+impl StepLog {
+    fn push(&mut self, l: &MbLoss, grad_norm: f64) {
+        self.policy_loss.push(l.policy_loss);
+        self.value_loss.push(l.value_loss);
+        self.entropy.push(l.entropy);
+        self.approx_kl.push(l.approx_kl);
+        self.old_approx_kl.push(l.old_approx_kl);
+        self.clip_fraction.push(l.clip_fraction);
+        self.grad_norm.push(grad_norm);
+    }
+
+    fn means_into(&self, stats: &mut UpdateStats) {
+        stats.policy_loss = mean(&self.policy_loss);
+        stats.value_loss = mean(&self.value_loss);
+        stats.entropy = mean(&self.entropy);
+        stats.approx_kl = mean(&self.approx_kl);
+        stats.old_approx_kl = mean(&self.old_approx_kl);
+        stats.clip_fraction = mean(&self.clip_fraction);
+        stats.grad_norm = mean(&self.grad_norm);
+    }
 }
 
 impl Ppo {
@@ -336,10 +455,8 @@ impl Ppo {
     }
 
     fn check_rollout(&self, rollout: &Rollout) -> Result<()> {
-        let (discrete, width) = match self.net_config.action {
-            ActionSpec::Discrete { .. } => (true, 1),
-            ActionSpec::Gaussian { dim } => (false, dim),
-        };
+        let discrete = matches!(self.net_config.action, ActionSpec::Discrete { .. });
+        let width = action_width(&self.net_config.action);
         if rollout.obs_dim != self.net_config.obs_dim {
             return Err(LearnerError::Rollout(format!("obs_dim {} but the network takes {}", rollout.obs_dim, self.net_config.obs_dim)));
         }
@@ -354,7 +471,7 @@ impl Ppo {
         }
         self.check_rollout(rollout)?;
         let (adv, ret) = rollout.gae(self.config.gamma, self.config.gae_lambda);
-        self.update_on(rollout, &adv, &[&ret], &[&rollout.values], None)
+        Ok(self.update_on(rollout, &adv, &[&ret], &[&rollout.values])?.0)
     }
 
     /// As [`Ppo::update`], with advantages and returns (`rollout.len()` each) computed by the
@@ -367,7 +484,7 @@ impl Ppo {
         if adv.len() != rollout.len() || ret.len() != rollout.len() {
             return Err(LearnerError::Rollout(format!("{} advantages and {} returns for {} transitions", adv.len(), ret.len(), rollout.len())));
         }
-        self.update_on(rollout, adv, &[ret], &[&rollout.values], None)
+        Ok(self.update_on(rollout, adv, &[ret], &[&rollout.values])?.0)
     }
 
     /// One PPO update with RND (thesis appendix A): intrinsic rewards from the stream's next
@@ -393,132 +510,115 @@ impl Ppo {
         let (adv_i, ret_i) = intrinsic.gae(&ir.rewards, rollout.num_envs, rollout.num_steps, rc.intrinsic_gamma, c.gae_lambda);
         let (ce, ci) = (rc.extrinsic_coef as f32, rc.intrinsic_coef as f32);
         let adv: Vec<f32> = adv_e.iter().zip(&adv_i).map(|(e, i)| ce * e + ci * i).collect();
-        let mut stats = self.update_on(rollout, &adv, &[&ret_e, &ret_i], &[&rollout.values, &intrinsic.values], Some((rnd, &ir.normalized_obs)))?;
+        let (mut stats, epoch_orders) = self.update_on(rollout, &adv, &[&ret_e, &ret_i], &[&rollout.values, &intrinsic.values])?;
+        stats.predictor_loss = self.train_predictor(rnd, &ir.normalized_obs, &epoch_orders)?;
         let m = |xs: &[f32]| xs.iter().map(|&x| x as f64).sum::<f64>() / xs.len().max(1) as f64;
         stats.intrinsic_reward = m(&ir.rewards);
         stats.prediction_error = m(&ir.errors);
         Ok(stats)
     }
 
-    /// The PPO epochs over given advantages and, per value head, returns and old values;
-    /// with `rnd`, a predictor step on the first `predictor_update_fraction` of each
-    /// (shuffled) minibatch of its normalised next observations.
-    fn update_on(&mut self, rollout: &Rollout, adv: &[f32], rets: &[&[f32]], old_values: &[&[f32]], mut rnd: Option<(&mut Rnd, &[f32])>) -> Result<UpdateStats> {
-        let c = self.config.clone();
-        let heads = rets.len();
-        if heads != self.net_config.value_heads || old_values.len() != heads {
-            return Err(LearnerError::Rollout(format!("{heads} return streams for a critic with {} value heads", self.net_config.value_heads)));
+    /// RND's predictor step: one Adam step on the first `predictor_update_fraction` of every
+    /// minibatch the PPO epochs took (their normalised next observations), in the same order,
+    /// as CleanRL's `ppo_rnd_envpool.py` trains it on a share of each PPO minibatch. The
+    /// predictor and the policy share nothing, so training it after the epochs gives exactly
+    /// what interleaving the two did. Returns the mean predictor loss.
+    fn train_predictor(&self, rnd: &mut Rnd, normalized_obs: &[f32], epoch_orders: &[Vec<usize>]) -> Result<f64> {
+        let d = rnd.obs_dim();
+        let mut losses = vec![];
+        for order in epoch_orders {
+            for chunk in minibatches(order, self.config.minibatch_size) {
+                let b = chunk.len();
+                let m = ((b as f64 * rnd.config.predictor_update_fraction).ceil() as usize).clamp(1, b);
+                let mut rows = Vec::with_capacity(m * d);
+                for &k in &chunk[..m] {
+                    rows.extend_from_slice(&normalized_obs[k * d..(k + 1) * d]);
+                }
+                if let Some(l) = rnd.train_step(&rows, self.config.max_grad_norm)? {
+                    losses.push(l);
+                }
+            }
         }
-        let ret = rets[0];
-        let width = match self.net_config.action {
-            ActionSpec::Discrete { .. } => 1,
-            ActionSpec::Gaussian { dim } => dim,
-        };
-        let n = rollout.len();
-        let od = rollout.obs_dim;
-        let mb = c.minibatch_size.min(n);
-        let mut order: Vec<usize> = (0..n).collect();
-        let mut stats = UpdateStats::default();
-        let (mut pl, mut vl, mut en, mut kl, mut cf, mut gn) = (vec![], vec![], vec![], vec![], vec![], vec![]);
-        let mut pred_loss = vec![];
+        Ok(mean(&losses))
+    }
+
+    /// The PPO epochs over given advantages and, per value head, returns and old values
+    /// (CleanRL's `ppo_continuous_action.py` loop): each epoch shuffles the samples; each of
+    /// its [`minibatches`] is gathered (advantages normalised), its loss and gradient taken,
+    /// the gradient clipped to `max_grad_norm` (global norm), and one Adam step made unless
+    /// the loss or the norm is not finite (then the step is skipped and counted). The
+    /// `target_kl` rule: after an epoch whose mean approx_kl (over the steps it took) exceeds
+    /// `target_kl`, the remaining epochs are skipped. Returns the statistics and each epoch's
+    /// sample order (RND's predictor trains on the same minibatches).
+    fn update_on(&mut self, rollout: &Rollout, adv: &[f32], rets: &[&[f32]], old_values: &[&[f32]]) -> Result<(UpdateStats, Vec<Vec<usize>>)> {
+        if rets.len() != self.net_config.value_heads || old_values.len() != rets.len() {
+            return Err(LearnerError::Rollout(format!("{} return streams for a critic with {} value heads", rets.len(), self.net_config.value_heads)));
+        }
+        let width = action_width(&self.net_config.action);
         let lrs = self.lrs();
-        'epochs: for _epoch in 0..c.ppo_epochs {
+        let mut stats = UpdateStats {
+            actor_learning_rate: self.state.lr_scale * self.config.actor_learning_rate,
+            critic_learning_rate: self.state.lr_scale * self.config.critic_learning_rate,
+            ..UpdateStats::default()
+        };
+        let mut steps = StepLog::default();
+        let mut order: Vec<usize> = (0..rollout.len()).collect();
+        let mut epoch_orders = Vec::with_capacity(self.config.ppo_epochs);
+        for _epoch in 0..self.config.ppo_epochs {
             stats.epochs_run += 1;
             self.rng.shuffle(&mut order);
+            epoch_orders.push(order.clone());
             let mut epoch_kl = vec![];
-            for chunk in order.chunks(mb) {
-                // A trailing minibatch of one sample cannot normalise advantages; skip it (SB3 would too with its fixed batches).
-                if chunk.len() < 2 {
-                    continue;
-                }
-                let b = chunk.len();
-                if let Some((rnd, nobs)) = rnd.as_mut() {
-                    let d = rnd.obs_dim();
-                    let m = ((b as f64 * rnd.config.predictor_update_fraction).ceil() as usize).clamp(1, b);
-                    let mut rows = Vec::with_capacity(m * d);
-                    for &k in &chunk[..m] {
-                        rows.extend_from_slice(&nobs[k * d..(k + 1) * d]);
-                    }
-                    if let Some(l) = rnd.train_step(&rows, c.max_grad_norm)? {
-                        pred_loss.push(l);
-                    }
-                }
-                let mut obs = Vec::with_capacity(b * od);
-                let (mut old_lp, mut a_mb) = (Vec::with_capacity(b), Vec::with_capacity(b));
-                let mut r_mb: Vec<Vec<f32>> = (0..heads).map(|_| Vec::with_capacity(b)).collect();
-                let mut v_mb: Vec<Vec<f32>> = (0..heads).map(|_| Vec::with_capacity(b)).collect();
-                for &k in chunk {
-                    obs.extend_from_slice(&rollout.obs[k * od..(k + 1) * od]);
-                    old_lp.push(rollout.log_probs[k]);
-                    a_mb.push(adv[k]);
-                    for h in 0..heads {
-                        r_mb[h].push(rets[h][k]);
-                        v_mb[h].push(old_values[h][k]);
-                    }
-                }
-                if c.normalize_advantages {
-                    let m = a_mb.iter().map(|&x| x as f64).sum::<f64>() / b as f64;
-                    let var = a_mb.iter().map(|&x| (x as f64 - m).powi(2)).sum::<f64>() / (b as f64 - 1.0);
-                    let s = var.sqrt() + 1e-8;
-                    a_mb.iter_mut().for_each(|x| *x = ((*x as f64 - m) / s) as f32);
-                }
-                let mb_actions = match &rollout.actions {
-                    Actions::Discrete(a) => MbActions::Discrete(chunk.iter().map(|&k| a[k] as usize).collect()),
-                    Actions::Continuous(a) => {
-                        let mut v = Vec::with_capacity(b * width);
-                        for &k in chunk {
-                            v.extend_from_slice(&a[k * width..(k + 1) * width]);
-                        }
-                        MbActions::Continuous(v)
-                    }
-                };
-                let (l, mut g) = self.minibatch_grads(obs, &mb_actions, &old_lp, &a_mb, &r_mb, &v_mb)?;
-                let diag = [l.loss, l.policy_loss, l.value_loss, l.entropy, l.approx_kl, l.clip_fraction];
-                let norm = clip_global_norm(&mut g, c.max_grad_norm);
-                if !diag[0].is_finite() || !norm.is_finite() {
-                    self.state.skipped_steps += 1;
-                    self.state.consecutive_bad += 1;
+            for chunk in minibatches(&order, self.config.minibatch_size) {
+                let mb = Minibatch::gather(rollout, chunk, width, adv, rets, old_values, self.config.normalize_advantages);
+                let (loss, mut grads) = self.minibatch_grads(mb.obs, &mb.actions, &mb.old_log_probs, &mb.advantages, &mb.returns, &mb.old_values)?;
+                let grad_norm = clip_global_norm(&mut grads, self.config.max_grad_norm);
+                if !loss.loss.is_finite() || !grad_norm.is_finite() {
                     stats.skipped_steps += 1;
-                    tracing::warn!(loss = diag[0], grad_norm = norm, consecutive = self.state.consecutive_bad, "skipping a PPO gradient step with a non-finite loss or gradient");
-                    if self.state.consecutive_bad >= c.max_consecutive_bad_updates {
-                        return Err(LearnerError::Diverged { count: self.state.consecutive_bad, limit: c.max_consecutive_bad_updates });
-                    }
+                    self.skip_bad_step(loss.loss, grad_norm)?;
                     continue;
                 }
-                self.state.consecutive_bad = 0;
-                self.adam.step(&mut self.params, &g, &lrs)?;
-                self.model = set_param_values(self.model.clone(), &self.params, &self.device)?;
-                self.state.grad_steps += 1;
+                self.apply_gradient(&grads, &lrs)?;
                 stats.grad_steps += 1;
-                pl.push(diag[1]);
-                vl.push(diag[2]);
-                en.push(diag[3]);
-                kl.push(diag[4]);
-                epoch_kl.push(diag[4]);
-                cf.push(diag[5]);
-                gn.push(norm);
+                epoch_kl.push(loss.approx_kl);
+                steps.push(&loss, grad_norm);
             }
-            if let Some(target) = c.target_kl {
-                if mean(&epoch_kl) > target {
-                    break 'epochs;
-                }
+            if self.config.target_kl.is_some_and(|target| mean(&epoch_kl) > target) {
+                break;
             }
         }
         self.state.updates += 1;
         self.state.policy_version += 1;
         self.state.adam_step = self.adam.t;
         self.state.rng = self.rng.state();
+        let ret = rets[0];
         let var_y = variance(ret);
         let resid: Vec<f32> = ret.iter().zip(&rollout.values).map(|(r, v)| r - v).collect();
         stats.explained_variance = if var_y == 0.0 { f64::NAN } else { 1.0 - variance(&resid) / var_y };
-        stats.policy_loss = mean(&pl);
-        stats.value_loss = mean(&vl);
-        stats.entropy = mean(&en);
-        stats.approx_kl = mean(&kl);
-        stats.clip_fraction = mean(&cf);
-        stats.grad_norm = mean(&gn);
-        stats.predictor_loss = mean(&pred_loss);
-        Ok(stats)
+        steps.means_into(&mut stats);
+        Ok((stats, epoch_orders))
+    }
+
+    /// Counts a gradient step skipped for a non-finite loss or gradient norm; the run fails
+    /// (`Diverged`) after `max_consecutive_bad_updates` in a row.
+    fn skip_bad_step(&mut self, loss: f64, grad_norm: f64) -> Result<()> {
+        self.state.skipped_steps += 1;
+        self.state.consecutive_bad += 1;
+        tracing::warn!(loss, grad_norm, consecutive = self.state.consecutive_bad, "skipping a PPO gradient step with a non-finite loss or gradient");
+        let limit = self.config.max_consecutive_bad_updates;
+        if self.state.consecutive_bad >= limit {
+            return Err(LearnerError::Diverged { count: self.state.consecutive_bad, limit });
+        }
+        Ok(())
+    }
+
+    /// One Adam step with the (clipped) gradient, per-parameter learning rates `lrs`.
+    fn apply_gradient(&mut self, grads: &[Vec<f32>], lrs: &[f64]) -> Result<()> {
+        self.state.consecutive_bad = 0;
+        self.adam.step(&mut self.params, grads, lrs)?;
+        self.model = set_param_values(self.model.clone(), &self.params, &self.device)?;
+        self.state.grad_steps += 1;
+        Ok(())
     }
 
     /// The loss of one minibatch and its gradient with respect to every parameter (unclipped).

@@ -6,8 +6,9 @@
 //! gets a second (intrinsic) value head, the collector delivers an [`IntrinsicStream`] next
 //! to the rollout, and [`crate::Ppo::update_with_intrinsic`] computes the intrinsic rewards,
 //! the two GAEs, the combined advantage `extrinsic_coef * A_ext + intrinsic_coef * A_int`,
-//! and trains the predictor inside the PPO minibatch loop on `predictor_update_fraction` of
-//! each minibatch (as CleanRL's `ppo_rnd_envpool.py`).
+//! and, as a step of its own after the PPO epochs, trains the predictor on
+//! `predictor_update_fraction` of each of their minibatches (as CleanRL's `ppo_rnd_envpool.py`
+//! does within its PPO loop).
 
 use burn::module::Module;
 use burn::tensor::{Device, Tensor, TensorData};

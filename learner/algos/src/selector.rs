@@ -1,6 +1,7 @@
 //! VFS selectors (thesis section 3.2-3.3): a high-level DDQN or PPO over option environments
 //! ([`devvfs_sampling::options::OptionEnv`]: observation Z(s), action = skill index), discounting
-//! each option by gamma^tau, with the thesis's selector presets and greedy evaluation.
+//! each option by gamma^tau, and greedy evaluation (the thesis's selector presets are
+//! [`crate::presets::DomainPresets`]).
 //!
 //! # SMDP discounting
 //! An option of `tau` task steps yields `R = sum_{k<tau} gamma^k r_{t+k}` (the option layer sums
@@ -18,72 +19,24 @@
 //! Budgets (`RunConfig::total_timesteps`, DDQN's epsilon schedule, PPO's `rollout_length`)
 //! count decisions (options); task steps are reported beside them.
 
-use std::collections::VecDeque;
-
-use devvfs_envs::{BatchActions, Env, EnvError, VecEnv};
-use devvfs_sampling::options::{option_tau, OptionConfig, OptionEnv, TauLog};
+use devvfs_envs::{Env, EnvError, VecEnv};
 use devvfs_nets::{ActorCritic, Actions, Checkpoint, Net, Rng, RunningMeanStd};
+use devvfs_sampling::options::{option_tau, OptionEnv, TauLog};
+use devvfs_sampling::{argmax, q_values, Collector, RunConfig};
 use serde::{Deserialize, Serialize};
 
 use crate::config::PpoConfig;
-use crate::ddqn::{Ddqn, DdqnConfig, DdqnStats};
-use devvfs_sampling::{argmax, epsilon_greedy, q_values};
-use crate::ddqn_runner::DdqnProgress;
+use crate::ddqn::{Ddqn, DdqnConfig};
+use crate::ddqn_runner::{DdqnProgress, EpsilonGreedyEnvs};
 use crate::error::{LearnerError, Result};
+use crate::metrics::{names, RunMetrics};
 use crate::ppo::Ppo;
-use devvfs_core::Transition;
-use devvfs_core::Rollout;
 use crate::runner::Progress;
-use devvfs_sampling::{Collector, RunConfig};
+use crate::train_loop::{anneal_by_updates, run_loop, updates_in};
+use devvfs_core::Rollout;
 
-/// The thesis's three domains, for their selector presets.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Domain {
-    LunarLander,
-    BipedalWalker,
-    Humanoid,
-}
-
-impl Domain {
-    /// The option horizons the thesis evaluates (Tables 5.2, 6.2, 7.4).
-    pub fn t_options(self) -> &'static [u32] {
-        match self {
-            Domain::LunarLander => &[50, 75, 100],
-            Domain::BipedalWalker => &[100, 200, 250],
-            Domain::Humanoid => &[150],
-        }
-    }
-    /// The representative horizon: LunarLander 100 (every condition succeeds), BipedalWalker
-    /// 200 (the baseline-comparison configuration, section 6.2), Humanoid 150.
-    pub fn default_t_option(self) -> u32 {
-        match self {
-            Domain::LunarLander => 100,
-            Domain::BipedalWalker => 200,
-            Domain::Humanoid => 150,
-        }
-    }
-    /// Tables C.3 / D.3 / E.3.
-    pub fn ddqn(self) -> DdqnConfig {
-        match self {
-            Domain::LunarLander => DdqnConfig::lunar_lander_selector(),
-            Domain::BipedalWalker => DdqnConfig::bipedal_walker_selector(),
-            Domain::Humanoid => DdqnConfig::humanoid_selector(),
-        }
-    }
-    /// Tables C.2 / D.2 / E.2.
-    pub fn ppo(self) -> PpoConfig {
-        match self {
-            Domain::LunarLander => PpoConfig::lunar_lander_selector(),
-            Domain::BipedalWalker | Domain::Humanoid => PpoConfig::bipedal_walker_selector(),
-        }
-    }
-    /// The option layer for horizon `t_option` with the selector tables' gamma (0.999),
-    /// deterministic skills.
-    pub fn options(self, t_option: u32) -> OptionConfig {
-        OptionConfig::new(t_option, 0.999)
-    }
-}
+/// The thesis's three domains (their presets: [`crate::presets::DomainPresets`]).
+pub use devvfs_envs::spec::Domain;
 
 /// Generalised advantage estimates and returns over SMDP transitions (see the module docs):
 /// per transition the discount is `gamma^taus[k]`. `taus` is time-major like the rollout.
@@ -117,6 +70,8 @@ pub struct PpoSelector {
     logs: Vec<TauLog>,
     task_steps: u64,
     taus: Vec<u32>,
+    /// Where each step's metrics go, once [`PpoSelector::record_metrics`] was called.
+    metrics: Option<RunMetrics>,
 }
 
 impl PpoSelector {
@@ -143,11 +98,18 @@ impl PpoSelector {
             return Err(e);
         }
         let ppo = Ppo::new(ppo, collector.observation_space(), collector.action_space(), run.seed)?;
-        Ok(PpoSelector { ppo, collector, run, logs, task_steps: 0, taus: Vec::new() })
+        Ok(PpoSelector { ppo, collector, run, logs, task_steps: 0, taus: Vec::new(), metrics: None })
+    }
+
+    /// From now on every [`step`](Self::step) writes its metrics row (steps: decisions) into
+    /// `out/metrics/` (what it holds beyond the current step is dropped).
+    pub fn record_metrics(&mut self, out: &std::path::Path) -> Result<()> {
+        self.metrics = Some(RunMetrics::open(out, self.collector.steps(), self.ppo.state().updates)?);
+        Ok(())
     }
 
     pub fn total_updates(&self) -> u64 {
-        self.run.total_timesteps.div_ceil((self.ppo.config.rollout_length * self.run.num_envs) as u64)
+        updates_in(self.run.total_timesteps, self.ppo.config.rollout_length, self.run.num_envs)
     }
     pub fn done(&self) -> bool {
         self.ppo.state().updates >= self.total_updates()
@@ -160,10 +122,8 @@ impl PpoSelector {
     /// Collects `rollout_length` decisions per environment and updates on them. `steps` in
     /// the progress counts decisions; `mean_return` is over the options' discounted rewards.
     pub fn step(&mut self) -> Result<Progress> {
-        if self.ppo.config.anneal_lr {
-            let frac = 1.0 - self.ppo.state().updates as f64 / self.total_updates() as f64;
-            self.ppo.set_lr_scale(frac);
-        }
+        let total = self.total_updates();
+        anneal_by_updates(&mut self.ppo, total);
         let policy = self.ppo.policy();
         for log in &self.logs {
             log.lock().map_err(|_| LearnerError::Rollout("a tau log's lock is poisoned".into()))?.clear();
@@ -185,25 +145,16 @@ impl PpoSelector {
         let c = &self.ppo.config;
         let (adv, ret) = smdp_gae(&rollout, &self.taus, c.gamma, c.gae_lambda)?;
         let stats = self.ppo.update_with_advantages(&rollout, &adv, &ret)?;
-        Ok(Progress {
-            update: self.ppo.state().updates,
-            steps: self.collector.steps(),
-            episodes: self.collector.episodes(),
-            mean_return: self.collector.mean_recent_return(),
-            stats,
-        })
+        let p = Progress::after_update(&self.ppo, &self.collector, stats);
+        if let Some(m) = self.metrics.as_mut() {
+            m.write(p.steps, p.update, p.metrics(false).put(names::TASK_STEPS, self.task_steps as f64))?;
+        }
+        Ok(p)
     }
 
     /// Trains until `total_timesteps` decisions, reporting every `report_every` updates.
-    pub fn run(&mut self, report_every: u64, mut report: impl FnMut(&Progress)) -> Result<()> {
-        while !self.done() {
-            let p = self.step()?;
-            if report_every > 0 && (p.update % report_every == 0 || self.done()) {
-                tracing::info!(update = p.update, options = p.steps, task_steps = self.task_steps, mean_return = ?p.mean_return, "ppo selector progress");
-                report(&p);
-            }
-        }
-        Ok(())
+    pub fn run(&mut self, report_every: u64, report: impl FnMut(&Progress)) -> Result<()> {
+        run_loop(self, "ppo selector", Self::done, Self::step, report_every, report)
     }
 
     /// The selector's weights and state: a PPO checkpoint as `Trainer::checkpoint` writes it
@@ -221,22 +172,15 @@ impl PpoSelector {
 }
 
 /// DDQN over option environments, in one process: epsilon-greedy over Z(s), every option a
-/// transition with its tau.
+/// transition with its tau (the stepping is [`EpsilonGreedyEnvs`], as the flat DDQN trainer's).
 pub struct DdqnSelector {
     pub ddqn: Ddqn,
     pub run: RunConfig,
-    env: VecEnv,
-    obs: Vec<f32>,
-    rng: Rng,
-    ep_return: Vec<f64>,
-    recent: VecDeque<f64>,
-    episodes: u64,
-    options: u64,
+    /// Steps are decisions (options).
+    envs: EpsilonGreedyEnvs,
     task_steps: u64,
-    policy: Net,
-    policy_version: u64,
-    actions: Vec<u32>,
-    device: devvfs_nets::burn::tensor::Device,
+    /// Where each step's metrics go, once [`DdqnSelector::record_metrics`] was called.
+    metrics: Option<RunMetrics>,
 }
 
 impl DdqnSelector {
@@ -257,119 +201,57 @@ impl DdqnSelector {
         let mut env = VecEnv::new(envs)?;
         let obs = env.reset(Some(run.seed))?.to_vec();
         let ddqn = Ddqn::new(config, env.observation_space().clone(), env.action_space().clone(), run.total_timesteps, run.seed)?;
-        let n = run.num_envs;
-        Ok(DdqnSelector {
-            policy: ddqn.policy(),
-            policy_version: ddqn.state().policy_version,
-            ddqn,
-            rng: Rng::derive(run.seed, 0x0053_454c),
-            ep_return: vec![0.0; n],
-            recent: VecDeque::new(),
-            episodes: 0,
-            options: 0,
-            task_steps: 0,
-            env,
-            run,
-            obs,
-            actions: Vec::with_capacity(n),
-            device: devvfs_nets::inference_device(),
-        })
+        let envs = EpsilonGreedyEnvs::new(env, obs, &ddqn, Rng::derive(run.seed, 0x0053_454c));
+        Ok(DdqnSelector { ddqn, run, envs, task_steps: 0, metrics: None })
+    }
+
+    /// From now on every [`step`](Self::step) writes its metrics row (steps: decisions) into
+    /// `out/metrics/` (what it holds beyond the current step is dropped).
+    pub fn record_metrics(&mut self, out: &std::path::Path) -> Result<()> {
+        self.metrics = Some(RunMetrics::open(out, self.options(), self.ddqn.state().updates)?);
+        Ok(())
     }
 
     pub fn done(&self) -> bool {
-        self.options >= self.run.total_timesteps
+        self.options() >= self.run.total_timesteps
     }
     /// Decisions (options) taken.
     pub fn options(&self) -> u64 {
-        self.options
+        self.envs.steps
     }
     pub fn task_steps(&self) -> u64 {
         self.task_steps
     }
     pub fn episodes(&self) -> u64 {
-        self.episodes
+        self.envs.episodes.episodes
     }
     /// Mean (option-discounted) return of the last (up to) 100 finished episodes.
     pub fn mean_recent_return(&self) -> Option<f64> {
-        (!self.recent.is_empty()).then(|| self.recent.iter().sum::<f64>() / self.recent.len() as f64)
-    }
-
-    /// One decision in every environment; returns the last update's statistics, if one ran.
-    fn decide(&mut self) -> Result<Option<DdqnStats>> {
-        let (n, d, na) = (self.env.num_envs(), self.env.obs_dim(), self.ddqn.n_actions());
-        let eps = self.ddqn.acting_epsilon();
-        if eps >= 1.0 {
-            self.actions.clear();
-            for _ in 0..n {
-                let _ = self.rng.uniform();
-                self.actions.push(self.rng.below(na) as u32);
-            }
-        } else {
-            if self.policy_version != self.ddqn.state().policy_version {
-                self.policy = self.ddqn.policy();
-                self.policy_version = self.ddqn.state().policy_version;
-            }
-            let q = q_values(&self.policy, &self.obs, &self.device)?;
-            epsilon_greedy(&q, na, eps, &mut self.rng, &mut self.actions);
-        }
-        self.env.step(BatchActions::Discrete(&self.actions))?;
-        self.options += n as u64;
-        let mut last = None;
-        for i in 0..n {
-            let (rew, term, trunc) = (self.env.rewards()[i], self.env.terminated()[i], self.env.truncated()[i]);
-            let tau = option_tau(self.env.env(i));
-            self.task_steps += tau as u64;
-            let done = term || trunc;
-            let next = if done { &self.env.final_obs()[i * d..(i + 1) * d] } else { &self.env.obs()[i * d..(i + 1) * d] };
-            let t = Transition { obs: &self.obs[i * d..(i + 1) * d], action: self.actions[i], reward: rew as f32, next_obs: next, terminated: term, tau };
-            if self.ddqn.observe(&t)? {
-                last = Some(self.ddqn.update()?);
-            }
-            self.ep_return[i] += rew;
-            if done {
-                self.episodes += 1;
-                self.recent.push_back(self.ep_return[i]);
-                if self.recent.len() > 100 {
-                    self.recent.pop_front();
-                }
-                self.ep_return[i] = 0.0;
-            }
-        }
-        self.obs.copy_from_slice(self.env.obs());
-        Ok(last)
+        self.envs.episodes.mean_recent_return()
     }
 
     /// Decides until an update has run (or the budget is spent). `steps` counts decisions.
     pub fn step(&mut self) -> Result<DdqnProgress> {
-        let mut stats = None;
-        while stats.is_none() && !self.done() {
-            stats = self.decide()?;
+        let task_steps = &mut self.task_steps;
+        let p = self.envs.until_update(&mut self.ddqn, self.run.total_timesteps, |env, i| {
+            let tau = option_tau(env.env(i));
+            *task_steps += tau as u64;
+            tau
+        })?;
+        if let Some(m) = self.metrics.as_mut() {
+            m.write(p.steps, p.update, p.metrics().put(names::TASK_STEPS, self.task_steps as f64))?;
         }
-        Ok(DdqnProgress {
-            update: self.ddqn.state().updates,
-            steps: self.options,
-            episodes: self.episodes,
-            mean_return: self.mean_recent_return(),
-            epsilon: self.ddqn.epsilon(),
-            stats: stats.unwrap_or_default(),
-        })
+        Ok(p)
     }
 
     /// Trains until `total_timesteps` decisions, reporting every `report_every` updates.
-    pub fn run(&mut self, report_every: u64, mut report: impl FnMut(&DdqnProgress)) -> Result<()> {
-        while !self.done() {
-            let p = self.step()?;
-            if report_every > 0 && (p.update % report_every == 0 || self.done()) {
-                tracing::info!(update = p.update, options = p.steps, task_steps = self.task_steps, mean_return = ?p.mean_return, epsilon = p.epsilon, "ddqn selector progress");
-                report(&p);
-            }
-        }
-        Ok(())
+    pub fn run(&mut self, report_every: u64, report: impl FnMut(&DdqnProgress)) -> Result<()> {
+        run_loop(self, "ddqn selector", Self::done, Self::step, report_every, report)
     }
 
     /// The selector's networks and state (a DDQN checkpoint; with `include_replay` the buffer).
     pub fn checkpoint(&self, include_replay: bool) -> Result<Checkpoint> {
-        let runner = serde_json::json!({ "run": self.run, "selector": "ddqn", "options": self.options, "task_steps": self.task_steps });
+        let runner = serde_json::json!({ "run": self.run, "selector": "ddqn", "options": self.options(), "task_steps": self.task_steps });
         self.ddqn.checkpoint(include_replay, runner)
     }
 }
@@ -475,20 +357,5 @@ mod tests {
         assert!((a[0] as f64 - d0).abs() < 1e-5);
         assert!(smdp_gae(&r, &[1, 1, 1], g, l).is_err());
         assert!(smdp_gae(&r, &[1, 0, 1, 1], g, l).is_err());
-    }
-
-    #[test]
-    fn presets_follow_the_tables() {
-        for d in [Domain::LunarLander, Domain::BipedalWalker, Domain::Humanoid] {
-            d.ddqn().validate().unwrap();
-            d.ppo().validate().unwrap();
-            d.options(d.default_t_option()).validate().unwrap();
-            assert!(d.t_options().contains(&d.default_t_option()));
-            assert_eq!(d.ddqn().gamma, d.options(1).gamma);
-            assert_eq!(d.ppo().gamma, d.options(1).gamma);
-        }
-        assert_eq!(Domain::LunarLander.ddqn().updates_per_option, 2);
-        assert_eq!(Domain::Humanoid.ddqn().updates_per_option, 1);
-        assert_eq!(Domain::LunarLander.ppo().rollout_length, 128);
     }
 }

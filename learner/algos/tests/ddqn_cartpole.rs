@@ -5,7 +5,8 @@
 use devvfs_envs::classic_control::CartPole;
 use devvfs_envs::Env;
 use devvfs_algos::ddqn::{DdqnConfig, QInit, QNetworkConfig};
-use devvfs_algos::ddqn_runner::{evaluate_greedy, presets, DdqnTrainer};
+use devvfs_algos::ddqn_runner::{evaluate_greedy, DdqnTrainer};
+use devvfs_algos::presets;
 use devvfs_sampling::RunConfig;
 use devvfs_nets::{Activation, Checkpoint};
 
@@ -20,7 +21,7 @@ fn make() -> Result<Box<dyn Env>, devvfs_envs::EnvError> {
 /// (seeds 10000..): (mean return, returns, training seconds).
 fn train_and_evaluate(seed: u64) -> (f64, Vec<f64>, f64) {
     let t0 = std::time::Instant::now();
-    let (config, run) = presets::cartpole(seed);
+    let (config, run) = presets::ddqn_cartpole(seed);
     let total = run.total_timesteps;
     let mut trainer = DdqnTrainer::new(make, config, run).unwrap();
     trainer.run(0, |_| {}).unwrap();
@@ -37,7 +38,7 @@ fn train_and_evaluate(seed: u64) -> (f64, Vec<f64>, f64) {
     (mean, returns, train_s)
 }
 
-/// The preset (`presets::cartpole`, Polyak target tau 0.01 per gradient step) at one fixed
+/// The preset (`presets::ddqn_cartpole`, Polyak target tau 0.01 per gradient step) at one fixed
 /// seed. Measured greedy means of the final policy (20 episodes, seeds 10000.., 5e4 steps),
 /// seeds 1-5: 488.4, 500.0, 500.0, 475.8, 500.0 (seed 1 had one 363-step episode; seed 4
 /// four of 301-456). The margin is thin for seed 4, and the preset is tuned to this budget:

@@ -3,7 +3,8 @@
 
 use devvfs_envs::classic_control::{CartPole, Pendulum};
 use devvfs_envs::{Env, EnvError};
-use devvfs_algos::runner::{presets, Trainer};
+use devvfs_algos::presets;
+use devvfs_algos::runner::Trainer;
 use devvfs_algos::{LearnerError, PpoConfig};
 use devvfs_nets::Checkpoint;
 

@@ -10,11 +10,12 @@ use std::time::Instant;
 use devvfs_envs::{Action, Env, EnvError, TimeLimit};
 use devvfs_sampling::options::{option_tau, OptionConfig, OptionEnv, Skill};
 use devvfs_sampling::RunConfig;
+use devvfs_algos::presets::DomainPresets;
 use devvfs_algos::selector::{evaluate_selector, greedy_q, ppo_mode, DdqnSelector, Domain, PpoSelector, SelectorEpisode};
 use devvfs_sampling::q_values;
 use devvfs_algos::toy::Corridor;
 use devvfs_algos::{NetworkConfig, Ppo, PpoConfig};
-use devvfs_nets::safetensors::Values;
+use devvfs_nets::fixtures::set_weights;
 use devvfs_nets::{Activation, Checkpoint, GoalConfig, RunningMeanStd};
 
 // ---- the toy task --------------------------------------------------------------------------
@@ -38,21 +39,6 @@ fn make_task_limited(limit: u64) -> Box<dyn Env> {
 
 fn boxed(d: usize, lo: f32, hi: f32) -> Space {
     Space::Box { low: vec![lo; d], high: vec![hi; d] }
-}
-
-/// Replaces the named tensors' values (PyTorch layout) and checks that every network tensor
-/// was set by hand.
-fn set_weights(ck: &mut Checkpoint, weights: &[(&str, Vec<f32>)]) {
-    for (name, v) in weights {
-        let t = ck.tensors.iter_mut().find(|t| t.name == *name).unwrap_or_else(|| panic!("no tensor {name}"));
-        assert_eq!(t.shape.iter().product::<usize>(), v.len(), "{name}");
-        t.values = Values::F32(v.clone());
-    }
-    for t in &ck.tensors {
-        if !t.name.starts_with("optim.") {
-            assert!(weights.iter().any(|(n, _)| *n == t.name), "tensor {} not set by hand", t.name);
-        }
-    }
 }
 
 /// The skills' checkpoints, hand-made but in the exact format `Ppo::checkpoint` /

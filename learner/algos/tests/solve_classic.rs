@@ -1,9 +1,10 @@
 //! Proof that PPO learns: seeded runs that must solve CartPole-v1 (discrete) and Pendulum-v1
-//! (continuous) to Gymnasium's / the usual thresholds, with the presets in `runner::presets`.
+//! (continuous) to Gymnasium's / the usual thresholds, with the presets in `devvfs_algos::presets`.
 
 use devvfs_envs::classic_control::{CartPole, Pendulum};
 use devvfs_envs::{Env, EnvError};
-use devvfs_algos::runner::{evaluate, presets, Trainer};
+use devvfs_algos::presets;
+use devvfs_algos::runner::{evaluate, Trainer};
 
 fn cartpole() -> Result<Box<dyn Env>, EnvError> {
     Ok(Box::new(CartPole::make()))

@@ -10,10 +10,11 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use devvfs_algos::ddqn_runner::presets as ddqn_presets;
+use devvfs_algos::presets::{self, DomainPresets};
 use devvfs_sampling::RunConfig;
 use devvfs_algos::selector::Domain;
 use devvfs_sampling::SelectorSpec;
+use devvfs_algos::metrics::{names, Row, RunMetrics};
 use devvfs_algos::{with_overrides, Ddqn, DdqnConfig, DdqnStats};
 use devvfs_nets::{ActionSpec, ActorCriticConfig};
 use devvfs_transport::{HubInit, LearnerHub, OffPolicyConfig, PolicySnapshot};
@@ -21,18 +22,13 @@ use serde::{Deserialize, Serialize};
 
 use crate::{load_newest_checkpoint, save_checkpoint_dir, Result, RoundsEnd, RunState, RuntimeError};
 
-/// The DDQN presets the learner knows: `cartpole` (the in-process CI preset,
-/// `ddqn_runner::presets::cartpole`) and `default` (the thesis's DDQN defaults, one env).
-pub const DDQN_PRESETS: [&str; 2] = ["cartpole", "default"];
-
-/// A fresh DDQN learner for `env_id` (Box observations, Discrete actions) with a named preset,
-/// `seed`, and optional JSON overrides of its DdqnConfig / RunConfig fields. `run.num_envs` is
-/// per actor; `run.total_timesteps` counts all actors' transitions.
+/// A fresh DDQN learner for `env_id` (Box observations, Discrete actions) with a named preset
+/// (`devvfs_algos::presets::DDQN_NAMES`), `seed`, and optional JSON overrides of its
+/// DdqnConfig / RunConfig fields. `run.num_envs` is per actor; `run.total_timesteps` counts
+/// all actors' transitions.
 pub fn new_ddqn_run(env_id: &str, preset: &str, seed: u64, ddqn_json: Option<&str>, run_json: Option<&str>) -> Result<(Ddqn, RunState)> {
-    let (config, run) = match preset {
-        "cartpole" => ddqn_presets::cartpole(seed),
-        "default" => (DdqnConfig::default(), RunConfig { num_envs: 1, seed, ..RunConfig::default() }),
-        other => return Err(RuntimeError::Unsupported(format!("DDQN preset {other:?}; known: {DDQN_PRESETS:?}"))),
+    let Some((config, run)) = presets::ddqn_named(preset, seed) else {
+        return Err(RuntimeError::Unsupported(format!("DDQN preset {preset:?}; known: {:?}", presets::DDQN_NAMES)));
     };
     let config: DdqnConfig = with_overrides(config, ddqn_json, "--ddqn-json")?;
     let run: RunConfig = with_overrides(run, run_json, "--run-json")?;
@@ -153,6 +149,17 @@ pub struct DdqnReport {
     pub stats: DdqnStats,
 }
 
+impl DdqnReport {
+    /// Its metrics row (step: environment steps): the episodes, epsilon, the update's
+    /// statistics, the transitions taken and queued.
+    pub fn metrics(&self) -> Row {
+        let mut row = Row::new();
+        row.episodes(self.mean_return, self.episodes).put(names::EPSILON, self.epsilon).ddqn(&self.stats);
+        row.put(names::TRANSITIONS, self.transitions as f64).put(names::QUEUED, self.queued as f64);
+        row
+    }
+}
+
 /// How often the loop publishes and checkpoints, in updates (0: never checkpoint).
 #[derive(Clone, Copy, Debug)]
 pub struct DdqnSchedule<'a> {
@@ -163,7 +170,9 @@ pub struct DdqnSchedule<'a> {
 }
 
 /// Ingests transitions and trains until `run.total_timesteps` transitions were taken or `stop`
-/// is set. The caller checkpoints at the end.
+/// is set; with `out`, every publication's metrics go to `out/metrics/` (step: environment
+/// steps; a resumed run's rows after its checkpoint are dropped). The caller checkpoints at
+/// the end.
 pub fn run_ddqn(
     d: &mut Ddqn,
     state: &mut RunState,
@@ -180,14 +189,15 @@ pub fn run_ddqn(
     let mut since_publish = 0u64;
     let mut last_stats = DdqnStats::default();
     let mut ingested_steps: BTreeMap<u64, u64> = BTreeMap::new();
-    let mut publish = |d: &Ddqn, state: &mut RunState, returns: &mut Vec<f64>, stats: &DdqnStats, ingested_steps: &BTreeMap<u64, u64>| {
+    let mut metrics = out.map(|out| RunMetrics::open(out, state.steps, d.state().updates)).transpose()?;
+    let mut publish = |d: &Ddqn, state: &mut RunState, returns: &mut Vec<f64>, stats: &DdqnStats, ingested_steps: &BTreeMap<u64, u64>| -> Result<()> {
         hub.publish(ddqn_snapshot(d), d.state().updates, state.steps, returns);
         returns.clear();
         let (mean_return, episodes, recent) = hub.returns();
         state.episodes = episodes;
         state.recent_returns = recent;
         state.next_actor_id = hub.next_actor_id();
-        report(&DdqnReport {
+        let r = DdqnReport {
             update: d.state().updates,
             policy_version: d.state().policy_version,
             transitions: d.state().steps,
@@ -200,7 +210,12 @@ pub fn run_ddqn(
             episodes,
             wall_s: t0.elapsed().as_secs_f64(),
             stats: stats.clone(),
-        });
+        };
+        if let Some(m) = metrics.as_mut() {
+            m.write(r.steps, r.update, &r.metrics())?;
+        }
+        report(&r);
+        Ok(())
     };
     o.set_epsilon(d.acting_epsilon());
     while d.state().steps < total {
@@ -223,7 +238,7 @@ pub fn run_ddqn(
             since_publish += 1;
             if since_publish >= schedule.publish_every.max(1) {
                 since_publish = 0;
-                publish(d, state, &mut returns, &last_stats, &ingested_steps);
+                publish(d, state, &mut returns, &last_stats, &ingested_steps)?;
             }
             if let Some(out) = out {
                 if schedule.checkpoint_every > 0 && d.state().updates % schedule.checkpoint_every == 0 {
@@ -236,7 +251,7 @@ pub fn run_ddqn(
     }
     // One progress line per update: transitions after the last update only go into the checkpoint.
     if since_publish > 0 {
-        publish(d, state, &mut returns, &last_stats, &ingested_steps);
+        publish(d, state, &mut returns, &last_stats, &ingested_steps)?;
     }
     Ok(RoundsEnd::Done)
 }

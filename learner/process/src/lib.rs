@@ -2,21 +2,25 @@
 //! carrier ([`run_rounds`]): wait until every live actor delivered its rollout for policy
 //! version k (dropping actors that fall silent), concatenate them, [`Ppo::update`] (the very
 //! code of the in-process runner), publish k+1; checkpoints every N updates and at the end;
-//! [`load_newest`] resumes. The `learner` binary puts this behind gRPC.
+//! [`load_newest`] resumes. Every update's metrics go to `OUT/metrics/` (through
+//! `devvfs_algos::metrics`, as the in-process trainers'). The `learner` binary puts this
+//! behind gRPC.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use devvfs_algos::runner::presets;
+use devvfs_algos::presets;
 
 use devvfs_sampling::RunConfig;
+use devvfs_algos::metrics::{names, Row, RunMetrics};
 use devvfs_algos::{with_overrides, LearnerError, Ppo, PpoConfig, UpdateStats};
 use devvfs_core::Rollout;
 use devvfs_nets::{param_infos, Checkpoint, NetsError};
 use devvfs_transport::{HubInit, LearnerHub, PolicySnapshot};
 use serde::{Deserialize, Serialize};
 
+pub mod cli;
 pub mod ddqn;
 
 /// Errors of the learner role.
@@ -55,7 +59,7 @@ pub struct RunState {
     pub next_actor_id: u64,
 }
 
-/// A fresh PPO learner for `env_id` with a named preset (see `runner::presets`), `seed`, and
+/// A fresh PPO learner for `env_id` with a named preset (see `devvfs_algos::presets`), `seed`, and
 /// optional JSON overrides of its PpoConfig / RunConfig fields.
 pub fn new_run(env_id: &str, preset: &str, seed: u64, ppo_json: Option<&str>, run_json: Option<&str>) -> Result<(Ppo, RunState)> {
     let (ppo, run) = presets::named(env_id, preset, seed)?;
@@ -177,6 +181,15 @@ pub struct RoundReport {
     pub stats: UpdateStats,
 }
 
+impl RoundReport {
+    /// Its metrics row: the episodes, the update's statistics and the round's actors.
+    pub fn metrics(&self) -> Row {
+        let mut row = Row::new();
+        row.episodes(self.mean_return, self.episodes).ppo("", &self.stats).put(names::ACTORS, self.actors.len() as f64);
+        row
+    }
+}
+
 /// How the rounds ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RoundsEnd {
@@ -186,8 +199,10 @@ pub enum RoundsEnd {
     Stopped,
 }
 
-/// Synchronous PPO rounds until the step budget is spent or `stop` is set; checkpoints every
-/// `checkpoint_every` updates (0: never) into `out`. The caller checkpoints at the end.
+/// Synchronous PPO rounds until the step budget is spent or `stop` is set; with `out`, each
+/// update's metrics go to `out/metrics/` (from the run's current step: a resumed run's rows
+/// after its checkpoint are dropped) and checkpoints every `checkpoint_every` updates (0:
+/// never). The caller checkpoints at the end.
 pub fn run_rounds(
     ppo: &mut Ppo,
     state: &mut RunState,
@@ -198,6 +213,7 @@ pub fn run_rounds(
     mut report: impl FnMut(&RoundReport),
 ) -> Result<RoundsEnd> {
     let t0 = Instant::now();
+    let mut metrics = out.map(|out| RunMetrics::open(out, state.steps, ppo.state().updates)).transpose()?;
     while state.steps < state.run.total_timesteps {
         // One span per round: collecting for `version`, then the update that publishes version + 1.
         let span = tracing::info_span!("round", run = %state.run_id, version = ppo.state().policy_version);
@@ -219,7 +235,11 @@ pub fn run_rounds(
         state.episodes = episodes;
         state.recent_returns = recent;
         state.next_actor_id = hub.next_actor_id();
-        report(&RoundReport { update: ppo.state().updates, policy_version: ppo.state().policy_version, steps: state.steps, actors, mean_return, episodes, wall_s: t0.elapsed().as_secs_f64(), stats });
+        let r = RoundReport { update: ppo.state().updates, policy_version: ppo.state().policy_version, steps: state.steps, actors, mean_return, episodes, wall_s: t0.elapsed().as_secs_f64(), stats };
+        if let Some(m) = metrics.as_mut() {
+            m.write(r.steps, r.update, &r.metrics())?;
+        }
+        report(&r);
         if let Some(out) = out {
             if checkpoint_every > 0 && ppo.state().updates % checkpoint_every == 0 {
                 let dir = save_checkpoint(out, ppo, state)?;

@@ -3,8 +3,8 @@
 
 use std::collections::{BTreeMap, HashSet};
 
-use devvfs_algos::selector::Domain;
-use devvfs_algos::{HiroConfig, PpoConfig, RndConfig};
+use devvfs_algos::presets::{self, DomainPresets};
+use devvfs_algos::PpoConfig;
 use devvfs_sampling::RunConfig;
 
 use super::yaml::{Key, Mark, Node, Value};
@@ -53,14 +53,19 @@ impl Ck {
         Some(out)
     }
 
-    /// The PPO preset of an entry (`preset`, or `default`), its runner config if it has one.
-    fn preset(&mut self, f: &Fields, env_id: &str, default: &str, goal_dim: usize) -> Option<(String, PpoConfig, Option<RunConfig>)> {
-        let names = ppo_preset_names(env_id);
-        let name = match f.get("preset") {
-            Some(n) => self.choice(n, &f.p("preset"), &names)?,
-            None => default.to_string(),
+    /// The PPO preset of an entry (`preset`, or the task's `default`), its runner config if it
+    /// has one.
+    fn preset(&mut self, f: &Fields, env_id: &str, default: Option<&str>, goal_dim: usize) -> Option<(String, PpoConfig, Option<RunConfig>)> {
+        let names = presets::ppo_names(env_id);
+        let name = match (f.get("preset"), default) {
+            (Some(n), _) => self.choice(n, &f.p("preset"), &names)?,
+            (None, Some(d)) => d.to_string(),
+            (None, None) => {
+                self.missing(f, "preset", &format!(" ({env_id} has no default preset; one of {})", quoted(&names)));
+                return None;
+            }
         };
-        let (ppo, run) = ppo_preset(env_id, &name, goal_dim)?;
+        let (ppo, run) = presets::ppo(env_id, &name, goal_dim)?;
         Some((name, ppo, run))
     }
 
@@ -126,7 +131,7 @@ impl Ck {
         let task = task?;
         let env_id = task.env_id.clone();
         let goal_dim = goal.as_ref().map_or(0, Vec::len);
-        let (preset_name, ppo_base, run_base) = self.preset(&f, &env_id, default_skill_preset(&env_id), goal_dim)?;
+        let (preset_name, ppo_base, run_base) = self.preset(&f, &env_id, default_presets(&env_id).skill, goal_dim)?;
         if preset_name == "E.1" && goal.is_none() {
             self.err(f.get("preset").map_or(v.mark, |n| n.mark), &f.p("preset"), "preset E.1 is the goal-conditioned Humanoid skill: it needs the skill's `goal` (or choose E.4)");
             ok = false;
@@ -434,7 +439,7 @@ impl Ck {
                     self.err(n.mark, &f.p(key), format!("a HIRO-PPO baseline takes no `{key}`: its settings are `hiro` (Tables C.6 / E.6, with `low` and `high` PPO levels)"));
                 }
             }
-            let base = if domain == Domain::Humanoid { HiroConfig::humanoid() } else { HiroConfig::lunar_lander() };
+            let base = domain.hiro();
             let n = f.get("hiro");
             let hiro = self.overlay(&base, n, &f.p("hiro"), &[]).and_then(|h| match h.validate() {
                 Ok(()) => Some(h),
@@ -449,13 +454,9 @@ impl Ck {
             if let Some(n) = f.get("hiro") {
                 self.err(n.mark, &f.p("hiro"), "`hiro` settings belong to a baseline of kind `hiro`");
             }
-            let (preset_name, mut base, run_base) = self.preset(&f, &env_id, default_baseline_preset(&env_id), 0)?;
+            let (preset_name, mut base, run_base) = self.preset(&f, &env_id, default_presets(&env_id).baseline, 0)?;
             if kind == "rnd" {
-                base.rnd = Some(match domain {
-                    Domain::LunarLander => RndConfig::lunar_lander(),
-                    Domain::BipedalWalker => RndConfig::bipedal_walker(),
-                    Domain::Humanoid => RndConfig::humanoid(),
-                });
+                base.rnd = Some(domain.rnd());
             }
             let ppo = self.ppo_config(&f, &base, v.mark);
             let steps = self.steps(&f, run_base.as_ref().map(|r| r.total_timesteps), &format!(" (preset {preset_name} gives no step budget)"));

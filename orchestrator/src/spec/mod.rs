@@ -10,8 +10,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use devvfs_envs::registry;
-use devvfs_algos::runner::presets;
-use devvfs_algos::selector::Domain;
+use devvfs_envs::spec::{DefaultPresets, Domain};
+use devvfs_algos::presets;
 use devvfs_algos::{DdqnConfig, HiroConfig, LearnerError, PpoConfig};
 use devvfs_sampling::RunConfig;
 use serde::de::DeserializeOwned;
@@ -286,67 +286,14 @@ struct PartialResources {
     cores: Option<u32>,
 }
 
+/// The thesis domain whose selector, RND and HIRO presets `env_id` uses.
 fn domain_of(env_id: &str) -> Domain {
-    if env_id.starts_with("BipedalWalker") {
-        Domain::BipedalWalker
-    } else if env_id.starts_with("Humanoid") {
-        Domain::Humanoid
-    } else {
-        Domain::LunarLander
-    }
+    registry::spec(env_id).map_or(Domain::LunarLander, presets::domain_of)
 }
 
-/// The thesis's appendix tables that are PPO configs, by id.
-const PPO_TABLES: [(&str, &str); 9] = [
-    ("C.1", "LunarLander skill"),
-    ("C.2", "LunarLander selector"),
-    ("C.4", "LunarLander baseline"),
-    ("D.1", "BipedalWalker skill"),
-    ("D.2", "BipedalWalker selector"),
-    ("D.4", "BipedalWalker baseline"),
-    ("E.1", "Humanoid goal-conditioned skill"),
-    ("E.2", "Humanoid selector"),
-    ("E.4", "Humanoid baseline"),
-];
-
-/// The PPO preset `name` for `env_id`: a thesis table id, or a runner preset (`zoo`,
-/// `thesis`), which also gives a `RunConfig` with a step budget.
-fn ppo_preset(env_id: &str, name: &str, goal_dim: usize) -> Option<(PpoConfig, Option<RunConfig>)> {
-    let table = match name {
-        "C.1" => PpoConfig::lunar_lander_skill(),
-        "C.2" => PpoConfig::lunar_lander_selector(),
-        "C.4" => PpoConfig::lunar_lander_baseline(),
-        "D.1" | "D.4" => PpoConfig::bipedal_walker_skill(),
-        "D.2" | "E.2" => PpoConfig::bipedal_walker_selector(),
-        "E.1" => PpoConfig::humanoid_skill(goal_dim.max(1)),
-        "E.4" => PpoConfig::humanoid_baseline(),
-        _ => return presets::named(env_id, name, 0).ok().map(|(p, r)| (p, Some(r))),
-    };
-    Some((table, None))
-}
-
-fn ppo_preset_names(env_id: &str) -> Vec<&'static str> {
-    let mut v: Vec<&'static str> = presets::NAMES.iter().filter(|(e, _)| *e == env_id).flat_map(|(_, n)| n.iter().copied()).collect();
-    v.extend(PPO_TABLES.iter().map(|(t, _)| *t));
-    v
-}
-
-fn default_skill_preset(env_id: &str) -> &'static str {
-    match domain_of(env_id) {
-        _ if env_id == "CartPole-v1" || env_id == "Pendulum-v1" => "zoo",
-        Domain::LunarLander => "C.1",
-        Domain::BipedalWalker => "D.1",
-        Domain::Humanoid => "E.1",
-    }
-}
-
-fn default_baseline_preset(env_id: &str) -> &'static str {
-    match domain_of(env_id) {
-        _ if env_id == "CartPole-v1" || env_id == "Pendulum-v1" => "zoo",
-        Domain::LunarLander => "C.4",
-        Domain::BipedalWalker => "D.4",
-        Domain::Humanoid => "E.4",
-    }
+/// The presets runs on `env_id` start from when their entry names none (its `EnvSpec::presets`).
+fn default_presets(env_id: &str) -> DefaultPresets {
+    registry::spec(env_id).map_or(DefaultPresets::NONE, |s| s.presets)
 }
 
 /// `RunConfig` fields the planner sets from the spec's other keys.

@@ -46,6 +46,8 @@
 pub mod activation;
 pub mod checkpoint;
 pub mod error;
+#[cfg(any(test, feature = "fixtures"))]
+pub mod fixtures;
 pub mod fused;
 pub mod init;
 pub mod mlp;

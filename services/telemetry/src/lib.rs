@@ -19,6 +19,7 @@
 //! - [`plot`]: line plots on the software canvas (also behind `devvfs-plot-curve`).
 //! - The `devvfs-replay` binary: `record` and `replay` from the command line.
 
+pub mod cli;
 pub mod crc32c;
 pub mod error;
 pub use devvfs_core::json;

@@ -18,6 +18,12 @@
 //! Each `create` starts a new event file, as TensorBoard expects of a resumed run (it reads
 //! every event file in the folder). [`read_events`] reads such files back, checking both CRCs
 //! of every record.
+//!
+//! # Resuming
+//! [`MetricsWriter::continue_from`]`(dir, step)` first drops what the folder holds after
+//! `step` ([`truncate_after`]: CSV rows and events of later steps, which a run resumed from a
+//! checkpoint at `step` writes again), so each step appears once; at step 0 (a fresh run) the
+//! folder starts empty.
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
@@ -101,6 +107,13 @@ impl MetricsWriter {
         w.write_record(&first)?;
         w.flush()?;
         Ok(w)
+    }
+
+    /// [`truncate_after`]`(dir, step)`, then [`create`](Self::create): the writer of a run
+    /// that continues from `step` (0: a fresh run).
+    pub fn continue_from(dir: &Path, step: u64) -> Result<MetricsWriter> {
+        truncate_after(dir, step)?;
+        Self::create(dir)
     }
 
     pub fn dir(&self) -> &Path {
@@ -351,6 +364,11 @@ fn decode_event(data: &[u8]) -> std::result::Result<Event, String> {
 /// decodes them as `Event`s.
 pub fn read_events(path: &Path) -> Result<Vec<Event>> {
     let bytes = std::fs::read(path).map_err(io(path))?;
+    Ok(records(path, &bytes)?.into_iter().map(|(_, e)| e).collect())
+}
+
+/// The records of an event file's bytes: each one's byte range (framing included) and event.
+fn records(path: &Path, bytes: &[u8]) -> Result<Vec<(std::ops::Range<usize>, Event)>> {
     let bad = |what: String| TelemetryError::Format { path: path.into(), what };
     let mut at = 0usize;
     let mut out = Vec::new();
@@ -370,10 +388,77 @@ pub fn read_events(path: &Path) -> Result<Vec<Event>> {
         if crc != masked_crc32c(data) {
             return Err(bad(format!("record {k}: data CRC mismatch")));
         }
-        out.push(decode_event(data).map_err(|e| bad(format!("record {k}: {e}")))?);
+        out.push((at..end + 4, decode_event(data).map_err(|e| bad(format!("record {k}: {e}")))?));
         at = end + 4;
     }
     Ok(out)
+}
+
+/// Drops the rows and events of steps after `step` from the metrics in `dir` (its
+/// `metrics.csv` and every event file), so that a run continuing from `step` writes each step
+/// once. A file left without rows (or with its version record only) is removed, the others
+/// rewritten whole (a temporary file renamed over them); an incomplete last CSV line goes too.
+/// A missing folder is nothing to do.
+pub fn truncate_after(dir: &Path, step: u64) -> Result<()> {
+    let entries = match std::fs::read_dir(dir) {
+        Ok(rd) => rd,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(TelemetryError::Io { path: dir.into(), source: e }),
+    };
+    for entry in entries {
+        let path = entry.map_err(io(dir))?.path();
+        let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+        if name == CSV_FILE {
+            truncate_csv(&path, step)?;
+        } else if name.starts_with("events.out.tfevents.") {
+            truncate_events(&path, step)?;
+        }
+    }
+    Ok(())
+}
+
+fn truncate_csv(path: &Path, step: u64) -> Result<()> {
+    let text = std::fs::read_to_string(path).map_err(io(path))?;
+    let complete = &text[..text.rfind('\n').map_or(0, |i| i + 1)];
+    let mut lines = complete.lines();
+    let header = lines.next().unwrap_or_default();
+    let rows: Vec<&str> = lines.collect();
+    // A row whose step does not parse is kept (read_csv reports it).
+    let kept: Vec<&str> = rows.iter().copied().filter(|l| l.split(',').next().and_then(|s| s.parse::<u64>().ok()).is_none_or(|s| s <= step)).collect();
+    if kept.is_empty() {
+        return std::fs::remove_file(path).map_err(io(path));
+    }
+    if kept.len() < rows.len() || complete.len() < text.len() {
+        let mut out = String::with_capacity(complete.len());
+        for line in std::iter::once(header).chain(kept) {
+            out.push_str(line);
+            out.push('\n');
+        }
+        replace_file(path, out.as_bytes())?;
+    }
+    Ok(())
+}
+
+fn truncate_events(path: &Path, step: u64) -> Result<()> {
+    let bytes = std::fs::read(path).map_err(io(path))?;
+    let all = records(path, &bytes)?;
+    let kept: Vec<&(std::ops::Range<usize>, Event)> = all.iter().filter(|(_, e)| u64::try_from(e.step).unwrap_or(0) <= step).collect();
+    if !kept.iter().any(|(_, e)| e.file_version.is_none()) {
+        return std::fs::remove_file(path).map_err(io(path));
+    }
+    if kept.len() < all.len() {
+        let out: Vec<u8> = kept.iter().flat_map(|(r, _)| bytes[r.clone()].iter().copied()).collect();
+        replace_file(path, &out)?;
+    }
+    Ok(())
+}
+
+/// Writes `bytes` to a temporary file beside `path`, then renames it over `path`.
+fn replace_file(path: &Path, bytes: &[u8]) -> Result<()> {
+    let name = path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    std::fs::write(&tmp, bytes).map_err(io(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io(path))
 }
 
 /// A `metrics.csv` read back: header columns (including `step` and `wall_time`) and rows
@@ -398,6 +483,13 @@ pub fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<Option<f64>>>)> {
     Ok((header, rows))
 }
 
+/// `(step, value)` of `metric` in every row of a metrics.csv that has it (a learning curve).
+pub fn metric_series(csv: &Path, metric: &str) -> Result<Vec<(f64, f64)>> {
+    let (cols, rows) = read_csv(csv)?;
+    let y = cols.iter().position(|c| c == metric).ok_or_else(|| TelemetryError::Format { path: csv.into(), what: format!("no `{metric}` column") })?;
+    Ok(rows.iter().filter_map(|r| Some((r.first().copied().flatten()?, r.get(y).copied().flatten()?))).collect())
+}
+
 /// Draws `metric` of several runs' metrics.csv files against their `step` column into one PNG
 /// (a job's learning curves): a line per run, named in the legend. Runs whose file is missing
 /// or lacks the metric are left out; returns how many lines were drawn (nothing is written
@@ -405,9 +497,7 @@ pub fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<Option<f64>>>)> {
 pub fn plot_metric(runs: &[(String, PathBuf)], metric: &str, title: &str, out: &Path) -> Result<usize> {
     let mut series = Vec::new();
     for (name, csv) in runs {
-        let Ok((cols, rows)) = read_csv(csv) else { continue };
-        let (Some(x), Some(y)) = (cols.iter().position(|c| c == "step"), cols.iter().position(|c| c == metric)) else { continue };
-        let points: Vec<(f64, f64)> = rows.iter().filter_map(|r| Some((r.get(x).copied().flatten()?, r.get(y).copied().flatten()?))).collect();
+        let Ok(points) = metric_series(csv, metric) else { continue };
         if !points.is_empty() {
             series.push(crate::plot::Series { name: name.clone(), points });
         }
@@ -419,4 +509,48 @@ pub fn plot_metric(runs: &[(String, PathBuf)], metric: &str, title: &str, out: &
     let canvas = crate::plot::draw(&crate::plot::LinePlot { title: Some(title.to_string()), series, legend: true, ..Default::default() });
     canvas.save_png(out).map_err(io(out))?;
     Ok(n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn events_in(dir: &Path) -> Vec<PathBuf> {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(dir).unwrap().flatten().map(|e| e.path()).filter(|p| p.file_name().unwrap().to_string_lossy().starts_with("events.")).collect();
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn continuing_from_a_step_drops_what_came_after_it() {
+        let dir = std::env::temp_dir().join(format!("devvfs-metrics-truncate-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut w = MetricsWriter::create(&dir).unwrap();
+        for s in [10, 20, 30] {
+            w.write(s, &[("a", s as f64)]).unwrap();
+        }
+        drop(w);
+        // Resumed from the checkpoint at step 20: step 30 goes, 20 stays; the old event file
+        // keeps its version record and steps 10 and 20, a new one starts.
+        let mut w = MetricsWriter::continue_from(&dir, 20).unwrap();
+        w.write(30, &[("a", 31.0)]).unwrap();
+        drop(w);
+        let (_, rows) = read_csv(&dir.join(CSV_FILE)).unwrap();
+        assert_eq!(rows.iter().map(|r| (r[0].unwrap(), r[2].unwrap())).collect::<Vec<_>>(), [(10.0, 10.0), (20.0, 20.0), (30.0, 31.0)]);
+        let files = events_in(&dir);
+        assert_eq!(files.len(), 2);
+        let steps: Vec<Vec<i64>> = files.iter().map(|f| read_events(f).unwrap().iter().map(|e| e.step).collect()).collect();
+        assert!(steps.contains(&vec![0, 10, 20]) && steps.contains(&vec![0, 30]), "{steps:?}");
+        // A fresh run (step 0) starts empty.
+        let w = MetricsWriter::continue_from(&dir, 0).unwrap();
+        assert!(w.columns().is_empty() && std::fs::read_to_string(dir.join(CSV_FILE)).unwrap().is_empty());
+        assert_eq!(events_in(&dir).len(), 1, "only the new writer's file");
+        drop(w);
+        // An incomplete last line (a crash mid-write) is dropped too; a missing folder is fine.
+        std::fs::write(dir.join(CSV_FILE), "step,wall_time,a\n5,1,2\n6,1").unwrap();
+        truncate_after(&dir, 100).unwrap();
+        assert_eq!(std::fs::read_to_string(dir.join(CSV_FILE)).unwrap(), "step,wall_time,a\n5,1,2\n");
+        truncate_after(&dir.join("missing"), 0).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

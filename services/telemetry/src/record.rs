@@ -104,15 +104,10 @@ impl RecordingMeta {
     }
 }
 
-/// Simulated seconds per step of a Gymnasium environment (1 / its `render_fps`).
+/// Simulated seconds per step of a registered environment (its `EnvSpec::dt`; 0.02 for an
+/// environment the registry does not know).
 pub fn env_dt(env_id: &str) -> f64 {
-    match env_id {
-        id if id.starts_with("CartPole") => 0.02,
-        id if id.starts_with("Pendulum") => 0.05,
-        id if id.starts_with("LunarLander") || id.starts_with("BipedalWalker") => 0.02,
-        id if id.starts_with("Humanoid") => 0.015,
-        _ => 0.02,
-    }
+    registry::spec(env_id).map_or(0.02, |s| s.dt)
 }
 
 /// A simulator state (`Env::state()`) as JSON: the one form checkpoints use too.

@@ -167,8 +167,9 @@ impl Drop for Video {
     }
 }
 
+/// Box2D environments rebuild their world from the reset seed, so a replay can start there.
 fn is_box2d(id: &str) -> bool {
-    id.starts_with("LunarLander") || id.starts_with("BipedalWalker")
+    registry::spec(id).is_ok_and(|s| s.engine == devvfs_envs::spec::Engine::Box2d)
 }
 
 /// Reads `path`, re-simulates and draws it into `out_dir` (created): `filmstrip.png`,

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use devvfs_envs::registry;
-use devvfs_algos::runner::presets;
+use devvfs_algos::presets;
 use devvfs_algos::Trainer;
 use devvfs_telemetry::metrics::MetricsWriter;
 use devvfs_telemetry::record::{record_episode, RecordEpisode};

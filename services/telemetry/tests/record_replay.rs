@@ -7,13 +7,15 @@ use std::path::{Path, PathBuf};
 
 use devvfs_envs::registry;
 use devvfs_sampling::options::Skill;
-use devvfs_algos::runner::presets;
+use devvfs_algos::presets;
 use devvfs_algos::{NetworkConfig, PpoConfig, Trainer};
 use devvfs_sampling::RunConfig;
 use devvfs_nets::Rng;
 use devvfs_telemetry::record::{read_recording, record_episode, write_recording, EpisodeRecorder, RecordEpisode, RecordingMeta, StepExtra};
 use devvfs_telemetry::replay::{filmstrip_size, replay, ReplayOptions, ReplayStart};
+use devvfs_telemetry::plot::COLORS;
 use devvfs_telemetry::TelemetryError;
+use devvfs_core::fixtures::assert_png;
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("devvfs-replay-{name}-{}", std::process::id()));
@@ -34,11 +36,30 @@ fn checkpoint(env_id: &str, ppo: PpoConfig, run: RunConfig, updates: usize, dir:
     ck
 }
 
-fn png_size(path: &Path) -> (usize, usize) {
-    let b = std::fs::read(path).unwrap();
-    assert_eq!(&b[..8], b"\x89PNG\r\n\x1a\n", "{} is a PNG", path.display());
-    let be = |i: usize| u32::from_be_bytes(b[i..i + 4].try_into().unwrap()) as usize;
-    (be(16), be(20))
+/// A CartPole-v1 checkpoint of the zoo preset (seed `seed`) after `updates` updates.
+fn cartpole_checkpoint(seed: u64, updates: usize, dir: &Path) -> PathBuf {
+    let (ppo, run) = presets::cartpole(seed);
+    checkpoint("CartPole-v1", ppo, run, updates, dir)
+}
+
+/// Two skills, "balance" and "copy", both the policy and critic of checkpoint `ck`.
+fn two_skills(ck: &Path) -> Vec<Skill> {
+    ["balance", "copy"].iter().map(|n| Skill::load_dir(n, ck, None).unwrap()).collect()
+}
+
+/// The filmstrip at `path`: `frames` frames of `w` x `h`, `per_row` to a row, with at least
+/// `colours` colours and `known` pixels of the first frame (the episode's start) as given,
+/// and the first frame's time label (dark text on a white box at the top left).
+fn assert_filmstrip(path: &Path, (frames, per_row, w, h): (usize, usize, usize, usize), colours: usize, known: &[((usize, usize), [u8; 3])]) {
+    let label = [((3, 3), [255; 3]), ((6, 6), [20; 3])];
+    assert_png(path, filmstrip_size(frames, per_row, w, h), colours, &[&label[..], known].concat());
+}
+
+/// A replay's line plot: 800x450, white at the corner, grid, axes, labels and the first
+/// series' colour on it.
+fn assert_plot(path: &Path) {
+    let p = assert_png(path, (800, 450), 4, &[((0, 0), [255; 3])]);
+    assert!(p.count(COLORS[0]) > 0, "{}: {p:?}", path.display());
 }
 
 fn no_video() -> ReplayOptions {
@@ -48,8 +69,7 @@ fn no_video() -> ReplayOptions {
 #[test]
 fn cartpole_round_trip_and_tampering() {
     let dir = tmp("cartpole");
-    let (ppo, run) = presets::cartpole(0);
-    let ck = checkpoint("CartPole-v1", ppo, run, 3, &dir);
+    let ck = cartpole_checkpoint(0, 3, &dir);
     let mcap = dir.join("ep.mcap");
     let s = record_episode(&RecordEpisode { checkpoint: ck.clone(), env_id: "CartPole-v1".into(), seed: 3, out: mcap.clone(), max_steps: None, goal: None }).unwrap();
     assert!(s.steps >= 8 && s.terminated != s.truncated, "{s:?}");
@@ -67,9 +87,10 @@ fn cartpole_round_trip_and_tampering() {
     assert_eq!((r.steps, r.max_obs_diff, r.max_reward_diff, r.max_state_diff), (s.steps, 0.0, 0.0, Some(0.0)));
     assert_eq!(r.start, ReplayStart::RecordedState);
     assert_eq!(r.replayed_return, s.episode_return);
-    assert_eq!(png_size(&r.filmstrip), filmstrip_size(8, 4, 600, 400));
+    // CartPole: white sky, the black track along row 299, black cart, brown pole, blue axle.
+    assert_filmstrip(&r.filmstrip, (8, 4, 600, 400), 4, &[((599, 0), [255; 3]), ((0, 299), [0; 3]), ((599, 299), [0; 3])]);
     for p in &r.plots {
-        assert_eq!(png_size(p), (800, 450), "{}", p.display());
+        assert_plot(p);
     }
     let names: Vec<_> = r.plots.iter().map(|p| p.file_name().unwrap().to_str().unwrap().to_string()).collect();
     for want in ["reward.png", "return.png", "actions.png", "value.png"] {
@@ -112,7 +133,8 @@ fn lunar_lander_replays_from_its_seed() {
     assert!(r.matches, "{r:?}");
     assert_eq!(r.start, ReplayStart::ResetSeed(11));
     assert_eq!((r.max_obs_diff, r.max_reward_diff, r.max_state_diff), (0.0, 0.0, Some(0.0)));
-    assert_eq!(png_size(&r.filmstrip), filmstrip_size(6, 3, 600, 400));
+    // LunarLander: black sky over the white moon, the purple lander, yellow flags.
+    assert_filmstrip(&r.filmstrip, (6, 3, 600, 400), 5, &[((590, 10), [0; 3]), ((2, 399), [255; 3])]);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -134,7 +156,8 @@ fn humanoid_replays_from_its_recorded_state() {
     assert!(r.matches, "{r:?}");
     assert_eq!(r.start, ReplayStart::RecordedState);
     assert_eq!((r.max_obs_diff, r.max_reward_diff, r.max_state_diff), (0.0, 0.0, Some(0.0)));
-    assert_eq!(png_size(&r.filmstrip), filmstrip_size(4, 4, 400, 400));
+    // Humanoid: pale sky over a green floor, the body's geoms in between.
+    assert_filmstrip(&r.filmstrip, (4, 4, 400, 400), 5, &[((1, 1), [222, 230, 240]), ((399, 1), [222, 230, 240]), ((1, 399), [90, 110, 90])]);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -142,10 +165,9 @@ fn humanoid_replays_from_its_recorded_state() {
 #[test]
 fn selector_episode_through_the_recorder() {
     let dir = tmp("selector");
-    let (ppo, run) = presets::cartpole(1);
-    let ck = checkpoint("CartPole-v1", ppo, run, 2, &dir);
+    let ck = cartpole_checkpoint(1, 2, &dir);
     let mut env = registry::make("CartPole-v1").unwrap();
-    let mut skills: Vec<Skill> = ["balance", "copy"].iter().map(|n| Skill::load_dir(n, &ck, None).unwrap()).collect();
+    let mut skills = two_skills(&ck);
     for s in &mut skills {
         s.bind(env.as_ref()).unwrap();
     }
@@ -183,6 +205,9 @@ fn selector_episode_through_the_recorder() {
     assert!(r.matches, "{r:?}");
     let names: Vec<_> = r.plots.iter().map(|p| p.file_name().unwrap().to_str().unwrap().to_string()).collect();
     assert!(names.contains(&"vfs.png".to_string()) && names.contains(&"skill.png".to_string()), "{names:?}");
+    for p in &r.plots {
+        assert_plot(p);
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -196,9 +221,8 @@ fn selector_recording_inside_the_option_layer() {
     use devvfs_algos::selector::evaluate_selector;
     use devvfs_telemetry::SelectorRecording;
     let dir = tmp("selector-layer");
-    let (ppo, run) = presets::cartpole(3);
-    let ck = checkpoint("CartPole-v1", ppo, run, 2, &dir);
-    let skills: Vec<Skill> = ["balance", "copy"].iter().map(|n| Skill::load_dir(n, &ck, None).unwrap()).collect();
+    let ck = cartpole_checkpoint(3, 2, &dir);
+    let skills = two_skills(&ck);
     let options = OptionConfig::new(7, 0.99);
     let alternate = || {
         let mut n = 0u32;
@@ -256,8 +280,7 @@ fn selector_recording_inside_the_option_layer() {
 #[test]
 fn damaged_recordings_are_clear_errors() {
     let dir = tmp("damaged");
-    let (ppo, run) = presets::cartpole(2);
-    let ck = checkpoint("CartPole-v1", ppo, run, 0, &dir);
+    let ck = cartpole_checkpoint(2, 0, &dir);
     let mcap = dir.join("ep.mcap");
     record_episode(&RecordEpisode { checkpoint: ck, env_id: "CartPole-v1".into(), seed: 0, out: mcap.clone(), max_steps: Some(50), goal: None }).unwrap();
     let bytes = std::fs::read(&mcap).unwrap();

@@ -464,22 +464,7 @@ mod tests {
     }
 
     fn rollout(n: usize, t: usize, d: usize) -> Rollout {
-        let k = n * t;
-        Rollout {
-            num_envs: n,
-            num_steps: t,
-            obs_dim: d,
-            obs: (0..k * d).map(|x| x as f32 * 0.5).collect(),
-            actions: Actions::Discrete((0..k).map(|x| (x % 2) as u32).collect()),
-            log_probs: vec![-0.7; k],
-            values: (0..k).map(|x| x as f32).collect(),
-            rewards: vec![1.0; k],
-            terminated: (0..k).map(|x| x % 7 == 0).collect(),
-            truncated: (0..k).map(|x| x % 11 == 0).collect(),
-            truncation_values: vec![0.25; k],
-            last_values: vec![3.0; n],
-            policy_version: 4,
-        }
+        devvfs_core::fixtures::rollout(n, t, d, 4)
     }
 
     fn header() -> ChunkHeader {

@@ -10,6 +10,8 @@
 
 pub mod auth;
 pub mod carrier;
+#[cfg(feature = "cli")]
+pub mod cli;
 pub mod codec;
 pub mod error;
 pub mod grpc;

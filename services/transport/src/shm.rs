@@ -791,24 +791,7 @@ mod tests {
     use crate::HubInit;
     use devvfs_core::ActorCriticConfig;
 
-    fn rollout(n: usize, t: usize, d: usize, version: u64) -> Rollout {
-        let k = n * t;
-        Rollout {
-            num_envs: n,
-            num_steps: t,
-            obs_dim: d,
-            obs: (0..k * d).map(|x| x as f32 * 0.01).collect(),
-            actions: Actions::Discrete((0..k).map(|x| (x % 2) as u32).collect()),
-            log_probs: vec![-0.7; k],
-            values: vec![0.5; k],
-            rewards: vec![1.0; k],
-            terminated: (0..k).map(|x| x % 9 == 0).collect(),
-            truncated: vec![false; k],
-            truncation_values: vec![0.0; k],
-            last_values: vec![0.5; n],
-            policy_version: version,
-        }
-    }
+    use devvfs_core::fixtures::rollout;
 
     /// A learner hub served over gRPC (control) and iceoryx2 (data) in this process; an
     /// `ShmCarrier` delivers good and malformed rollouts: the bad ones are refused with their

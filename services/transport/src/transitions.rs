@@ -341,16 +341,11 @@ impl OffPolicyIngest {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use devvfs_core::Transition;
     use prost::bytes::Bytes;
 
+    /// `k` transitions of the run `spec(d)` describes (3 actions), with two episode returns.
     fn batch(k: usize, d: usize) -> TransitionBatch {
-        let mut b = TransitionBatch::new(d, 7);
-        for i in 0..k {
-            let o: Vec<f32> = (0..d).map(|j| (i * d + j) as f32 * 0.25).collect();
-            let n: Vec<f32> = o.iter().map(|x| x + 1.0).collect();
-            b.push(&Transition { obs: &o, action: (i % 3) as u32, reward: i as f32 - 0.5, next_obs: &n, terminated: i % 5 == 0, tau: 1 + (i % 4) as u32 }, i % 7 == 0);
-        }
+        let mut b = devvfs_core::fixtures::transitions(k, d, 3, 7);
         b.episode_returns = vec![12.5, 3.0];
         b
     }

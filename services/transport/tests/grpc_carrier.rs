@@ -7,24 +7,9 @@ use devvfs_core::Rollout;
 use devvfs_core::{ActionSpec, ActorCriticConfig, Actions, Activation, ParamInfo};
 use devvfs_transport::{serve, ActorCarrier, Delivery, GrpcCarrier, HubConfig, HubInit, LearnerHub, PolicySnapshot, RejectKind, WeightsReply};
 
+/// A rollout of this run's shape (2 environments x 4 steps of 3 observations) from `version`.
 fn rollout(version: u64) -> Rollout {
-    let (n, t, d) = (2, 4, 3);
-    let k = n * t;
-    Rollout {
-        num_envs: n,
-        num_steps: t,
-        obs_dim: d,
-        obs: vec![0.1; k * d],
-        actions: Actions::Discrete(vec![1; k]),
-        log_probs: vec![-0.69; k],
-        values: vec![0.5; k],
-        rewards: vec![1.0; k],
-        terminated: vec![false; k],
-        truncated: vec![false; k],
-        truncation_values: vec![0.0; k],
-        last_values: vec![0.5; n],
-        policy_version: version,
-    }
+    devvfs_core::fixtures::rollout(2, 4, 3, version)
 }
 
 #[test]

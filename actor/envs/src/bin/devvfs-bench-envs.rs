@@ -5,7 +5,8 @@
 //!
 //! usage: devvfs-bench-envs [--seconds S] [--batch N] [ENV_ID ...]
 
-use anyhow::{bail, Context, Result};
+use anyhow::Result;
+use clap::Parser;
 use devvfs_envs::registry::{self, ENV_IDS};
 use devvfs_envs::rng::NumpyRng;
 use devvfs_envs::{Action, BatchActions, Space, VecEnv};
@@ -117,21 +118,24 @@ fn batched(env_id: &str, n: usize, seconds: f64) -> Result<()> {
     Ok(())
 }
 
+/// Environment steps per second on one core, single and batched, and the physics engine alone;
+/// one JSON line per measurement.
+#[derive(Parser)]
+#[command(name = "devvfs-bench-envs", version)]
+struct Cli {
+    /// Seconds each measurement runs
+    #[arg(long, value_name = "S", default_value_t = 3.0)]
+    seconds: f64,
+    /// Environments stepped together in the batched measurement
+    #[arg(long, value_name = "N", default_value_t = 64)]
+    batch: usize,
+    /// The environments (default: all)
+    #[arg(value_name = "ENV_ID", value_parser = devvfs_envs::cli::env_id())]
+    ids: Vec<String>,
+}
+
 fn main() -> Result<()> {
-    let mut args = std::env::args().skip(1);
-    let (mut seconds, mut batch, mut ids) = (3.0f64, 64usize, Vec::new());
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "--seconds" => seconds = args.next().context("--seconds needs a value")?.parse().context("--seconds")?,
-            "--batch" => batch = args.next().context("--batch needs a value")?.parse().context("--batch")?,
-            "-h" | "--help" => {
-                println!("usage: devvfs-bench-envs [--seconds S] [--batch N] [ENV_ID ...]\nknown: {}", ENV_IDS.join(" "));
-                return Ok(());
-            }
-            id if id.starts_with('-') => bail!("unknown option {id}"),
-            id => ids.push(id.to_string()),
-        }
-    }
+    let Cli { seconds, batch, mut ids } = Cli::parse();
     if ids.is_empty() {
         ids = ENV_IDS.iter().map(|s| s.to_string()).collect();
     }

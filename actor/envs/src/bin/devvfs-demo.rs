@@ -3,7 +3,8 @@
 //!
 //! usage: devvfs-demo [--out DIR] [--steps N] [ENV_ID ...]
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
+use clap::Parser;
 use devvfs_envs::registry::{self, ENV_IDS};
 use devvfs_envs::rng::NumpyRng;
 use devvfs_envs::{Action, Space};
@@ -25,21 +26,24 @@ fn random_action<'a>(space: &Space, rng: &mut NumpyRng, buf: &'a mut Vec<f32>) -
     }
 }
 
+/// Random-policy rollouts on every environment (or those named): steps per second, and one
+/// filmstrip picture per environment (frames of its first episode).
+#[derive(Parser)]
+#[command(name = "devvfs-demo", version)]
+struct Cli {
+    /// Folder for the pictures (ENV_ID.png)
+    #[arg(long, value_name = "DIR", default_value = "out/demo")]
+    out: PathBuf,
+    /// Timed random-policy steps per environment
+    #[arg(long, value_name = "N", default_value_t = 20_000)]
+    steps: u64,
+    /// The environments (default: all)
+    #[arg(value_name = "ENV_ID", value_parser = devvfs_envs::cli::env_id())]
+    ids: Vec<String>,
+}
+
 fn main() -> Result<()> {
-    let mut args = std::env::args().skip(1);
-    let (mut out, mut steps, mut ids) = (PathBuf::from("out/demo"), 20_000u64, Vec::new());
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "--out" => out = args.next().context("--out needs a folder")?.into(),
-            "--steps" => steps = args.next().context("--steps needs a number")?.parse().context("--steps")?,
-            "-h" | "--help" => {
-                println!("usage: devvfs-demo [--out DIR] [--steps N] [ENV_ID ...]\nknown: {}", ENV_IDS.join(" "));
-                return Ok(());
-            }
-            id if id.starts_with('-') => bail!("unknown option {id} (try --help)"),
-            id => ids.push(id.to_string()),
-        }
-    }
+    let Cli { out, steps, mut ids } = Cli::parse();
     if ids.is_empty() {
         ids = ENV_IDS.iter().map(|s| s.to_string()).collect();
     }

@@ -70,6 +70,15 @@
 //! wrapped2d. The round-trip test prints how close: typically 1e-7 to 1e-3 after one step,
 //! now and then 1e-2 or more, diverging chaotically after that; the ground-contact flags can
 //! disagree for a step or a few (about 1 restore in 10 while a leg is landing or lifting).
+//!
+//! # Scenes
+//!
+//! [`BipedalWalker::with_scene`] builds the same environment on other terrain ([`Scene`]): flat
+//! ground, and static polygons (the thesis's overhang and stairs) that the walker collides with
+//! and the lidar sees exactly as Gymnasium's hardcore obstacles. They are created after
+//! Gymnasium's obstacles and before its edges, and exported as obstacles, so `state` and
+//! `set_state` carry them. [`Scene::GYMNASIUM`] is Gymnasium's own terrain. The thesis's
+//! variants and tasks (`bipedal_walker_course.rs`, `bipedal_walker_tasks.rs`) are built on it.
 
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
 use std::sync::{Arc, Mutex};
@@ -105,6 +114,14 @@ pub const TERRAIN_HEIGHT: f64 = VIEWPORT_H / SCALE / 4.0;
 const TERRAIN_GRASS: i64 = 10;
 const TERRAIN_STARTPAD: i64 = 20;
 const FRICTION: f32 = 2.5;
+/// The hull's start x (Gymnasium's `init_x`), world units.
+pub const INIT_X: f64 = TERRAIN_STEP * TERRAIN_STARTPAD as f64 / 2.0;
+/// How far the hull reaches behind and ahead of its origin (Gymnasium's `HULL_POLY`).
+pub const HULL_BEHIND: f64 = -HULL_POLY[0].0 / SCALE;
+pub const HULL_AHEAD: f64 = HULL_POLY[2].0 / SCALE;
+/// Gymnasium ends the episode once the hull's origin is past this x (the terrain's end less its
+/// last `TERRAIN_GRASS` points).
+pub const TERRAIN_END_X: f64 = (TERRAIN_LENGTH as f64 - TERRAIN_GRASS as f64) * TERRAIN_STEP;
 /// World units to Gymnasium's pixels.
 pub const RENDER_SCALE: f64 = SCALE;
 
@@ -277,6 +294,82 @@ pub struct BipedalWalkerConfig {
     pub hardcore: bool,
 }
 
+/// Where an episode's terrain differs from Gymnasium's (see the module documentation).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scene {
+    /// Every terrain point at Gymnasium's start height ([`TERRAIN_HEIGHT`]) instead of its
+    /// hills; the hills' random draws are still made, so the stream (clouds, the hull's initial
+    /// push, later episodes) runs as Gymnasium's does.
+    pub flat_ground: bool,
+    /// Static polygons added to the terrain.
+    pub bodies: Vec<SceneBody>,
+}
+
+impl Scene {
+    /// Gymnasium's terrain.
+    pub const GYMNASIUM: Scene = Scene { flat_ground: false, bodies: Vec::new() };
+
+    /// Every body a proper quadrilateral of finite coordinates within the terrain's extent.
+    pub fn validate(&self) -> Result<(), EnvError> {
+        let width = (TERRAIN_LENGTH - 1) as f64 * TERRAIN_STEP;
+        for (i, b) in self.bodies.iter().enumerate() {
+            let inside = b.polygon.iter().all(|p| {
+                p.iter().all(|v| v.is_finite()) && (0.0..=width).contains(&p[0]) && (0.0..=VIEWPORT_H / SCALE * 2.0).contains(&p[1])
+            });
+            if !inside {
+                return Err(EnvError::Config(format!(
+                    "scene body {i} has a corner outside the terrain (x 0..{width:.2}, y 0..{:.2}): {:?}",
+                    VIEWPORT_H / SCALE * 2.0,
+                    b.polygon
+                )));
+            }
+            if degenerate(&b.polygon) {
+                return Err(EnvError::Config(format!("scene body {i} is a degenerate polygon: {:?}", b.polygon)));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A static polygon of a [`Scene`], with its colours in pictures.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneBody {
+    /// Corners in world units (any order Box2D's convex hull accepts; counter-clockwise here).
+    pub polygon: [[f64; 2]; 4],
+    pub fill: [u8; 3],
+    pub outline: [u8; 3],
+}
+
+/// Whether a quadrilateral is too thin or has coinciding corners for Box2D's polygon code.
+fn degenerate(poly: &[[f64; 2]; 4]) -> bool {
+    let area2: f64 = (0..4)
+        .map(|i| {
+            let (a, b) = (poly[i], poly[(i + 1) % 4]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum();
+    let distinct =
+        (0..4).all(|i| (i + 1..4).all(|j| (poly[i][0] - poly[j][0]).hypot(poly[i][1] - poly[j][1]) > 0.01));
+    area2.abs() < 1e-3 || !distinct
+}
+
+/// The walker as a task sees it after a step: Box2D's values for the hull (world units; the
+/// linear velocity is the centre of mass's).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WalkerStatus {
+    /// The hull's origin.
+    pub x: f64,
+    pub y: f64,
+    pub angle: f64,
+    pub vx: f64,
+    pub vy: f64,
+    /// Something touched the hull (Gymnasium's `game_over`).
+    pub game_over: bool,
+    /// The last step's reward before its energy cost: Gymnasium's `shaping - prev_shaping`
+    /// (0 on the reset's step), in float64.
+    pub shaping_reward: f64,
+}
+
 /// One body's kinematic state, as exported.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 struct BodyState {
@@ -309,6 +402,8 @@ struct Episode {
     lidar_fraction: [f32; N_LIDAR],
     lidar_p1: [b2::Vec2; N_LIDAR],
     lidar_p2: [b2::Vec2; N_LIDAR],
+    /// The last step's `shaping - prev_shaping` (0 before a step; not exported: a step's output).
+    shaping_reward: f64,
 }
 
 /// A polygon or (two points) a line, in world coordinates, with Gymnasium's colours.
@@ -344,6 +439,9 @@ pub struct Geometry {
 /// BipedalWalker-v3 (normal or hardcore).
 pub struct BipedalWalker {
     config: BipedalWalkerConfig,
+    scene: Scene,
+    /// The id of a scene other than Gymnasium's (`None`: Gymnasium's id).
+    scene_id: Option<&'static str>,
     physics_clock: crate::PhysicsClock,
     world: World,
     flags: Arc<ContactFlags>,
@@ -381,6 +479,46 @@ fn new_world(flags: &Arc<ContactFlags>) -> World {
 
 impl BipedalWalker {
     pub fn new(config: BipedalWalkerConfig) -> Result<Self, EnvError> {
+        Self::build_env(config, Scene::GYMNASIUM, None)
+    }
+
+    /// The environment on another terrain (see the module documentation), under its own id.
+    pub fn with_scene(config: BipedalWalkerConfig, scene: Scene, id: &'static str) -> Result<Self, EnvError> {
+        scene.validate()?;
+        Self::build_env(config, scene, Some(id))
+    }
+
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// The hull's position, velocity and contact, and the last step's shaping reward; `None`
+    /// before the first reset.
+    pub fn walker_status(&self) -> Option<WalkerStatus> {
+        let ep = self.episode.as_ref()?;
+        let b = self.body_state(ep.hull);
+        Some(WalkerStatus {
+            x: b.x as f64,
+            y: b.y as f64,
+            angle: b.angle as f64,
+            vx: b.vx as f64,
+            vy: b.vy as f64,
+            game_over: self.flags.game_over.load(Ordering::Relaxed),
+            shaping_reward: ep.shaping_reward,
+        })
+    }
+
+    /// The height of the first surface a ray straight down at `x` hits, cast from two viewport
+    /// heights up with the lidar's filter (category bit 1: terrain, obstacles and scene bodies,
+    /// not the walker); `None` before the first reset or where nothing is hit.
+    pub fn surface_height(&mut self, x: f64) -> Option<f64> {
+        self.episode.as_ref()?;
+        let top = VIEWPORT_H / SCALE * 2.0;
+        let (fraction, point) = self.ray.cast(&self.world, vec2(x, top), vec2(x, -1.0), 0x0001);
+        (fraction < 1.0).then_some(point.y as f64)
+    }
+
+    fn build_env(config: BipedalWalkerConfig, scene: Scene, scene_id: Option<&'static str>) -> Result<Self, EnvError> {
         let pi = std::f32::consts::PI;
         let mut high = vec![pi, 5.0, 5.0, 5.0, pi, 5.0, pi, 5.0, 5.0, pi, 5.0, pi, 5.0, 5.0];
         let mut low = vec![-pi, -5.0, -5.0, -5.0, -pi, -5.0, -pi, -5.0, -0.0, -pi, -5.0, -pi, -5.0, -0.0];
@@ -397,6 +535,8 @@ impl BipedalWalker {
         Ok(BipedalWalker {
             physics_clock: crate::PhysicsClock::default(),
             config,
+            scene,
+            scene_id,
             world: new_world(&flags),
             flags,
             rng: NumpyRng::from_seed(0),
@@ -490,7 +630,9 @@ impl BipedalWalker {
                 if i as i64 > TERRAIN_STARTPAD {
                     velocity += self.rng.uniform(-1.0, 1.0) / SCALE;
                 }
-                y += velocity;
+                if !self.scene.flat_ground {
+                    y += velocity;
+                }
             } else if state == PIT && oneshot {
                 counter = self.rng.integers(3, 5);
                 let poly = [[x, y], [x + ts, y], [x + ts, y - 4.0 * ts], [x, y - 4.0 * ts]];
@@ -589,7 +731,7 @@ impl BipedalWalker {
         max_motor_torque: [f32; 4],
         hull_force: Option<f64>,
     ) -> (b2::BodyHandle, [b2::BodyHandle; 4], [b2::JointHandle; 4]) {
-        let init_x = TERRAIN_STEP * TERRAIN_STARTPAD as f64 / 2.0;
+        let init_x = INIT_X;
         let init_y = TERRAIN_HEIGHT + 2.0 * LEG_H;
         let def = |x: f64, y: f64, angle: f64, which: usize| -> b2::BodyDef {
             let mut d = b2::BodyDef {
@@ -795,8 +937,9 @@ impl BipedalWalker {
         shaping -= 5.0 * s[0].abs();
         // reward = shaping - prev_shaping (float64), then `reward -= 0.028 * np.float32(...)`
         // turns it into float32 (numpy 2 promotion), as does `0 - np.float32(...)`.
+        let shaping_reward = ep.prev_shaping.map_or(0.0, |prev| shaping - prev);
         let mut reward32 = match ep.prev_shaping {
-            Some(prev) => (shaping - prev) as f32,
+            Some(_) => shaping_reward as f32,
             None => 0.0f32,
         };
         let cost = (0.00035 * MOTORS_TORQUE) as f32;
@@ -809,7 +952,7 @@ impl BipedalWalker {
             reward = -100.0;
             terminated = true;
         }
-        if pos_x > (TERRAIN_LENGTH as f64 - TERRAIN_GRASS as f64) * TERRAIN_STEP {
+        if pos_x > TERRAIN_END_X {
             terminated = true;
         }
         for (o, v) in obs.iter_mut().zip(s) {
@@ -818,6 +961,7 @@ impl BipedalWalker {
         if let Some(ep) = self.episode.as_mut() {
             ep.prev_shaping = Some(shaping);
             ep.scroll = scroll;
+            ep.shaping_reward = shaping_reward;
         }
         Step { reward, terminated, truncated: false }
     }
@@ -885,11 +1029,17 @@ impl BipedalWalker {
             let b = [(k + 1) as f64 * TERRAIN_STEP, ep.terrain_y[k + 1] as f32 as f64];
             g.bodies.push(ColoredShape { points: vec![a, b], fill: color, outline: color });
         }
-        for poly in ep.obstacles.iter().rev() {
+        // The last obstacles are the scene's bodies, in their own colours.
+        let first_scene_body = ep.obstacles.len().saturating_sub(self.scene.bodies.len());
+        for (k, poly) in ep.obstacles.iter().enumerate().rev() {
+            let (fill, outline) = match k.checked_sub(first_scene_body).and_then(|i| self.scene.bodies.get(i)) {
+                Some(b) => (b.fill, b.outline),
+                None => ([255, 255, 255], [153, 153, 153]),
+            };
             g.bodies.push(ColoredShape {
                 points: poly.iter().map(|p| [p[0] as f32 as f64, p[1] as f32 as f64]).collect(),
-                fill: [255, 255, 255],
-                outline: [153, 153, 153],
+                fill,
+                outline,
             });
         }
         let transformed = |h: b2::BodyHandle, local: &[[f64; 2]]| -> Vec<[f64; 2]> {
@@ -962,7 +1112,9 @@ impl Env for BipedalWalker {
     }
 
     fn id(&self) -> &str {
-        if self.config.hardcore {
+        if let Some(id) = self.scene_id {
+            id
+        } else if self.config.hardcore {
             "BipedalWalkerHardcore-v3"
         } else {
             "BipedalWalker-v3"
@@ -983,7 +1135,11 @@ impl Env for BipedalWalker {
             self.rng = NumpyRng::from_seed(seed);
         }
         self.destroy();
-        let (terrain_y, obstacles, bodies) = self.generate_terrain();
+        let (terrain_y, mut obstacles, mut bodies) = self.generate_terrain();
+        for b in &self.scene.bodies {
+            bodies.push(Self::create_polygon(&mut self.world, &b.polygon, obstacles.len() as u32));
+            obstacles.push(b.polygon);
+        }
         let terrain = Self::create_edges(&mut self.world, &terrain_y, bodies);
         let clouds = self.generate_clouds();
         let force = self.rng.uniform(-INITIAL_RANDOM, INITIAL_RANDOM);
@@ -1011,6 +1167,7 @@ impl Env for BipedalWalker {
             lidar_fraction: [1.0; N_LIDAR],
             lidar_p1: [b2::Vec2 { x: 0.0, y: 0.0 }; N_LIDAR],
             lidar_p2: [b2::Vec2 { x: 0.0, y: 0.0 }; N_LIDAR],
+            shaping_reward: 0.0,
         });
         // Gymnasium returns self.step(np.array([0, 0, 0, 0]))[0].
         self.step_valid([0.0; ACT_DIM], obs);
@@ -1202,16 +1359,7 @@ impl Env for BipedalWalker {
         // Box2D's polygon hull code assumes proper polygons: require each obstacle to be a
         // non-degenerate quadrilateral with distinct corners, as the terrain generator makes them.
         for (o, poly) in obstacles.iter().enumerate() {
-            let area2: f64 = (0..4)
-                .map(|i| {
-                    let (a, b) = (poly[i], poly[(i + 1) % 4]);
-                    a[0] * b[1] - b[0] * a[1]
-                })
-                .sum();
-            let distinct = (0..4).all(|i| {
-                (i + 1..4).all(|j| (poly[i][0] - poly[j][0]).hypot(poly[i][1] - poly[j][1]) > 0.01)
-            });
-            if area2.abs() < 1e-3 || !distinct {
+            if degenerate(poly) {
                 return bad(format!("obstacle {o} is a degenerate polygon"));
             }
         }
@@ -1251,6 +1399,7 @@ impl Env for BipedalWalker {
             lidar_fraction,
             lidar_p1: [b2::Vec2 { x: 0.0, y: 0.0 }; N_LIDAR],
             lidar_p2: [b2::Vec2 { x: 0.0, y: 0.0 }; N_LIDAR],
+            shaping_reward: 0.0,
         });
         // Lidar end points for `geometry` (the fractions stay the exported ones).
         self.cast_lidar();

@@ -68,6 +68,14 @@
 //! configuration) it builds a fresh world from the snapshot alone: positions and angles exact,
 //! each body's centre of mass recomputed from its origin (within an f32 rounding), warm starts and
 //! sleep timers from zero; the state round-trip test measures how far that drifts.
+//!
+//! # Scenes
+//!
+//! [`LunarLander::with_scene`] builds the same environment in another [`Scene`]: flat ground,
+//! a static platform whose top is the helipad, another start. The physics, the action's effect,
+//! the observation (relative to the helipad, now the platform's top) and Gymnasium's reward and
+//! termination are the same code; [`Scene::GYMNASIUM`] is Gymnasium's own scene. The hard
+//! variant and its tasks (`lunar_lander_hard.rs`, `lunar_lander_tasks.rs`) are built on it.
 
 use crate::rng::{NumpyRng, RngState};
 use devvfs_core::canvas::Canvas;
@@ -165,6 +173,120 @@ impl LunarLanderConfig {
     }
 }
 
+/// Where an episode's world and start differ from Gymnasium's (see the module documentation).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Scene {
+    /// Every terrain point at this height instead of Gymnasium's hills (Gymnasium flattens the
+    /// five under its helipad); the 12 height draws are made all the same, so the random stream
+    /// runs as Gymnasium's does.
+    pub flat_ground: Option<f64>,
+    /// A static box standing on the ground, which the lander can land on, collide with and crash
+    /// into; its top is then the helipad (flags, observation reference, Gymnasium's shaping).
+    pub platform: Option<Platform>,
+    pub start: Start,
+}
+
+impl Scene {
+    /// Gymnasium's scene: random terrain, the helipad on it, the lander dropped from the top.
+    pub const GYMNASIUM: Scene = Scene { flat_ground: None, platform: None, start: Start::Gymnasium };
+
+    /// Finite coordinates, a platform of positive size inside the viewport.
+    pub fn validate(&self) -> Result<(), EnvError> {
+        let bad = |what: &str, v: f64| Err(EnvError::Config(format!("{what} is {v}")));
+        if let Some(y) = self.flat_ground {
+            if !(y.is_finite() && 0.0 < y && y < H) {
+                return bad("the ground's height (must be inside the viewport, 0..13.33)", y);
+            }
+        }
+        if let Some(p) = self.platform {
+            if !(p.width.is_finite() && p.width > 0.0) {
+                return bad("the platform's width (must be positive)", p.width);
+            }
+            if !(p.center_x.is_finite() && p.center_x - p.width / 2.0 >= 0.0 && p.center_x + p.width / 2.0 <= W) {
+                return bad("the platform's centre x (the platform must fit in the viewport, 0..20)", p.center_x);
+            }
+            if !(p.top_y.is_finite() && 0.0 < p.top_y && p.top_y < H) {
+                return bad("the platform's top (must be inside the viewport, 0..13.33)", p.top_y);
+            }
+        }
+        match self.start {
+            Start::Gymnasium => Ok(()),
+            Start::Resting { x } => {
+                if x.is_finite() && 0.0 < x && x < W {
+                    Ok(())
+                } else {
+                    bad("the resting start's x (must be inside the viewport, 0..20)", x)
+                }
+            }
+            Start::Airborne { x, y, noise_x, noise_y } => {
+                for (what, v) in [("the airborne start's noise_x", noise_x), ("the airborne start's noise_y", noise_y)] {
+                    if !(v.is_finite() && v >= 0.0) {
+                        return bad(&format!("{what} (must be finite and >= 0)"), v);
+                    }
+                }
+                if !(x.is_finite() && 0.0 < x - noise_x && x + noise_x < W) {
+                    return bad("the airborne start's x (x +- noise_x must be inside the viewport, 0..20)", x);
+                }
+                if !(y.is_finite() && 0.0 < y - noise_y && y + noise_y < H) {
+                    return bad("the airborne start's y (y +- noise_y must be inside the viewport, 0..13.33)", y);
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// Where the observation's x and y are 0 (world units): the viewport's centre line, and
+    /// `LEG_DOWN / SCALE` above the helipad (a lander resting on the pad is close to it).
+    pub fn observation_origin(&self) -> (f64, f64) {
+        (VIEWPORT_W / SCALE / 2.0, self.helipad().2 + LEG_DOWN / SCALE)
+    }
+
+    /// The helipad: (x1, x2, y) of its surface (the platform's top, else Gymnasium's).
+    pub fn helipad(&self) -> (f64, f64, f64) {
+        match self.platform {
+            Some(p) => (p.center_x - p.width / 2.0, p.center_x + p.width / 2.0, p.top_y),
+            None => (chunk_x(CHUNKS / 2 - 1), chunk_x(CHUNKS / 2 + 1), H / 4.0),
+        }
+    }
+}
+
+/// A platform: a static box from y = 0 up to `top_y`, `width` wide around `center_x` (world units).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Platform {
+    pub center_x: f64,
+    pub width: f64,
+    pub top_y: f64,
+}
+
+/// How an episode starts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Start {
+    /// Gymnasium's: at the top centre with the legs beside the hull, pushed by a random force.
+    Gymnasium,
+    /// At rest on whatever is below `x` (ground or platform): placed upright, the legs in their
+    /// landed pose (at their joint limits) on the surface, at zero velocity, then left to settle
+    /// for a few steps before the reset's own step; no random draw.
+    Resting { x: f64 },
+    /// In the air, upright, the legs in their landed pose, zero velocity, the hull's origin drawn
+    /// uniformly from `x ± noise_x` then `y ± noise_y` (two draws, where Gymnasium draws its force).
+    Airborne { x: f64, y: f64, noise_x: f64, noise_y: f64 },
+}
+
+/// The lander as a task sees it after a step: Box2D's values (world units, centre-of-mass velocity).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LanderStatus {
+    /// The hull's origin.
+    pub x: f64,
+    pub y: f64,
+    pub angle: f64,
+    pub vx: f64,
+    pub vy: f64,
+    pub leg_contact: [bool; 2],
+    /// The hull touched something (Gymnasium's crash).
+    pub game_over: bool,
+    pub awake: bool,
+}
+
 /// Contact flags written by the Box2D contact listener (Gymnasium's `ContactDetector`).
 #[derive(Default)]
 struct ContactFlags {
@@ -219,6 +341,8 @@ struct Sim {
     legs: [b2::BodyHandle; 2],
     flags: Arc<ContactFlags>,
     smooth_y: [f64; CHUNKS],
+    /// The observation's height reference: the helipad's surface (`Scene::helipad`).
+    helipad_y: f64,
     prev_shaping: Option<f64>,
     wind_idx: i64,
     torque_idx: i64,
@@ -237,7 +361,7 @@ impl Sim {
         let lander = self.world.body(self.lander);
         let pos = *lander.position();
         let vel = *lander.linear_velocity();
-        let helipad_y = H / 4.0;
+        let helipad_y = self.helipad_y;
         let state = [
             (pos.x as f64 - VIEWPORT_W / SCALE / 2.0) / (VIEWPORT_W / SCALE / 2.0),
             (pos.y as f64 - (helipad_y + LEG_DOWN / SCALE)) / (VIEWPORT_H / SCALE / 2.0),
@@ -273,11 +397,16 @@ pub struct LunarLanderGeometry {
     pub helipad_x2: f32,
     pub helipad_y: f32,
     pub flag_height: f32,
+    /// The platform's box (counter-clockwise from bottom left), in scenes that have one.
+    pub platform: Option<[[f32; 2]; 4]>,
 }
 
 /// Gymnasium's `LunarLander` (see the module documentation).
 pub struct LunarLander {
     config: LunarLanderConfig,
+    scene: Scene,
+    /// The id of a scene other than Gymnasium's (`None`: Gymnasium's id).
+    scene_id: Option<&'static str>,
     physics_clock: crate::PhysicsClock,
     observation_space: Space,
     action_space: Space,
@@ -307,6 +436,36 @@ fn v2(x: f64, y: f64) -> b2::Vec2 {
 
 impl LunarLander {
     pub fn new(config: LunarLanderConfig) -> Result<Self, EnvError> {
+        Self::build_env(config, Scene::GYMNASIUM, None)
+    }
+
+    /// The environment in another scene (see the module documentation), under its own id.
+    pub fn with_scene(config: LunarLanderConfig, scene: Scene, id: &'static str) -> Result<Self, EnvError> {
+        scene.validate()?;
+        Self::build_env(config, scene, Some(id))
+    }
+
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+
+    /// The lander's position, velocity and contacts; `None` before the first reset.
+    pub fn lander_status(&self) -> Option<LanderStatus> {
+        let sim = self.sim.as_ref()?;
+        let b = Self::body_state(&sim.world, sim.lander);
+        Some(LanderStatus {
+            x: b.x as f64,
+            y: b.y as f64,
+            angle: b.angle as f64,
+            vx: b.vx as f64,
+            vy: b.vy as f64,
+            leg_contact: [0, 1].map(|i| sim.flags.leg_contact[i].load(Ordering::Relaxed)),
+            game_over: sim.flags.game_over.load(Ordering::Relaxed),
+            awake: sim.world.body(sim.lander).is_awake(),
+        })
+    }
+
+    fn build_env(config: LunarLanderConfig, scene: Scene, scene_id: Option<&'static str>) -> Result<Self, EnvError> {
         config.validate()?;
         let low = vec![-2.5, -2.5, -10.0, -10.0, (-2.0 * std::f64::consts::PI) as f32, -10.0, -0.0, -0.0];
         let high = vec![2.5, 2.5, 10.0, 10.0, (2.0 * std::f64::consts::PI) as f32, 10.0, 1.0, 1.0];
@@ -314,6 +473,8 @@ impl LunarLander {
         Ok(LunarLander {
             physics_clock: crate::PhysicsClock::default(),
             config,
+            scene,
+            scene_id,
             observation_space: Space::Box { low, high },
             action_space,
             rng: NumpyRng::from_seed(0),
@@ -354,6 +515,7 @@ impl LunarLander {
             *p = [v.x, v.y];
         }
         let mut legs = [[[0f32; 2]; 4]; 2];
+        let helipad = self.scene.helipad();
         let (hw, hh) = (LEG_W / SCALE, LEG_H / SCALE);
         for (leg, &handle) in legs.iter_mut().zip(sim.legs.iter()) {
             let xf = sim.world.body(handle).transform().clone();
@@ -367,10 +529,14 @@ impl LunarLander {
             lander,
             legs,
             leg_contact: [0, 1].map(|i| sim.flags.leg_contact[i].load(Ordering::Relaxed)),
-            helipad_x1: chunk_x(CHUNKS / 2 - 1) as f32,
-            helipad_x2: chunk_x(CHUNKS / 2 + 1) as f32,
-            helipad_y: (H / 4.0) as f32,
+            helipad_x1: helipad.0 as f32,
+            helipad_x2: helipad.1 as f32,
+            helipad_y: helipad.2 as f32,
             flag_height: (50.0 / SCALE) as f32,
+            platform: self.scene.platform.map(|p| {
+                let (x1, x2) = (p.center_x - p.width / 2.0, p.center_x + p.width / 2.0);
+                [[x1, 0.0], [x2, 0.0], [x2, p.top_y], [x1, p.top_y]].map(|q| q.map(|v| v as f32))
+            }),
         })
     }
 
@@ -396,8 +562,25 @@ impl LunarLander {
             }
         }
 
-        let initial_y = VIEWPORT_H / SCALE;
-        let initial_x = VIEWPORT_W / SCALE / 2.0;
+        if let Some(p) = self.scene.platform {
+            // After the moon (Gymnasium's bodies keep their order), before the lander.
+            let platform = world.create_body(&b2::BodyDef { body_type: b2::BodyType::Static, ..b2::BodyDef::new() });
+            let (x1, x2) = (p.center_x - p.width / 2.0, p.center_x + p.width / 2.0);
+            let shape = b2::PolygonShape::new_with(&[v2(x1, 0.0), v2(x2, 0.0), v2(x2, p.top_y), v2(x1, p.top_y)]);
+            let mut def = b2::FixtureDef { density: 0.0, friction: 0.1, ..b2::FixtureDef::new() };
+            world.body_mut(platform).create_fixture(&shape, &mut def);
+        }
+
+        // Gymnasium's start, or the scene's (drawn here, where Gymnasium draws nothing).
+        let landed_legs = bodies.is_none() && self.scene.start != Start::Gymnasium;
+        let (initial_x, initial_y) = match (bodies, self.scene.start) {
+            (None, Start::Resting { x }) => (x, self.resting_y(x, &smooth_y)),
+            (None, Start::Airborne { x, y, noise_x, noise_y }) => {
+                let x = x + self.rng.uniform(-noise_x, noise_x);
+                (x, y + self.rng.uniform(-noise_y, noise_y))
+            }
+            _ => (VIEWPORT_W / SCALE / 2.0, VIEWPORT_H / SCALE),
+        };
         let start = |i: usize, x: f64, y: f64, angle: f64| match bodies {
             Some(b) => (b[i].x, b[i].y, b[i].angle),
             None => (x as f32, y as f32, angle as f32),
@@ -425,9 +608,11 @@ impl LunarLander {
 
         let (mut wind_idx, mut torque_idx) = (0, 0);
         if bodies.is_none() {
-            let fx = self.rng.uniform(-INITIAL_RANDOM, INITIAL_RANDOM);
-            let fy = self.rng.uniform(-INITIAL_RANDOM, INITIAL_RANDOM);
-            world.body_mut(lander).apply_force_to_center(&v2(fx, fy), true);
+            if self.scene.start == Start::Gymnasium {
+                let fx = self.rng.uniform(-INITIAL_RANDOM, INITIAL_RANDOM);
+                let fy = self.rng.uniform(-INITIAL_RANDOM, INITIAL_RANDOM);
+                world.body_mut(lander).apply_force_to_center(&v2(fx, fy), true);
+            }
             if self.config.enable_wind {
                 wind_idx = self.rng.integers(-9999, 9999);
                 torque_idx = self.rng.integers(-9999, 9999);
@@ -436,7 +621,12 @@ impl LunarLander {
 
         let mut legs = [lander; 2];
         for (k, i) in [-1.0f64, 1.0].into_iter().enumerate() {
-            let (x, y, angle) = start(1 + k, initial_x - i * LEG_AWAY / SCALE, initial_y, i * 0.05);
+            let (x, y, angle) = if landed_legs {
+                let (dx, dy, angle) = landed_leg(i);
+                start(1 + k, initial_x + dx, initial_y + dy, angle)
+            } else {
+                start(1 + k, initial_x - i * LEG_AWAY / SCALE, initial_y, i * 0.05)
+            };
             let leg = world.create_body(&b2::BodyDef {
                 body_type: b2::BodyType::Dynamic,
                 position: b2::Vec2 { x, y },
@@ -493,6 +683,7 @@ impl LunarLander {
             legs,
             flags,
             smooth_y,
+            helipad_y: self.scene.helipad().2,
             prev_shaping: None,
             wind_idx,
             torque_idx,
@@ -616,7 +807,17 @@ impl LunarLander {
             let prev = height[(i + CHUNKS) % (CHUNKS + 1)];
             *s = 0.33 * (prev + height[i] + height[i + 1]);
         }
+        if let Some(y) = self.scene.flat_ground {
+            smooth_y = [y; CHUNKS];
+        }
         let mut sim = self.build(smooth_y, None);
+        if let Start::Resting { .. } = self.scene.start {
+            // Let the weight settle onto the legs (no engine, no random draw), so the episode
+            // starts at rest rather than in the contacts' first-step transient.
+            for _ in 0..SETTLE_STEPS {
+                sim.world.step((1.0 / FPS) as f32, 6 * 30, 2 * 30);
+            }
+        }
         sim.start_rng = start_rng;
         self.sim = Some(sim);
         self.advance(Act::Discrete(0), obs);
@@ -723,12 +924,58 @@ impl LunarLander {
         Ok(Some((RngState { state: st, inc, buffered_u32: buffered }, actions)))
     }
 
+    /// The hull origin's height at which a lander at `x` in its landed pose stands on the
+    /// surface below (terrain or platform top, whichever its feet meet first).
+    fn resting_y(&self, x: f64, smooth_y: &[f64; CHUNKS]) -> f64 {
+        let terrain = |x: f64| {
+            let i = ((x / chunk_x(1)).floor().max(0.0) as usize).min(CHUNKS - 2);
+            let t = ((x - chunk_x(i)) / chunk_x(1)).clamp(0.0, 1.0);
+            smooth_y[i] + t * (smooth_y[i + 1] - smooth_y[i])
+        };
+        let surface = |x: f64| match self.scene.platform {
+            Some(p) if (x - p.center_x).abs() <= p.width / 2.0 => terrain(x).max(p.top_y),
+            _ => terrain(x),
+        };
+        let mut y = f64::NEG_INFINITY;
+        for i in [-1.0, 1.0] {
+            let (dx, dy, angle) = landed_leg(i);
+            let (sin, cos) = angle.sin_cos();
+            for (cx, cy) in [(-1.0, -1.0), (1.0, -1.0)].map(|(a, b)| (a * LEG_W / SCALE, b * LEG_H / SCALE)) {
+                let foot = (dx + cos * cx - sin * cy, dy + sin * cx + cos * cy);
+                y = y.max(surface(x + foot.0) - foot.1);
+            }
+        }
+        y + REST_GAP
+    }
+
     fn body_state(world: &World, handle: b2::BodyHandle) -> BodyState {
         let b = world.body(handle);
         let (p, v) = (*b.position(), *b.linear_velocity());
         BodyState { x: p.x, y: p.y, angle: b.angle(), vx: v.x, vy: v.y, omega: b.angular_velocity() }
     }
 }
+
+/// A leg in its landed pose, relative to an upright hull: offset of its origin, its angle. The
+/// joint holds it at its limit (joint angle ±0.4 past the ±0.05 reference, where the motor drives
+/// it), the hull's weight pressing it [`LEG_SAG`] beyond: the pose Gymnasium's legs take within a
+/// few steps and keep on the ground.
+fn landed_leg(i: f64) -> (f64, f64, f64) {
+    let angle = i * 0.05 - i * 0.4 + i * LEG_SAG;
+    let (sin, cos) = angle.sin_cos();
+    // The joint's anchor on the leg, (i * LEG_AWAY, LEG_DOWN) in its frame, sits on the hull's origin.
+    let (ax, ay) = (i * LEG_AWAY / SCALE, LEG_DOWN / SCALE);
+    (-(cos * ax - sin * ay), -(sin * ax + cos * ay), angle)
+}
+
+/// How far a landed leg's joint sits past its limit under the hull's weight, and the gap Box2D
+/// leaves under its lowest corner (two 0.01 polygon skins, less the position solver's slop):
+/// both measured on a lander settled on flat ground at Gymnasium's gravity, so that a resting
+/// start begins where the lander comes to rest (other gravities settle within a few steps).
+const LEG_SAG: f64 = 0.004155;
+const REST_GAP: f64 = 0.01676;
+/// Steps a resting start is left to settle before the reset's own step (its speed is then
+/// below 1e-6; it would fall asleep after 25 more).
+const SETTLE_STEPS: usize = 15;
 
 /// Gymnasium's `chunk_x[i] = W / (CHUNKS - 1) * i`.
 fn chunk_x(i: usize) -> f64 {
@@ -785,6 +1032,10 @@ impl Env for LunarLander {
             let (a, b) = (px(w[0]), px(w[1]));
             c.fill_polygon(&[a, b, (b.0, 0.0), (a.0, 0.0)], [0, 0, 0]);
         }
+        if let Some(platform) = g.platform {
+            // Moon-coloured, as Gymnasium draws the ground it stands on.
+            c.fill_polygon(&platform.map(px), [255, 255, 255]);
+        }
         let (fill, edge) = ([128, 102, 230], [77, 77, 128]);
         for poly in g.legs.iter().map(|l| l.map(px).to_vec()).chain([g.lander.map(px).to_vec()]) {
             c.fill_polygon(&poly, fill);
@@ -800,7 +1051,9 @@ impl Env for LunarLander {
     }
 
     fn id(&self) -> &str {
-        if self.config.continuous {
+        if let Some(id) = self.scene_id {
+            id
+        } else if self.config.continuous {
             "LunarLanderContinuous-v3"
         } else {
             "LunarLander-v3"

@@ -1,3 +1,4 @@
-//! The closed-form classic-control environments: CartPole and Pendulum.
+//! The closed-form classic-control environments: CartPole, Pendulum and MountainCar.
 
 pub mod classic_control;
+pub mod mountain_car;

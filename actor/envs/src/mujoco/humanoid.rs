@@ -64,6 +64,15 @@ impl HumanoidVersion {
     }
 }
 
+/// The line of sight of [`Humanoid::render_view`]: `Side` from -y (x to the right, z up),
+/// `Front` from +x facing the walker (its left, +y, to the right), `Top` from above (x right, y up).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum View {
+    Side,
+    Front,
+    Top,
+}
+
 /// The constructor arguments of Gymnasium's `HumanoidEnv` (v4 and v5), with Gymnasium's names
 /// and defaults, plus `version`. Deserializes from the JSON of `gym.make`'s kwargs; unknown names
 /// are rejected. Fields marked "v5" do not exist in v4 and must keep their defaults there.
@@ -619,6 +628,73 @@ impl Humanoid {
         self.data.geom_xmat()
     }
 
+    // ---- pictures ------------------------------------------------------------------------------
+
+    /// A `size` x `size` picture of the geoms projected along `view`'s line of sight (no
+    /// perspective), following the torso, nearer geoms drawn later and lighter. Side and front
+    /// views stand on a floor band with a tick every 0.5 m; the top view shows the floor plane
+    /// with a 0.5 m grid. `View::Side` at 400 px is [`Env::render`]'s picture.
+    pub fn render_view(&self, view: View, size: usize) -> Canvas {
+        let side = size as f64;
+        let px_per_m = 140.0 * side / 400.0;
+        let floor_px = 60.0 * side / 400.0;
+        // (image-right axis, image-up axis, toward-the-viewer axis and its sign)
+        let (right, up, toward, toward_sign) = match view {
+            View::Side => (0, 2, 1, -1.0),
+            View::Front => (1, 2, 0, 1.0),
+            View::Top => (0, 1, 2, 1.0),
+        };
+        let torso = self.data.xpos()[1];
+        let (centre_right, centre_up) = (torso[right], torso[up]);
+        // Side: shade by absolute y (the walker moves along x); the others relative to the torso.
+        let toward_origin = if view == View::Side { 0.0 } else { torso[toward] };
+        let to_px = |r: f64, u: f64| match view {
+            View::Top => ((r - centre_right) * px_per_m + side / 2.0, side / 2.0 - (u - centre_up) * px_per_m),
+            _ => ((r - centre_right) * px_per_m + side / 2.0, side - floor_px - u * px_per_m),
+        };
+        let mut c = Canvas::new(size, size, if view == View::Top { [150, 170, 150] } else { [222, 230, 240] });
+        let first_tick = |centre: f64| ((centre - side / 2.0 / px_per_m) / 0.5).floor() as i64;
+        let ticks = (side / px_per_m / 0.5) as i64 + 2;
+        if view == View::Top {
+            for k in first_tick(centre_right)..first_tick(centre_right) + ticks {
+                let (x, _) = to_px(k as f64 * 0.5, centre_up);
+                c.line((x, 0.0), (x, side), [175, 192, 175], 1.0);
+            }
+            for k in first_tick(centre_up)..first_tick(centre_up) + ticks {
+                let (_, y) = to_px(centre_right, k as f64 * 0.5);
+                c.line((0.0, y), (side, y), [175, 192, 175], 1.0);
+            }
+        } else {
+            c.fill_polygon(&[(0.0, side - floor_px), (side, side - floor_px), (side, side), (0.0, side)], [90, 110, 90]);
+            for k in first_tick(centre_right)..first_tick(centre_right) + ticks {
+                let (x, y) = to_px(k as f64 * 0.5, 0.0);
+                c.line((x, y), (x, y + 10.0 * side / 400.0), [200, 210, 200], 2.0);
+            }
+        }
+        let (xpos, xmat, sizes) = (self.geom_xpos(), self.geom_xmat(), self.geom_sizes());
+        let nearness = |g: usize| toward_sign * (xpos[g][toward] - toward_origin);
+        let mut order: Vec<usize> = (0..self.geom_types.len()).filter(|&g| self.geom_types[g] != 0).collect();
+        order.sort_by(|&a, &b| nearness(a).total_cmp(&nearness(b)));
+        for g in order {
+            let rgba = self.geom_rgba()[g];
+            let shade = (1.0 + 0.6 * nearness(g)).clamp(0.55, 1.15);
+            let color = [0, 1, 2].map(|i| ((rgba[i] as f64 * 255.0 * shade).clamp(0.0, 255.0)) as u8);
+            let p = to_px(xpos[g][right], xpos[g][up]);
+            let radius = sizes[g][0] * px_per_m;
+            if self.geom_types[g] == 3 {
+                // The capsule's axis is the geom frame's z (column 2 of the row-major xmat).
+                let axis = [xmat[g][2], xmat[g][5], xmat[g][8]].map(|v| v * sizes[g][1]);
+                let a = to_px(xpos[g][right] + axis[right], xpos[g][up] + axis[up]);
+                let b = to_px(xpos[g][right] - axis[right], xpos[g][up] - axis[up]);
+                c.capsule(a, b, radius, color);
+            } else {
+                let r = sizes[g].iter().fold(0.0f64, |m, &v| m.max(v)) * px_per_m;
+                c.fill_circle(p, if self.geom_types[g] == 2 { radius } else { r }, color);
+            }
+        }
+        c
+    }
+
     // ---- observation and state -----------------------------------------------------------------
 
     fn write_obs(&self, obs: &mut [f32]) {
@@ -699,39 +775,9 @@ impl Env for Humanoid {
 
     /// A side view (camera on -y looking along +y, following the torso): each geom projected
     /// onto the x-z plane, far ones drawn first and darker, over a floor with 0.5 m ticks.
+    /// [`Humanoid::render_view`] draws the other views.
     fn render(&self) -> Option<Canvas> {
-        const SIZE: f64 = 400.0;
-        const PX_PER_M: f64 = 140.0;
-        const FLOOR_PX: f64 = 60.0;
-        let centre_x = self.data.xpos()[1][0];
-        let to_px = |x: f64, z: f64| ((x - centre_x) * PX_PER_M + SIZE / 2.0, SIZE - FLOOR_PX - z * PX_PER_M);
-        let mut c = Canvas::new(SIZE as usize, SIZE as usize, [222, 230, 240]);
-        c.fill_polygon(&[(0.0, SIZE - FLOOR_PX), (SIZE, SIZE - FLOOR_PX), (SIZE, SIZE), (0.0, SIZE)], [90, 110, 90]);
-        let first_tick = ((centre_x - SIZE / 2.0 / PX_PER_M) / 0.5).floor() as i64;
-        for k in first_tick..first_tick + (SIZE / PX_PER_M / 0.5) as i64 + 2 {
-            let (x, y) = to_px(k as f64 * 0.5, 0.0);
-            c.line((x, y), (x, y + 10.0), [200, 210, 200], 2.0);
-        }
-        let (xpos, xmat, sizes) = (self.geom_xpos(), self.geom_xmat(), self.geom_sizes());
-        let mut order: Vec<usize> = (0..self.geom_types.len()).filter(|&g| self.geom_types[g] != 0).collect();
-        order.sort_by(|&a, &b| xpos[b][1].total_cmp(&xpos[a][1]));
-        for g in order {
-            let rgba = self.geom_rgba()[g];
-            let shade = (1.0 - 0.6 * xpos[g][1]).clamp(0.55, 1.15);
-            let color = [0, 1, 2].map(|i| ((rgba[i] as f64 * 255.0 * shade).clamp(0.0, 255.0)) as u8);
-            let p = to_px(xpos[g][0], xpos[g][2]);
-            let radius = sizes[g][0] * PX_PER_M;
-            if self.geom_types[g] == 3 {
-                let (ax, az) = (xmat[g][2] * sizes[g][1], xmat[g][8] * sizes[g][1]);
-                let a = to_px(xpos[g][0] + ax, xpos[g][2] + az);
-                let b = to_px(xpos[g][0] - ax, xpos[g][2] - az);
-                c.capsule(a, b, radius, color);
-            } else {
-                let r = sizes[g].iter().fold(0.0f64, |m, &v| m.max(v)) * PX_PER_M;
-                c.fill_circle(p, if self.geom_types[g] == 2 { radius } else { r }, color);
-            }
-        }
-        Some(c)
+        Some(self.render_view(View::Side, 400))
     }
 
     fn observation_space(&self) -> &Space {

@@ -4,7 +4,7 @@ usage: gym_rollout.py ENV_ID SEED STEPS MODE [KWARGS_JSON]
 
 MODE is "random" (seeded uniform actions, for Box spaces drawn 25% beyond the bounds on each
 side so clipping is exercised) or "scripted" (Gymnasium's own heuristic where it has one, a
-balancing rule for CartPole, otherwise a fixed sinusoid). Continuous actions are float32, so both sides step the very same
+balancing rule for CartPole, energy pumping for MountainCar, otherwise a fixed sinusoid). Continuous actions are float32, so both sides step the very same
 numbers. After an episode ends the rollout resets without a seed (the stream carries on), as a
 training loop would. Output on stdout:
   {"env_id", "seed", "records": [{"reset": seed|null, "obs": [...]} |
@@ -35,6 +35,9 @@ def scripted_policy(env_id, env):
 
         h = BipedalWalkerHeuristics()
         return lambda obs, t: np.asarray(h.step_heuristic(obs), dtype=np.float32)
+    if env_id.startswith("MountainCar"):
+        # Pump energy: push along the velocity (the car reaches the flag in about 100 steps).
+        return lambda obs, t: 2 if obs[1] >= 0 else 0
     if env_id.startswith("CartPole"):
         # A balancing rule: push toward the side the pole falls to (episodes reach the time limit).
         return lambda obs, t: int(obs[2] + 0.3 * obs[3] > 0)

@@ -1,10 +1,12 @@
 //! Benchmark of the learning core (not a test): PPO update throughput and policy inference
 //! latency for the thesis's network sizes, fast tanh vs burn's tanh, and, for the LunarLander
 //! skill configuration, one PPO update vs collecting its rollout. Run on one core:
-//! `taskset -c 0 cargo run --release -p devvfs-learner --bin bench_learning_core`.
+//! `taskset -c 0 cargo run --release -p devvfs-learner --bin devvfs-bench-learning-core`.
+//! Flags: [`Cli`] (`devvfs-bench-learning-core --help`).
 
 use std::time::Instant;
 
+use clap::{Parser, ValueEnum};
 use devvfs_envs::registry;
 use devvfs_sampling::{Collector, RunConfig};
 use devvfs_algos::{Ppo, PpoConfig};
@@ -41,12 +43,31 @@ fn synthetic_rollout(obs_dim: usize, action: &Space, n: usize, rng: &mut Rng) ->
     }
 }
 
+/// Benchmark of the learning core: PPO update throughput and inference latency for the
+/// thesis's network sizes, fast tanh vs burn's, and one LunarLander skill update vs collecting
+/// its rollout. Prints Markdown tables.
+#[derive(Parser)]
+#[command(name = "devvfs-bench-learning-core", version)]
+struct Cli {
+    /// Run only this section (lunar-only: the LunarLander update vs collection, for profiling)
+    #[arg(value_enum)]
+    only: Option<Section>,
+    /// Timed LunarLander update-and-collect repetitions (the first is a warm-up)
+    #[arg(long, value_name = "N", env = "LUNAR_REPS", default_value_t = 6)]
+    lunar_reps: u64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, ValueEnum)]
+enum Section {
+    LunarOnly,
+}
+
 fn main() -> anyhow::Result<()> {
-    // `lunar-only`: just the last section (for profiling).
-    if std::env::args().nth(1).as_deref() != Some("lunar-only") {
+    let cli = Cli::parse();
+    if cli.only != Some(Section::LunarOnly) {
         networks()?;
     }
-    lunar()
+    lunar(cli.lunar_reps)
 }
 
 fn networks() -> anyhow::Result<()> {
@@ -118,14 +139,13 @@ fn networks() -> anyhow::Result<()> {
     Ok(())
 }
 
-fn lunar() -> anyhow::Result<()> {
+fn lunar(reps: u64) -> anyhow::Result<()> {
     println!("\n## LunarLander skill configuration (Table C.1): one update vs collecting its rollout\n");
     let cfg = PpoConfig::lunar_lander_skill();
     let run = RunConfig { num_envs: 1, seed: 0, ..RunConfig::default() };
     let mut collector = Collector::new(|| registry::make("LunarLander-v3"), run, cfg.gamma)?;
     let mut ppo = Ppo::new(cfg.clone(), collector.observation_space(), collector.action_space(), 0)?;
     let (mut collect_t, mut update_t) = (vec![], vec![]);
-    let reps: u64 = std::env::var("LUNAR_REPS").ok().and_then(|s| s.parse().ok()).unwrap_or(6);
     for i in 0..reps {
         let policy = ppo.policy();
         let t = Instant::now();

@@ -5,15 +5,15 @@
 //! broadcast of the Humanoid skill net (Table E.1) to 2 actors over gRPC and iceoryx2
 //! (publish until both hold the new weights; median); trajectory MB/s over gRPC.
 //!
-//! ```text
-//! devvfs-bench-runtime [--steps N] [--broadcasts K] [--pushes K]
-//! ```
+//! Flags: [`Cli`] (`devvfs-bench-runtime --help`).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
+use clap::builder::RangedU64ValueParser;
+use clap::Parser;
 use devvfs_actor::{run_actor, ActorOptions};
 use devvfs_sampling::RunConfig;
 use devvfs_algos::{Ppo, PpoConfig};
@@ -271,22 +271,25 @@ fn trajectory_mbps(pushes: usize) -> anyhow::Result<(f64, usize)> {
     Ok((bytes as f64 * pushes as f64 / secs / 1e6, bytes))
 }
 
+/// Speed of the distributed runtime: end-to-end LunarLander-v3 PPO env steps/s for 1 and 2
+/// actors over the in-process, iceoryx2 and gRPC carriers; the Humanoid skill net's weight
+/// broadcast to 2 actors; trajectory MB/s over gRPC. Prints a table and one JSON line.
+#[derive(Parser)]
+#[command(name = "devvfs-bench-runtime", version)]
+struct Cli {
+    /// Environment steps per end-to-end run (at least 2048)
+    #[arg(long, value_name = "N", default_value_t = 16_384, value_parser = clap::value_parser!(u64).range(2048..))]
+    steps: u64,
+    /// Weight broadcasts timed per carrier (at least 10)
+    #[arg(long, value_name = "K", default_value_t = 50, value_parser = RangedU64ValueParser::<usize>::new().range(10..))]
+    broadcasts: usize,
+    /// Rollout pushes timed for the trajectory rate (at least 1)
+    #[arg(long, value_name = "K", default_value_t = 20, value_parser = RangedU64ValueParser::<usize>::new().range(1..))]
+    pushes: usize,
+}
+
 fn main() -> anyhow::Result<()> {
-    let argv: Vec<String> = std::env::args().skip(1).collect();
-    let (mut steps, mut broadcasts, mut pushes) = (16_384u64, 50usize, 20usize);
-    let mut it = argv.iter();
-    while let Some(f) = it.next() {
-        let v = it.next().with_context(|| format!("{f} needs a value"))?;
-        match f.as_str() {
-            "--steps" => steps = v.parse()?,
-            "--broadcasts" => broadcasts = v.parse()?,
-            "--pushes" => pushes = v.parse()?,
-            other => bail!("unknown argument {other:?}; usage: devvfs-bench-runtime [--steps N] [--broadcasts K] [--pushes K]"),
-        }
-    }
-    if broadcasts < 10 || pushes < 1 || steps < 2048 {
-        bail!("--broadcasts >= 10, --pushes >= 1, --steps >= 2048");
-    }
+    let Cli { steps, broadcasts, pushes } = Cli::parse();
     println!("# LunarLander-v3 PPO (Table C.1: [32,32] tanh, rollout 1024, 1 env per actor), {steps} steps per run; actors are threads running run_actor");
     let mut results = serde_json::Map::new();
     for actors in [1, 2] {

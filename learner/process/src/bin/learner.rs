@@ -1,56 +1,24 @@
-//! `learner`: serves a PPO run to actors over gRPC (loopback by default) and trains in
-//! synchronous rounds.
+//! `learner`: serves a PPO or DDQN run to actors over gRPC (loopback by default) and trains
+//! it. Flags, defaults and exit statuses are documented once, on [`Cli`] (`learner --help`).
 //!
-//! ```text
-//! learner --env ID [--preset NAME] [--seed S] [--steps N] --out DIR [--listen ADDR]
-//!         [--checkpoint-every N] [--actor-timeout-s S] [--min-actors K] [--max-actors K]
-//!         [--ppo-json JSON] [--run-json JSON]
-//! learner --resume --out DIR [--steps N] [--listen ADDR] [...]
-//! ```
-//!
-//! - Writes `DIR/learner.addr` (the bound address, for `actor --learner http://ADDR`), one
-//!   JSON line per update to stdout and `DIR/progress.jsonl`, and checkpoints to
-//!   `DIR/checkpoints/update-NNNNNNNN/` every `--checkpoint-every` updates (default 10), at the
-//!   end of the run, and on SIGTERM / SIGINT (then exits 0).
-//! - `--resume` continues from the newest checkpoint in DIR (its env, preset and counters).
-//! - `--steps` is the whole run's budget of environment steps, all actors together.
-//! - `--algo ddqn` (default `ppo`): an off-policy run. Actors step epsilon-greedily with the
-//!   newest Q-network and push transitions (PushTransitions) into a bounded ingestion queue
-//!   (`--queue-transitions`, default 256; a full queue makes pushes wait, so the queue's length
-//!   bounds how old the ingested transitions are: 8192 let CartPole's DDQN learn from
-//!   32-version-old behaviour and stall near 100, 256 solves it); the learner feeds
-//!   them to DDQN's replay and trains on the preset's schedule (`--preset cartpole|default`,
-//!   `--ddqn-json` overrides), publishing weights every `--publish-every` updates (default 1)
-//!   and telling actors the epsilon of its global transition count in every ack. Actors push
-//!   every `--push-steps` env steps (default 32); transitions of a policy more than
-//!   `--max-policy-lag` versions old are refused (counted). `--eval-episodes N` writes the
-//!   final greedy policy's returns to `DIR/eval.json`. gRPC only (no shared memory). `--resume`
-//!   recognises a DDQN checkpoint (which holds the replay buffer).
-//! - A DDQN selector run (`--algo ddqn --skill NAME=DIR [--skill ...] [--t-option N]
-//!   [--domain lunar_lander|bipedal_walker|humanoid]`): skill k is action k; the actors' envs
-//!   are option environments over `--env` and the frozen skills (observation Z(s), the skills'
-//!   values), so each transition is one option with its tau and discounted option reward. DIR
-//!   is a PPO checkpoint directory that must exist at the same path on the learner's and every
-//!   actor's filesystem (the assignment carries the paths, not the weights). Hyperparameters:
-//!   the domain's selector DdqnConfig (default lunar_lander, `--ddqn-json` overrides), option
-//!   gamma 0.999, `--t-option` defaulting to the domain's horizon. As in
-//!   `devvfs-train-selector`, `--steps` counts decisions (options), all actors together
-//!   (default 10000); the progress lines' `steps` count task steps. `--eval-episodes N`
-//!   evaluates the greedy selector (task returns, the skills it chose) into `DIR/eval.json`.
-//! - `--resume` after a crash drops the progress lines of updates after the checkpoint (they
-//!   were lost), so `progress.jsonl` has one line per update of the run that counts.
-//! - `--update-delay-ms N` (fault injection, for tests and experiments): sleep N ms after each
-//!   update, i.e. a slow learner; actors are held back by the synchronous rounds.
-//! - `learner --status-of URL` prints the status of a running learner as one JSON object
-//!   (counters, env steps/s and updates/s over ~10 s, queue depths, policy lag, bytes).
+//! - `--steps` is the whole run's budget, all actors together; a resumed run (`--resume`)
+//!   keeps the checkpoint's env, preset and counters, and after a crash drops the progress
+//!   lines of updates after the checkpoint (they were lost), so `progress.jsonl` has one line
+//!   per update of the run that counts.
+//! - `--algo ddqn`: actors step epsilon-greedily with the newest Q-network and push
+//!   transitions (PushTransitions) into a bounded ingestion queue; the learner feeds them to
+//!   DDQN's replay, trains on the preset's schedule and tells actors the epsilon of its global
+//!   transition count in every ack. gRPC only (no shared memory).
+//! - A DDQN selector run (`--skill NAME=DIR ...`): the actors' envs are option environments
+//!   over `--env` and the frozen skills (observation Z(s), the skills' values), so each
+//!   transition is one option with its tau and discounted option reward (option gamma 0.999).
+//!   DIR must exist at the same path on the learner's and every actor's filesystem (the
+//!   assignment carries the paths, not the weights). The progress lines' `steps` count task
+//!   steps.
 //! - Same host: the learner also serves weights and rollouts over iceoryx2 shared memory and
 //!   advertises it (service prefix, boot id) in every assignment; actors on this host switch
-//!   their data path to it (devvfs_transport::shm). `--no-shm`: gRPC only.
-//! - Security: `--listen` binds loopback by default; any other address needs credentials, else
-//!   the learner refuses to start (exit 2): a shared token (`--token-file F`, or the
-//!   environment variable DEVVFS_TOKEN) or mutual TLS (`--tls-cert F --tls-key F
-//!   --tls-client-ca F`, PEM). Calls without them get UNAUTHENTICATED
-//!   (devvfs_transport::auth).
+//!   their data path to it (devvfs_transport::shm).
+//! - Security: see devvfs_transport::auth; calls without the credentials get UNAUTHENTICATED.
 
 use std::io::Write;
 use std::net::SocketAddr;
@@ -64,21 +32,112 @@ use anyhow::{bail, Context};
 use devvfs_learner::{hub_init, load_newest, new_run, run_rounds, save_checkpoint, snapshot, status_json, trim_progress, RoundsEnd};
 use devvfs_learner::ddqn;
 use devvfs_sampling::options::SkillSpec;
+use devvfs_algos::presets::DomainPresets;
 use devvfs_algos::selector::{evaluate_selector, greedy_q, Domain};
 use devvfs_sampling::SelectorSpec;
 use devvfs_transport::grpc::serve_with_auth;
-use devvfs_transport::{AuthConfig, HubConfig, LearnerHub, ServerTls, Token};
+use devvfs_transport::{AuthConfig, HubConfig, LearnerHub, Token};
+use clap::{Args as ClapArgs, Parser, ValueEnum};
+use devvfs_learner::cli::{count, positive_seconds, run_main, OutArg, PpoOverrides, SeedArg, SelectorArgs};
+use devvfs_transport::cli::ServerAuthArgs;
 
-const USAGE: &str = "usage: learner --env ID [--preset NAME] [--seed S] [--steps N] --out DIR [--listen ADDR]
-               [--checkpoint-every N] [--actor-timeout-s S] [--min-actors K] [--max-actors K]
-               [--ppo-json JSON] [--run-json JSON] [--no-shm] [--update-delay-ms N]
-               [--token-file F | --tls-cert F --tls-key F --tls-client-ca F]
-       learner --algo ddqn --env ID [--preset cartpole|default] [--ddqn-json JSON] [--publish-every N]
-               [--push-steps N] [--max-policy-lag N] [--queue-transitions N] [--eval-episodes N] [...]
-       learner --algo ddqn --env ID --skill NAME=DIR [--skill NAME=DIR ...] [--t-option N]
-               [--domain lunar_lander|bipedal_walker|humanoid] [...]
-       learner --resume --out DIR [--steps N] [--listen ADDR] [...]
-       learner --status-of URL";
+/// Serves a PPO (or DDQN) run to actors over gRPC, loopback by default, and iceoryx2 shared
+/// memory on this host; trains in synchronous rounds (DDQN: asynchronously on pushed
+/// transitions). Writes DIR/learner.addr, one JSON line per update to stdout and
+/// DIR/progress.jsonl, and checkpoints (every --checkpoint-every updates, at the end, and on
+/// SIGTERM / SIGINT, then exit 0). Exit status: 0 done, 1 an error, 2 a bad command line.
+#[derive(Parser)]
+#[command(name = "learner", version)]
+struct Cli {
+    /// Print the status of the learner at URL as one JSON object (counters, env steps/s and updates/s over ~10 s, queue depths, policy lag, bytes) and exit; with the token in DEVVFS_TOKEN, if set
+    #[arg(long, value_name = "URL", exclusive = true)]
+    status_of: Option<String>,
+    /// The environment (Gymnasium id); with --resume, the checkpoint's (if given, it must match)
+    #[arg(long, value_name = "ID")]
+    env: Option<String>,
+    /// The preset: a PPO preset (zoo, thesis: see devvfs-train-ppo); with --algo ddqn, cartpole (taken for zoo) or default
+    #[arg(long, value_name = "NAME", default_value = "zoo")]
+    preset: String,
+    #[command(flatten)]
+    seed: SeedArg,
+    /// The whole run's budget of environment steps, all actors together (a DDQN selector run: decisions, default 10000; otherwise default: the preset's total_timesteps)
+    #[arg(long, value_name = "N", value_parser = count)]
+    steps: Option<u64>,
+    // None only with --status-of (which goes alone); clap requires --out otherwise.
+    #[command(flatten)]
+    out: Option<OutArg>,
+    /// Continue from the newest checkpoint in DIR (its env, preset, counters and, for DDQN, replay buffer and skills); progress lines of updates after it are dropped
+    #[arg(long)]
+    resume: bool,
+    /// Address to serve gRPC on; any but a loopback one needs credentials (--token-file or mutual TLS), else the learner refuses to start (exit 2)
+    #[arg(long, value_name = "HOST:PORT", default_value = "127.0.0.1:50051")]
+    listen: SocketAddr,
+    /// Checkpoint to DIR/checkpoints/update-NNNNNNNN/ every N updates
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    checkpoint_every: u64,
+    /// Drop an actor silent for this long (0.1 to 3600)
+    #[arg(long = "actor-timeout-s", value_name = "S", default_value_t = 10.0, value_parser = positive_seconds)]
+    actor_timeout_s: f64,
+    /// Actors the first round waits for (1 to 4096)
+    #[arg(long, value_name = "K", default_value_t = 1)]
+    min_actors: u64,
+    /// Most actors at once (1 to 4096)
+    #[arg(long, value_name = "K", default_value_t = 64)]
+    max_actors: u64,
+    #[command(flatten)]
+    overrides: PpoOverrides,
+    /// gRPC only: no iceoryx2 shared memory for actors on this host
+    #[arg(long)]
+    no_shm: bool,
+    /// Fault injection (tests, experiments): sleep N ms after each update, a slow learner (at most 600000)
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    update_delay_ms: u64,
+    /// The learning algorithm: ppo (synchronous rounds of rollouts) or ddqn (off-policy: actors act epsilon-greedily with the newest Q-network and push transitions)
+    #[arg(long, value_enum, default_value_t = Algo::Ppo)]
+    algo: Algo,
+    #[command(flatten, next_help_heading = "DDQN (--algo ddqn)")]
+    ddqn: DdqnCli,
+    #[command(flatten, next_help_heading = "DDQN selector (--algo ddqn --skill NAME=DIR ...; actors' environments are option environments over --env)")]
+    selector: SelectorArgs,
+    #[command(flatten, next_help_heading = "Credentials (see devvfs_transport::auth)")]
+    auth: ServerAuthArgs,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, ValueEnum)]
+enum Algo {
+    Ppo,
+    Ddqn,
+}
+
+/// The off-policy flags.
+#[derive(ClapArgs)]
+struct DdqnCli {
+    /// Fields of the preset's (a selector run: the domain's) DdqnConfig to override, as a JSON object (gamma, learning_rate, batch_size, replay_buffer_size, epsilon_start, epsilon_end, epsilon_decay_fraction, target_sync_period, ...)
+    #[arg(long = "ddqn-json", value_name = "JSON")]
+    ddqn_json: Option<String>,
+    /// Publish the Q-network's weights every N updates
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    publish_every: u64,
+    /// Actors push their transitions every N env steps
+    #[arg(long, value_name = "N", default_value_t = 32)]
+    push_steps: u64,
+    /// Refuse (and count) transitions of a policy more than N versions old
+    #[arg(long, value_name = "N", default_value_t = 1000)]
+    max_policy_lag: u64,
+    /// Length of the bounded ingestion queue; a full queue makes pushes wait, so it bounds how old the ingested transitions are (8192 let CartPole's DDQN stall near 100, 256 solves it)
+    #[arg(long, value_name = "N", default_value_t = 256)]
+    queue_transitions: u64,
+    /// Greedy evaluation episodes of the final policy into DIR/eval.json (a selector: task returns and the skills chosen)
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    eval_episodes: u64,
+}
+
+/// What the command line asks for.
+enum Plan {
+    /// `--status-of URL`.
+    Status(String),
+    Serve(Box<Args>),
+}
 
 struct Args {
     env: Option<String>,
@@ -117,117 +176,64 @@ struct DdqnArgs {
     domain: Domain,
 }
 
-fn parse(argv: &[String]) -> anyhow::Result<Args> {
-    let mut a = Args {
-        env: None,
-        preset: "zoo".into(),
-        seed: 0,
-        steps: None,
-        out: PathBuf::new(),
-        listen: "127.0.0.1:50051".parse()?,
-        checkpoint_every: 10,
-        actor_timeout: Duration::from_secs(10),
-        min_actors: 1,
-        max_actors: 64,
-        resume: false,
-        ppo_json: None,
-        run_json: None,
-        update_delay: Duration::ZERO,
-        auth: AuthConfig::None,
-        no_shm: false,
-        algo: "ppo".into(),
-        ddqn: DdqnArgs { json: None, publish_every: 1, push_steps: 32, max_policy_lag: 1000, queue_transitions: 256, eval_episodes: 0, skills: Vec::new(), t_option: None, domain: Domain::LunarLander },
-    };
-    let mut out = None;
-    let (mut token_file, mut tls_cert, mut tls_key, mut tls_client_ca) = (None, None, None, None);
-    let mut it = argv.iter();
-    while let Some(flag) = it.next() {
-        if flag == "--resume" {
-            a.resume = true;
-            continue;
-        }
-        if flag == "--no-shm" {
-            a.no_shm = true;
-            continue;
-        }
-        let v = it.next().with_context(|| format!("{flag} needs a value"))?;
-        let num = |what: &str| -> anyhow::Result<u64> { v.parse().with_context(|| format!("{flag}: {v:?} is not {what}")) };
-        match flag.as_str() {
-            "--env" => a.env = Some(v.clone()),
-            "--preset" => a.preset = v.clone(),
-            "--seed" => a.seed = num("an integer")?,
-            "--steps" => a.steps = Some(num("a number of steps")?),
-            "--out" => out = Some(PathBuf::from(v)),
-            "--listen" => a.listen = v.parse().with_context(|| format!("--listen: {v:?} is not HOST:PORT"))?,
-            "--checkpoint-every" => a.checkpoint_every = num("a number of updates")?,
-            "--actor-timeout-s" => {
-                let s: f64 = v.parse().with_context(|| format!("{flag}: {v:?} is not a number"))?;
-                if !(s.is_finite() && (0.1..=3600.0).contains(&s)) {
-                    bail!("--actor-timeout-s must be in 0.1..=3600");
-                }
-                a.actor_timeout = Duration::from_secs_f64(s);
-            }
-            "--min-actors" => a.min_actors = num("a count")?.clamp(1, 4096) as usize,
-            "--max-actors" => a.max_actors = num("a count")?.clamp(1, 4096) as usize,
-            "--ppo-json" => a.ppo_json = Some(v.clone()),
-            "--run-json" => a.run_json = Some(v.clone()),
-            "--algo" => match v.as_str() {
-                "ppo" | "ddqn" => a.algo = v.clone(),
-                other => bail!("--algo {other:?}: expected ppo or ddqn"),
-            },
-            "--ddqn-json" => a.ddqn.json = Some(v.clone()),
-            "--publish-every" => a.ddqn.publish_every = num("a number of updates")?.clamp(1, 1 << 20),
-            "--push-steps" => a.ddqn.push_steps = num("a number of steps")?.clamp(1, 1 << 16) as usize,
-            "--max-policy-lag" => a.ddqn.max_policy_lag = num("a number of versions")?,
-            "--queue-transitions" => a.ddqn.queue_transitions = num("a number of transitions")?.clamp(1, 1 << 24) as usize,
-            "--eval-episodes" => a.ddqn.eval_episodes = num("a number of episodes")?.min(10_000) as usize,
-            "--skill" => {
-                let (name, dir) = v.split_once('=').with_context(|| format!("--skill {v:?}: expected NAME=DIR"))?;
-                if name.is_empty() || dir.is_empty() {
-                    bail!("--skill {v:?}: expected NAME=DIR");
-                }
-                a.ddqn.skills.push((name.to_string(), PathBuf::from(dir)));
-            }
-            "--t-option" => a.ddqn.t_option = Some(u32::try_from(num("a number of task steps")?).context("--t-option is too large")?),
-            "--domain" => {
-                a.ddqn.domain = serde_json::from_value(serde_json::Value::String(v.clone())).map_err(|_| anyhow::anyhow!("--domain {v:?}: expected lunar_lander, bipedal_walker or humanoid"))?
-            }
-            "--update-delay-ms" => a.update_delay = Duration::from_millis(num("a number of milliseconds")?.min(600_000)),
-            "--token-file" => token_file = Some(PathBuf::from(v)),
-            "--tls-cert" => tls_cert = Some(PathBuf::from(v)),
-            "--tls-key" => tls_key = Some(PathBuf::from(v)),
-            "--tls-client-ca" => tls_client_ca = Some(PathBuf::from(v)),
-            other => bail!("unknown argument {other:?}"),
-        }
+/// The learner's settings; credentials read and checked (bad ones stop it here, before it trains).
+fn check(c: Cli) -> anyhow::Result<Plan> {
+    if let Some(url) = c.status_of {
+        return Ok(Plan::Status(url));
     }
-    a.out = out.context("missing --out DIR")?;
-    if !a.resume && a.env.is_none() {
+    let Some(OutArg { out }) = c.out else { bail!("missing --out DIR") };
+    if !c.resume && c.env.is_none() {
         bail!("missing --env ID (or --resume)");
     }
-    if a.algo != "ddqn" && (!a.ddqn.skills.is_empty() || a.ddqn.t_option.is_some()) {
+    let ddqn = c.algo == Algo::Ddqn;
+    if !ddqn && (!c.selector.skills.is_empty() || c.selector.t_option.is_some()) {
         bail!("--skill and --t-option make a DDQN selector run: add --algo ddqn");
     }
-    if a.ddqn.skills.is_empty() && a.ddqn.t_option.is_some() {
+    if c.selector.skills.is_empty() && c.selector.t_option.is_some() {
         bail!("--t-option needs --skill NAME=DIR (a selector run)");
     }
-    if a.resume && !a.ddqn.skills.is_empty() {
+    if c.resume && !c.selector.skills.is_empty() {
         bail!("--resume takes the skills from the checkpoint: drop --skill");
     }
-    a.auth = match (tls_cert, tls_key, tls_client_ca) {
-        (None, None, None) => match Token::from_file_or_env(token_file.as_deref())? {
-            Some(t) => AuthConfig::Token(t),
-            None => AuthConfig::None,
-        },
-        (Some(c), Some(k), Some(ca)) if token_file.is_none() => AuthConfig::MutualTls(ServerTls::from_files(&c, &k, &ca)?),
-        (Some(_), Some(_), Some(_)) => bail!("choose one of --token-file and mutual TLS (--tls-cert, --tls-key, --tls-client-ca)"),
-        _ => bail!("--tls-cert, --tls-key and --tls-client-ca go together"),
-    };
-    // Bad certificates or keys stop the learner here, before it trains.
-    a.auth.server()?;
-    a.auth.check_bind(&a.listen).map_err(|e| {
+    if !(0.1..=3600.0).contains(&c.actor_timeout_s) {
+        bail!("--actor-timeout-s must be in 0.1..=3600");
+    }
+    let auth = c.auth.config()?;
+    auth.server()?;
+    auth.check_bind(&c.listen).map_err(|e| {
         anyhow::anyhow!("{e}: pass --token-file FILE (or set DEVVFS_TOKEN), or --tls-cert FILE --tls-key FILE --tls-client-ca FILE")
     })?;
-    Ok(a)
+    let d = c.ddqn;
+    Ok(Plan::Serve(Box::new(Args {
+        env: c.env,
+        preset: c.preset,
+        seed: c.seed.seed,
+        steps: c.steps,
+        out,
+        listen: c.listen,
+        checkpoint_every: c.checkpoint_every,
+        actor_timeout: Duration::from_secs_f64(c.actor_timeout_s),
+        min_actors: c.min_actors.clamp(1, 4096) as usize,
+        max_actors: c.max_actors.clamp(1, 4096) as usize,
+        resume: c.resume,
+        ppo_json: c.overrides.ppo_json,
+        run_json: c.overrides.run.run_json,
+        update_delay: Duration::from_millis(c.update_delay_ms.min(600_000)),
+        auth,
+        no_shm: c.no_shm,
+        algo: if ddqn { "ddqn" } else { "ppo" }.into(),
+        ddqn: DdqnArgs {
+            json: d.ddqn_json,
+            publish_every: d.publish_every.clamp(1, 1 << 20),
+            push_steps: d.push_steps.clamp(1, 1 << 16) as usize,
+            max_policy_lag: d.max_policy_lag,
+            queue_transitions: d.queue_transitions.clamp(1, 1 << 24) as usize,
+            eval_episodes: d.eval_episodes.min(10_000) as usize,
+            skills: c.selector.skills.into_iter().map(|k| (k.name, k.dir)).collect(),
+            t_option: c.selector.t_option,
+            domain: c.selector.domain,
+        },
+    })))
 }
 
 fn run(a: Args) -> anyhow::Result<()> {
@@ -469,40 +475,8 @@ fn print_status(url: &str) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
-    use std::io::IsTerminal;
-    tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()))
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::stderr().is_terminal())
-        .init();
-    let argv: Vec<String> = std::env::args().skip(1).collect();
-    if argv.iter().any(|a| a == "--help" || a == "-h") {
-        println!("{USAGE}");
-        return ExitCode::SUCCESS;
-    }
-    if let [flag, url] = argv.as_slice() {
-        if flag == "--status-of" {
-            return match print_status(url) {
-                Ok(()) => ExitCode::SUCCESS,
-                Err(e) => {
-                    eprintln!("learner: {e:#}");
-                    ExitCode::FAILURE
-                }
-            };
-        }
-    }
-    let args = match parse(&argv) {
-        Ok(a) => a,
-        Err(e) => {
-            eprintln!("learner: {e:#}\n{USAGE}");
-            return ExitCode::from(2);
-        }
-    };
-    match run(args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("learner: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    run_main(check, |plan| match plan {
+        Plan::Status(url) => print_status(&url),
+        Plan::Serve(a) => run(*a),
+    })
 }

@@ -1,49 +1,52 @@
-//! `devvfs-plot-curve`: draws learning curves written by `devvfs-train-ppo` (`curve.csv`:
-//! columns `steps` and `mean_return`) as a PNG line plot on the project's software canvas
-//! (`devvfs_telemetry::plot`, which also draws replayed episodes' signals), with no plotting stack.
-//!
-//! ```text
-//! devvfs-plot-curve --out PLOT.png [--target Y] CURVE.csv [CURVE.csv ...]
-//! ```
+//! `devvfs-plot-curve`: draws learning curves from runs' `metrics/metrics.csv` (any trainer's,
+//! e.g. `devvfs-train-ppo`'s: columns `step` and `charts/episodic_return`) as a PNG line plot on
+//! the project's software canvas (`devvfs_telemetry::plot`, which also draws replayed episodes'
+//! signals), with no plotting stack.
 //!
 //! One line per CSV (colours in the order given), x = environment steps, y = mean return of
 //! the last 100 training episodes, light grid with numeric tick labels (steps as `k` / `M`), and
-//! the target as a dashed red line. Axis titles are left to the caption.
+//! the target as a dashed red line. Axis titles are left to the caption. Flags: [`Cli`]
+//! (`devvfs-plot-curve --help`); exit status 0, or 2 on any error.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use clap::Parser;
 use devvfs_core::canvas::Canvas;
 use devvfs_telemetry::plot::{draw, LinePlot, Series};
 
-#[derive(Debug, thiserror::Error)]
-enum PlotError {
-    #[error("usage: devvfs-plot-curve --out PLOT.png [--target Y] CURVE.csv [CURVE.csv ...] ({0})")]
-    Usage(String),
-    #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
-    #[error("{path}: {what}")]
-    Csv { path: PathBuf, what: String },
+/// Draws learning curves (runs' metrics.csv: columns step and charts/episodic_return) as one
+/// PNG line plot.
+#[derive(Parser)]
+#[command(name = "devvfs-plot-curve", version)]
+struct Cli {
+    /// The PNG to write (its folder is created)
+    #[arg(long, value_name = "PLOT.png")]
+    out: PathBuf,
+    /// The target return, drawn as a dashed red line
+    #[arg(long, value_name = "Y", allow_negative_numbers = true, value_parser = finite)]
+    target: Option<f64>,
+    /// The runs' metrics.csv files, one line each
+    #[arg(value_name = "METRICS.csv", required = true)]
+    csvs: Vec<PathBuf>,
 }
 
+fn finite(s: &str) -> Result<f64, String> {
+    s.parse::<f64>().ok().filter(|t| t.is_finite()).ok_or_else(|| format!("{s:?} is not a number"))
+}
+
+#[derive(Debug, thiserror::Error)]
+enum PlotError {
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Metrics(#[from] devvfs_telemetry::TelemetryError),
+}
+
+/// `(step, mean return)` of a run's metrics.csv (rows before the first finished episode have
+/// no return and are left out).
 fn read_curve(path: &Path) -> Result<Vec<(f64, f64)>, PlotError> {
-    let text = std::fs::read_to_string(path).map_err(|source| PlotError::Io { path: path.into(), source })?;
-    let csv = |what: String| PlotError::Csv { path: path.into(), what };
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().ok_or_else(|| csv("empty file".into()))?.split(',').collect();
-    let col = |name: &str| header.iter().position(|h| h.trim() == name).ok_or_else(|| csv(format!("no `{name}` column")));
-    let (xs, ys) = (col("steps")?, col("mean_return")?);
-    let mut out = vec![];
-    for (i, line) in lines.enumerate() {
-        let f: Vec<&str> = line.split(',').collect();
-        let (Some(x), Some(y)) = (f.get(xs), f.get(ys)) else { return Err(csv(format!("line {} has too few fields", i + 2))) };
-        if y.trim().is_empty() {
-            continue; // no finished episode yet
-        }
-        let parse = |s: &str| s.trim().parse::<f64>().map_err(|_| csv(format!("line {}: {s:?} is not a number", i + 2)));
-        out.push((parse(x)?, parse(y)?));
-    }
-    Ok(out)
+    Ok(devvfs_telemetry::metrics::metric_series(path, devvfs_algos::metrics::names::EPISODIC_RETURN)?)
 }
 
 /// One line per curve (colours in the order given) and the target as a dashed red line, drawn
@@ -53,24 +56,7 @@ fn plot(curves: &[Vec<(f64, f64)>], target: Option<f64>) -> Canvas {
     draw(&LinePlot { series, target, ..LinePlot::default() })
 }
 
-fn run(argv: &[String]) -> Result<PathBuf, PlotError> {
-    let (mut out, mut target, mut csvs) = (None, None, vec![]);
-    let mut it = argv.iter();
-    while let Some(a) = it.next() {
-        match a.as_str() {
-            "--out" => out = Some(PathBuf::from(it.next().ok_or_else(|| PlotError::Usage("--out needs a path".into()))?)),
-            "--target" => {
-                let v = it.next().ok_or_else(|| PlotError::Usage("--target needs a number".into()))?;
-                target = Some(v.parse::<f64>().ok().filter(|t| t.is_finite()).ok_or_else(|| PlotError::Usage(format!("--target {v:?} is not a number")))?);
-            }
-            s if s.starts_with("--") => return Err(PlotError::Usage(format!("unknown option {s:?}"))),
-            s => csvs.push(PathBuf::from(s)),
-        }
-    }
-    let out = out.ok_or_else(|| PlotError::Usage("--out is required".into()))?;
-    if csvs.is_empty() {
-        return Err(PlotError::Usage("give at least one CSV".into()));
-    }
+fn run(Cli { out, target, csvs }: Cli) -> Result<PathBuf, PlotError> {
     let curves = csvs.iter().map(|p| read_curve(p)).collect::<Result<Vec<_>, _>>()?;
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|source| PlotError::Io { path: dir.into(), source })?;
@@ -80,8 +66,7 @@ fn run(argv: &[String]) -> Result<PathBuf, PlotError> {
 }
 
 fn main() -> ExitCode {
-    let argv: Vec<String> = std::env::args().skip(1).collect();
-    match run(&argv) {
+    match run(Cli::parse()) {
         Ok(out) => {
             println!("wrote {}", out.display());
             ExitCode::SUCCESS
@@ -100,6 +85,10 @@ mod tests {
     #[test]
     fn plot_size() {
         let c = plot(&[vec![(0.0, -200.0), (1e6, 250.0)]], Some(200.0));
-        assert_eq!((c.width, c.height), (800, 450));
+        let p = devvfs_core::fixtures::Picture::of(&c);
+        assert_eq!(p.size(), (800, 450));
+        // White around, the curve in the first series' colour, the dashed red target line.
+        let (curve, target) = (p.count(devvfs_telemetry::plot::COLORS[0]), p.count([210, 40, 40]));
+        assert!(p.pixel(0, 0) == [255; 3] && curve > 100 && target > 100, "{p:?}: {curve} curve and {target} target pixels");
     }
 }

@@ -6,67 +6,76 @@
 //!                   [--hiro-json HIRO_CONFIG] [--run-json RUN_CONFIG]
 //! ```
 //!
-//! - `--hiro-json` / `--run-json` are whole `HiroConfig` / `RunConfig` objects (what the
-//!   orchestrator passes); without them the preset (Table C.6 or E.6) and a one-environment run.
-//! - Writes `DIR/progress.jsonl` (update, steps, episodes, mean_return, low/high statistics) and
-//!   `DIR/checkpoint/` (both levels, in one checkpoint) at the end. An interrupted run starts
-//!   over (progress.jsonl is truncated at start).
+//! - Writes `DIR/progress.jsonl` (update, steps, episodes, mean_return, low/high statistics),
+//!   `DIR/metrics/` (every update's metrics; names in docs/spec.md) and `DIR/checkpoint/`
+//!   (both levels, in one checkpoint) at the end. An interrupted run starts over
+//!   (progress.jsonl is truncated at start, the metrics start empty).
+//! - Flags: [`Cli`] (`devvfs-train-hiro --help`).
 
 use std::io::Write;
-use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{bail, Context};
+use anyhow::Context;
+use clap::builder::PossibleValuesParser;
+use clap::Parser;
+use devvfs_envs::cli::EnvArg;
 use devvfs_envs::registry;
+use devvfs_learner::cli::{count, run_main, OutArg, RunOverrides, SeedArg};
 use devvfs_sampling::RunConfig;
-use devvfs_algos::{HiroConfig, HiroPpo};
+use devvfs_algos::{with_overrides, HiroConfig, HiroPpo};
 
-const USAGE: &str = "usage: devvfs-train-hiro --env ID --out DIR [--steps N] [--seed S] [--preset lunar_lander|humanoid] [--hiro-json JSON] [--run-json JSON]";
+/// Trains the thesis's HIRO-PPO baseline in one process: one JSON progress line per update
+/// (stdout and DIR/progress.jsonl), a final checkpoint in DIR/checkpoint/. The run is
+/// one-environment RunConfig (--run-json overrides it).
+#[derive(Parser)]
+#[command(name = "devvfs-train-hiro", version)]
+struct Cli {
+    #[command(flatten)]
+    env: EnvArg,
+    #[command(flatten)]
+    out: OutArg,
+    /// The run's budget of environment steps (default: the RunConfig's total_timesteps)
+    #[arg(long, value_name = "N", value_parser = count)]
+    steps: Option<u64>,
+    #[command(flatten)]
+    seed: SeedArg,
+    /// The HiroConfig preset: Table C.6 (lunar_lander) or E.6 (humanoid)
+    #[arg(long, value_name = "NAME", default_value = "lunar_lander", value_parser = PossibleValuesParser::new(["lunar_lander", "humanoid"]))]
+    preset: String,
+    /// Fields of the preset's HiroConfig to override, as a JSON object (the orchestrator passes a whole one): reproposal_period (C), goal_dim (d), goal_low, goal_high, rollout_length, low and high (each level's PpoConfig)
+    #[arg(long = "hiro-json", value_name = "JSON")]
+    hiro_json: Option<String>,
+    #[command(flatten)]
+    run: RunOverrides,
+}
 
 struct Args {
     env: String,
-    out: PathBuf,
+    out: std::path::PathBuf,
     steps: Option<u64>,
     seed: u64,
     hiro: HiroConfig,
-    run: Option<RunConfig>,
+    run: RunConfig,
 }
 
-fn parse(argv: &[String]) -> anyhow::Result<Args> {
-    let (mut env, mut out, mut steps, mut seed, mut preset, mut hiro_json, mut run_json) = (None, None, None, 0u64, "lunar_lander".to_string(), None, None);
-    let mut it = argv.iter();
-    while let Some(flag) = it.next() {
-        let v = it.next().with_context(|| format!("{flag} needs a value"))?;
-        match flag.as_str() {
-            "--env" => env = Some(v.clone()),
-            "--out" => out = Some(PathBuf::from(v)),
-            "--steps" => steps = Some(v.parse().with_context(|| format!("--steps: {v:?} is not a number of steps"))?),
-            "--seed" => seed = v.parse().with_context(|| format!("--seed: {v:?} is not an integer"))?,
-            "--preset" => preset = v.clone(),
-            "--hiro-json" => hiro_json = Some(v.clone()),
-            "--run-json" => run_json = Some(v.clone()),
-            other => bail!("unknown argument {other:?}"),
-        }
-    }
-    let hiro = match (hiro_json, preset.as_str()) {
-        (Some(j), _) => serde_json::from_str(&j).context("--hiro-json: not a HiroConfig")?,
-        (None, "lunar_lander") => HiroConfig::lunar_lander(),
-        (None, "humanoid") => HiroConfig::humanoid(),
-        (None, other) => bail!("--preset {other:?}: expected lunar_lander or humanoid"),
-    };
-    let run = run_json.map(|j| serde_json::from_str(&j).context("--run-json: not a RunConfig")).transpose()?;
-    Ok(Args { env: env.context("missing --env ID")?, out: out.context("missing --out DIR")?, steps, seed, hiro, run })
+/// The preset with `--hiro-json`, the one-environment run with `--run-json`.
+fn check(c: Cli) -> anyhow::Result<Args> {
+    let preset = if c.preset == "humanoid" { HiroConfig::humanoid() } else { HiroConfig::lunar_lander() };
+    let hiro = with_overrides(preset, c.hiro_json.as_deref(), "--hiro-json")?;
+    let run = with_overrides(RunConfig { num_envs: 1, ..RunConfig::default() }, c.run.run_json.as_deref(), "--run-json")?;
+    Ok(Args { env: c.env.env, out: c.out.out, steps: c.steps, seed: c.seed.seed, hiro, run })
 }
 
 fn run(a: Args) -> anyhow::Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let mut run = a.run.unwrap_or(RunConfig { num_envs: 1, ..RunConfig::default() });
+    let mut run = a.run;
     run.seed = a.seed;
     if let Some(s) = a.steps {
         run.total_timesteps = s;
     }
     let env_id = a.env.clone();
     let mut hiro = HiroPpo::new(|| registry::make(&env_id), a.hiro, run)?;
+    hiro.record_metrics(&a.out)?;
     let progress_path = a.out.join("progress.jsonl");
     let mut progress = std::fs::File::create(&progress_path).with_context(|| format!("creating {}", progress_path.display()))?;
     let mut write_err = None;
@@ -88,23 +97,5 @@ fn run(a: Args) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
-    let argv: Vec<String> = std::env::args().skip(1).collect();
-    if argv.iter().any(|a| a == "-h" || a == "--help") {
-        println!("{USAGE}");
-        return ExitCode::SUCCESS;
-    }
-    let args = match parse(&argv) {
-        Ok(a) => a,
-        Err(e) => {
-            eprintln!("devvfs-train-hiro: {e:#}\n{USAGE}");
-            return ExitCode::from(2);
-        }
-    };
-    match run(args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("devvfs-train-hiro: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    run_main(check, run)
 }

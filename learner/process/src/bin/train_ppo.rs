@@ -2,64 +2,69 @@
 //! ([`Trainer`]), for the proofs outside CI (`scripts/results/ppo_standard.sh`,
 //! docs/RESULTS.md).
 //!
-//! ```text
-//! devvfs-train-ppo --env ID [--preset NAME] [--steps N] [--seed S] --out DIR [--eval-episodes K]
-//!                  [--eval-seed S] [--report-every-s SECONDS] [--checkpoint-every-s SECONDS]
-//!                  [--ppo-json JSON] [--run-json JSON]
-//! ```
+//! Flags: [`Cli`] (`devvfs-train-ppo --help`).
 //!
 //! - Trains whole rollouts (`num_envs x rollout_length` steps each) while the next one still
 //!   fits in `--steps` (default: the preset's budget), so the step count never exceeds it.
 //! - Prints a progress line (steps, steps/s, mean return of the last 100 training episodes,
 //!   elapsed) at most every `--report-every-s` seconds and after the last update.
-//! - Writes into DIR: `curve.csv` (one row per update: `steps,wall_s,mean_return,...`),
-//!   `checkpoint/` (weights, Adam state, normalisers and collector state; every
+//! - Writes into DIR: `metrics/` (every update's metrics, `metrics.csv` and a TensorBoard
+//!   events file; names in docs/spec.md), `checkpoint/` (weights, Adam state, normalisers and collector state; every
 //!   `--checkpoint-every-s` seconds and at the end), and `summary.json` (settings, steps, wall
 //!   time, evaluation returns).
 //! - Ends with `K` deterministic (mean-action) evaluation episodes on fresh environments seeded
 //!   `--eval-seed, --eval-seed + 1, ...`, observations normalised with the frozen training
 //!   statistics, and prints their mean and (population) standard deviation.
-//!
-//! `--ppo-json` / `--run-json` override fields of the preset's `PpoConfig` / `RunConfig`
-//! (for tuning), e.g. `--ppo-json '{"entropy_coef": 0.001}'`.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
+use clap::Parser;
+use devvfs_envs::cli::EnvArg;
+use devvfs_learner::cli::{positive_count, positive_seconds, run_main, OutArg, PpoOverrides, SeedArg};
 use devvfs_envs::{registry, Env, EnvError};
-use devvfs_algos::runner::{evaluate, presets, Trainer};
+use devvfs_algos::presets;
+use devvfs_algos::runner::{evaluate, Trainer};
 use devvfs_sampling::RunConfig;
 use devvfs_algos::{with_overrides, LearnerError, PpoConfig};
 
-const USAGE: &str = "usage: devvfs-train-ppo --env ID [--preset NAME] [--steps N] [--seed S] --out DIR [--eval-episodes K]
-                        [--eval-seed S] [--report-every-s SECONDS] [--checkpoint-every-s SECONDS]
-                        [--ppo-json JSON] [--run-json JSON]
-presets: zoo (CartPole-v1, Pendulum-v1, LunarLander-v3, BipedalWalker-v3), thesis (LunarLander-v3, BipedalWalker-v3)";
-
-/// A command line that cannot be run.
-#[derive(Debug, thiserror::Error)]
-enum ArgError {
-    #[error("missing required option --{0}")]
-    Missing(&'static str),
-    #[error("option {0} needs a value")]
-    NoValue(String),
-    #[error("unknown argument {0:?}")]
-    Unknown(String),
-    #[error("option {0} given twice")]
-    Repeated(String),
-    #[error("--{flag}: {value:?} is not {expected}")]
-    Bad { flag: &'static str, value: String, expected: &'static str },
-    #[error("unknown environment {0:?} (known: {1})")]
-    UnknownEnv(String, String),
+/// Trains PPO on one environment with the in-process runner: metrics/, checkpoint/ and
+/// summary.json in DIR, then deterministic evaluation episodes.
+#[derive(Parser)]
+#[command(name = "devvfs-train-ppo", version)]
+struct Cli {
+    #[command(flatten)]
+    env: EnvArg,
+    /// The PPO preset: zoo (CartPole-v1, Pendulum-v1, LunarLander-v3, BipedalWalker-v3) or thesis (LunarLander-v3, BipedalWalker-v3); default: the environment's first (zoo)
+    #[arg(long, value_name = "NAME")]
+    preset: Option<String>,
+    /// Environment steps to train for, in whole rollouts of num_envs x rollout_length (default: the preset's total_timesteps)
+    #[arg(long, value_name = "N", value_parser = positive_count)]
+    steps: Option<u64>,
+    #[command(flatten)]
+    seed: SeedArg,
+    #[command(flatten)]
+    out: OutArg,
+    /// Deterministic (mean-action) evaluation episodes after training
+    #[arg(long, value_name = "K", default_value_t = 10)]
+    eval_episodes: usize,
+    /// Seed of the first evaluation episode's fresh environment (the next ones: +1, +2, ...)
+    #[arg(long, value_name = "S", default_value_t = 1_000_000)]
+    eval_seed: u64,
+    /// Seconds between progress lines (and one after the last update)
+    #[arg(long = "report-every-s", value_name = "SECONDS", default_value_t = 5.0, value_parser = positive_seconds)]
+    report_every_s: f64,
+    /// Seconds between checkpoints (and one at the end)
+    #[arg(long = "checkpoint-every-s", value_name = "SECONDS", default_value_t = 600.0, value_parser = positive_seconds)]
+    checkpoint_every_s: f64,
+    #[command(flatten)]
+    overrides: PpoOverrides,
 }
 
 /// Why a run failed.
 #[derive(Debug, thiserror::Error)]
 enum TrainError {
-    #[error(transparent)]
-    Args(#[from] ArgError),
     #[error(transparent)]
     Learner(#[from] LearnerError),
     #[error("environment: {0}")]
@@ -93,62 +98,22 @@ struct Args {
     run_json: Option<String>,
 }
 
-fn parse_args(argv: &[String]) -> Result<Args, ArgError> {
-    let mut values: std::collections::BTreeMap<&'static str, String> = Default::default();
-    const FLAGS: [&str; 11] =
-        ["env", "preset", "steps", "seed", "out", "eval-episodes", "eval-seed", "report-every-s", "checkpoint-every-s", "ppo-json", "run-json"];
-    let mut it = argv.iter();
-    while let Some(a) = it.next() {
-        let (name, inline) = match a.strip_prefix("--") {
-            Some(rest) => match rest.split_once('=') {
-                Some((n, v)) => (n, Some(v.to_string())),
-                None => (rest, None),
-            },
-            None => return Err(ArgError::Unknown(a.clone())),
-        };
-        let Some(&flag) = FLAGS.iter().find(|&&f| f == name) else { return Err(ArgError::Unknown(a.clone())) };
-        let v = match inline {
-            Some(v) => v,
-            None => it.next().filter(|v| !v.starts_with("--")).cloned().ok_or_else(|| ArgError::NoValue(format!("--{flag}")))?,
-        };
-        if values.insert(flag, v).is_some() {
-            return Err(ArgError::Repeated(format!("--{flag}")));
+impl From<Cli> for Args {
+    fn from(c: Cli) -> Args {
+        Args {
+            env: c.env.env,
+            preset: c.preset,
+            steps: c.steps,
+            seed: c.seed.seed,
+            out: c.out.out,
+            eval_episodes: c.eval_episodes,
+            eval_seed: c.eval_seed,
+            report_every_s: c.report_every_s,
+            checkpoint_every_s: c.checkpoint_every_s,
+            ppo_json: c.overrides.ppo_json,
+            run_json: c.overrides.run.run_json,
         }
     }
-    fn num<T: std::str::FromStr>(values: &std::collections::BTreeMap<&'static str, String>, flag: &'static str, expected: &'static str) -> Result<Option<T>, ArgError> {
-        values.get(flag).map(|v| v.replace('_', "").parse::<T>().map_err(|_| ArgError::Bad { flag, value: v.clone(), expected })).transpose()
-    }
-    let env = values.get("env").cloned().ok_or(ArgError::Missing("env"))?;
-    if !registry::ENV_IDS.contains(&env.as_str()) {
-        return Err(ArgError::UnknownEnv(env, registry::ENV_IDS.join(", ")));
-    }
-    let out = values.get("out").map(PathBuf::from).ok_or(ArgError::Missing("out"))?;
-    let steps: Option<u64> = num(&values, "steps", "a whole number of environment steps")?;
-    if steps == Some(0) {
-        return Err(ArgError::Bad { flag: "steps", value: "0".into(), expected: "a positive number of steps" });
-    }
-    let eval_episodes = num(&values, "eval-episodes", "a whole number of episodes")?.unwrap_or(10);
-    let secs = |flag: &'static str, default: f64| -> Result<f64, ArgError> {
-        let v: f64 = num(&values, flag, "a number of seconds > 0")?.unwrap_or(default);
-        if v.is_finite() && v > 0.0 {
-            Ok(v)
-        } else {
-            Err(ArgError::Bad { flag, value: v.to_string(), expected: "a number of seconds > 0" })
-        }
-    };
-    Ok(Args {
-        preset: values.get("preset").cloned(),
-        steps,
-        seed: num(&values, "seed", "a whole number >= 0")?.unwrap_or(0),
-        eval_episodes,
-        eval_seed: num(&values, "eval-seed", "a whole number >= 0")?.unwrap_or(1_000_000),
-        report_every_s: secs("report-every-s", 5.0)?,
-        checkpoint_every_s: secs("checkpoint-every-s", 600.0)?,
-        ppo_json: values.get("ppo-json").cloned(),
-        run_json: values.get("run-json").cloned(),
-        env,
-        out,
-    })
 }
 
 fn mean_std(xs: &[f64]) -> (f64, f64) {
@@ -166,7 +131,7 @@ fn fmt_opt(x: Option<f64>) -> String {
 fn run(args: Args, argv: &[String]) -> Result<(), TrainError> {
     let preset = match &args.preset {
         Some(p) => p.clone(),
-        None => presets::NAMES.iter().find(|(e, _)| *e == args.env).map(|(_, n)| n[0].to_string()).unwrap_or_else(|| "zoo".into()),
+        None => presets::default_named(&args.env).to_string(),
     };
     let (ppo, run) = presets::named(&args.env, &preset, args.seed)?;
     let ppo: PpoConfig = with_overrides(ppo, args.ppo_json.as_deref(), "ppo-json")?;
@@ -193,34 +158,17 @@ fn run(args: Args, argv: &[String]) -> Result<(), TrainError> {
     println!("ppo: {}", serde_json::to_string(&ppo).map_err(|source| TrainError::Json { flag: "ppo-json", source })?);
     println!("run: {}", serde_json::to_string(&run).map_err(|source| TrainError::Json { flag: "run-json", source })?);
 
-    let csv_path = args.out.join("curve.csv");
-    let mut csv = std::io::BufWriter::new(std::fs::File::create(&csv_path).map_err(io_err(&csv_path))?);
-    writeln!(csv, "steps,wall_s,mean_return,update,episodes,approx_kl,entropy,explained_variance,clip_fraction").map_err(io_err(&csv_path))?;
     let ck_dir = args.out.join("checkpoint");
 
     let t0 = Instant::now();
     let mut trainer = Trainer::new(make.clone(), ppo.clone(), run.clone())?;
+    trainer.record_metrics(&args.out)?;
     let (mut last_print, mut last_print_steps, mut last_ck) = (0.0f64, 0u64, 0.0f64);
     while trainer.collector.steps() + per_update <= run.total_timesteps {
         let p = trainer.step()?;
         let wall = t0.elapsed().as_secs_f64();
-        writeln!(
-            csv,
-            "{},{:.3},{},{},{},{:.6},{:.4},{:.4},{:.4}",
-            p.steps,
-            wall,
-            p.mean_return.map_or(String::new(), |m| format!("{m:.3}")),
-            p.update,
-            p.episodes,
-            p.stats.approx_kl,
-            p.stats.entropy,
-            p.stats.explained_variance,
-            p.stats.clip_fraction
-        )
-        .map_err(io_err(&csv_path))?;
         let last = trainer.collector.steps() + per_update > run.total_timesteps;
         if wall - last_print >= args.report_every_s || last {
-            csv.flush().map_err(io_err(&csv_path))?;
             let rate = (p.steps - last_print_steps) as f64 / (wall - last_print).max(1e-9);
             println!(
                 "steps {:>9}/{} | {:>6.0} steps/s | mean return (last 100 episodes) {:>7} | episodes {:>6} | elapsed {:>7.1}s | kl {:.4} ent {:.3} ev {:.2}",
@@ -242,7 +190,6 @@ fn run(args: Args, argv: &[String]) -> Result<(), TrainError> {
             last_ck = wall;
         }
     }
-    csv.flush().map_err(io_err(&csv_path))?;
     let train_s = t0.elapsed().as_secs_f64();
     trainer.checkpoint()?.save(&ck_dir)?;
     let train_mean = trainer.collector.mean_recent_return();
@@ -289,47 +236,31 @@ fn run(args: Args, argv: &[String]) -> Result<(), TrainError> {
 }
 
 fn main() -> ExitCode {
-    let argv: Vec<String> = std::env::args().collect();
-    let rest = &argv[1..];
-    if rest.iter().any(|a| a == "-h" || a == "--help") {
-        println!("{USAGE}");
-        return ExitCode::SUCCESS;
-    }
-    let args = match parse_args(rest) {
-        Ok(a) => a,
-        Err(e) => {
-            eprintln!("devvfs-train-ppo: {e}\n{USAGE}");
-            return ExitCode::from(2);
-        }
-    };
-    match run(args, &argv) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("devvfs-train-ppo: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    run_main(|c: Cli| Ok::<_, TrainError>(Args::from(c)), |a| run(a, &std::env::args().collect::<Vec<_>>()))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn argv(s: &str) -> Vec<String> {
-        s.split_whitespace().map(String::from).collect()
+    fn parse(s: &str) -> Result<Args, clap::Error> {
+        Cli::try_parse_from(std::iter::once("devvfs-train-ppo").chain(s.split_whitespace())).map(Args::from)
     }
 
     #[test]
     fn parses_and_refuses_clearly() {
-        let a = parse_args(&argv("--env LunarLander-v3 --steps 1_000_000 --seed 3 --out /tmp/x --eval-episodes=5")).unwrap();
+        use clap::CommandFactory;
+        Cli::command().debug_assert();
+        let a = parse("--env LunarLander-v3 --steps 1_000_000 --seed 3 --out /tmp/x --eval-episodes=5").unwrap();
         assert_eq!((a.steps, a.seed, a.eval_episodes), (Some(1_000_000), 3, 5));
-        let e = |s: &str| parse_args(&argv(s)).unwrap_err().to_string();
+        let e = |s: &str| parse(s).err().expect(s).to_string();
         assert!(e("--steps 10 --out x").contains("--env"));
         assert!(e("--env LunarLander-v3").contains("--out"));
-        assert!(e("--env Lunar --out x").contains("unknown environment"));
+        assert!(e("--env Lunar --out x").contains("LunarLander-v3"), "names the known environments");
         assert!(e("--env LunarLander-v3 --out x --steps ten").contains("--steps"));
-        assert!(e("--env LunarLander-v3 --out x --steps").contains("needs a value"));
-        assert!(e("--env LunarLander-v3 --out x --speed 3").contains("unknown argument"));
-        assert!(e("--env LunarLander-v3 --out x --seed 1 --seed 2").contains("twice"));
+        assert!(e("--env LunarLander-v3 --out x --steps 0").contains("--steps"));
+        assert!(e("--env LunarLander-v3 --out x --steps").contains("--steps"));
+        assert!(e("--env LunarLander-v3 --out x --speed 3").contains("--speed"));
+        assert!(e("--env LunarLander-v3 --out x --seed 1 --seed 2").contains("--seed"));
     }
 }

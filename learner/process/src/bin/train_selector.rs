@@ -2,21 +2,11 @@
 //! functions, [`DdqnSelector`] / [`PpoSelector`]) in one process, for the orchestrator's
 //! selector runs.
 //!
-//! ```text
-//! devvfs-train-selector --env ID --skill NAME=DIR [--skill NAME=DIR ...] --out DIR
-//!                       [--algorithm ddqn|ppo] [--domain lunar_lander|bipedal_walker|humanoid]
-//!                       [--t-option N] [--steps N] [--seed S] [--config-json JSON] [--run-json JSON]
-//!                       [--options-json JSON] [--eval-episodes K] [--eval-seed S] [--report-every-s SECONDS]
-//! ```
+//! Flags: [`Cli`] (`devvfs-train-selector --help`).
 //!
-//! - Skill k is action k; DIR is a PPO checkpoint directory (`model.safetensors` + `meta.json`,
-//!   e.g. a learner's `checkpoints/update-N/`).
-//! - Hyperparameters: the domain's selector table (default lunar_lander, Table C.2/C.3),
-//!   fields overridden by `--config-json` (the DdqnConfig or PpoConfig); `--t-option` defaults
-//!   to the domain's representative horizon; `--options-json` overrides fields of the option
-//!   layer's `OptionConfig` (gamma, deterministic, seed). `--steps` counts decisions (options).
 //! - Writes into DIR: `progress.jsonl` (one JSON line per report: update, steps = decisions,
-//!   task_steps, episodes, mean_return, wall_s; also printed on stdout), the final checkpoint
+//!   task_steps, episodes, mean_return, wall_s; also printed on stdout), `metrics/` (every
+//!   update's metrics, step = decisions; names in docs/spec.md), the final checkpoint
 //!   `checkpoints/update-NNNNNNNN/`, `summary.json` (greedy evaluation episodes: task
 //!   returns, skills chosen; `recording`: the path below) and, with `--eval-episodes` > 0,
 //!   `recordings/eval-seed-S.mcap` (S = `--eval-seed`): the first evaluation episode per task
@@ -28,17 +18,61 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
+use clap::{Parser, ValueEnum};
+use devvfs_envs::cli::EnvArg;
+use devvfs_learner::cli::{positive_count, positive_seconds, run_main, OutArg, RunOverrides, SeedArg, SelectorArgs};
 use devvfs_envs::{registry, EnvError};
 use devvfs_sampling::options::{OptionConfig, OptionEnv, Skill};
 use devvfs_sampling::RunConfig;
+use devvfs_algos::presets::DomainPresets;
 use devvfs_algos::selector::{evaluate_selector, greedy_q, ppo_mode, DdqnSelector, Domain, PpoSelector, SelectorEpisode};
 use devvfs_algos::{with_overrides, DdqnConfig, PpoConfig};
 use devvfs_telemetry::record::{RecordingMeta, SelectorRecording};
 
-const USAGE: &str = "usage: devvfs-train-selector --env ID --skill NAME=DIR [--skill NAME=DIR ...] --out DIR
-                             [--algorithm ddqn|ppo] [--domain lunar_lander|bipedal_walker|humanoid]
-                             [--t-option N] [--steps N] [--seed S] [--config-json JSON] [--run-json JSON]
-                             [--options-json JSON] [--eval-episodes K] [--eval-seed S] [--report-every-s SECONDS]";
+/// Trains a VFS selector (DDQN or PPO over the frozen skills' value functions; at least one
+/// --skill) in one process; writes progress.jsonl, the final checkpoint, summary.json and the
+/// first evaluation episode's recording into DIR.
+#[derive(Parser)]
+#[command(name = "devvfs-train-selector", version)]
+struct Cli {
+    #[command(flatten)]
+    env: EnvArg,
+    #[command(flatten)]
+    selector: SelectorArgs,
+    #[command(flatten)]
+    out: OutArg,
+    /// The selector's learner: DDQN (the thesis's VFS selector) or PPO
+    #[arg(long, value_enum, default_value_t = Algorithm::Ddqn)]
+    algorithm: Algorithm,
+    /// Decisions (options) to train for, the RunConfig's total_timesteps (default: --run-json's total_timesteps, else 10000)
+    #[arg(long, value_name = "N", value_parser = positive_count)]
+    steps: Option<u64>,
+    #[command(flatten)]
+    seed: SeedArg,
+    /// Fields of the domain's selector DdqnConfig (PpoConfig with --algorithm ppo) to override, as a JSON object, e.g. '{"epsilon_end": 0.05}'
+    #[arg(long = "config-json", value_name = "JSON")]
+    config_json: Option<String>,
+    #[command(flatten)]
+    run: RunOverrides,
+    /// Fields of the option layer's OptionConfig to override, as a JSON object: t_option, gamma (the selector's discount per task step), deterministic, seed
+    #[arg(long = "options-json", value_name = "JSON")]
+    options_json: Option<String>,
+    /// Greedy evaluation episodes after training (at most 10000; the first is recorded)
+    #[arg(long, value_name = "K", default_value_t = 5)]
+    eval_episodes: usize,
+    /// Seed of the first evaluation episode (the next ones: +1, +2, ...)
+    #[arg(long, value_name = "S", default_value_t = 1_000_000)]
+    eval_seed: u64,
+    /// Seconds between progress lines (and one after the last update)
+    #[arg(long = "report-every-s", value_name = "SECONDS", default_value_t = 2.0, value_parser = positive_seconds)]
+    report_every_s: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, ValueEnum)]
+enum Algorithm {
+    Ddqn,
+    Ppo,
+}
 
 #[derive(Debug)]
 struct Args {
@@ -58,82 +92,27 @@ struct Args {
     report_every_s: f64,
 }
 
-fn parse(argv: &[String]) -> anyhow::Result<Args> {
-    use anyhow::{bail, Context};
-    let mut a = Args {
-        env: String::new(),
-        skills: Vec::new(),
-        out: PathBuf::new(),
-        ppo: false,
-        domain: Domain::LunarLander,
-        t_option: None,
-        steps: None,
-        seed: 0,
-        config_json: None,
-        run_json: None,
-        options_json: None,
-        eval_episodes: 5,
-        eval_seed: 1_000_000,
-        report_every_s: 2.0,
-    };
-    let (mut env, mut out) = (None, None);
-    let mut it = argv.iter();
-    while let Some(flag) = it.next() {
-        let v = it.next().with_context(|| format!("{flag} needs a value"))?;
-        let num = |what: &str| -> anyhow::Result<u64> { v.replace('_', "").parse().with_context(|| format!("{flag}: {v:?} is not {what}")) };
-        match flag.as_str() {
-            "--env" => env = Some(v.clone()),
-            "--skill" => {
-                let (name, dir) = v.split_once('=').with_context(|| format!("--skill {v:?}: expected NAME=DIR"))?;
-                if name.is_empty() || dir.is_empty() {
-                    bail!("--skill {v:?}: expected NAME=DIR");
-                }
-                a.skills.push((name.to_string(), PathBuf::from(dir)));
-            }
-            "--out" => out = Some(PathBuf::from(v)),
-            "--algorithm" => {
-                a.ppo = match v.as_str() {
-                    "ddqn" => false,
-                    "ppo" => true,
-                    _ => bail!("--algorithm {v:?}: expected ddqn or ppo"),
-                }
-            }
-            "--domain" => {
-                a.domain = serde_json::from_value(serde_json::Value::String(v.clone())).map_err(|_| anyhow::anyhow!("--domain {v:?}: expected lunar_lander, bipedal_walker or humanoid"))?
-            }
-            "--t-option" => a.t_option = Some(u32::try_from(num("a number of task steps")?).context("--t-option is too large")?),
-            "--steps" => {
-                let s = num("a number of decisions")?;
-                if s == 0 {
-                    bail!("--steps must be > 0");
-                }
-                a.steps = Some(s);
-            }
-            "--seed" => a.seed = num("a whole number")?,
-            "--config-json" => a.config_json = Some(v.clone()),
-            "--run-json" => a.run_json = Some(v.clone()),
-            "--options-json" => a.options_json = Some(v.clone()),
-            "--eval-episodes" => a.eval_episodes = num("a number of episodes")?.min(10_000) as usize,
-            "--eval-seed" => a.eval_seed = num("a whole number")?,
-            "--report-every-s" => {
-                let s: f64 = v.parse().with_context(|| format!("{flag}: {v:?} is not a number"))?;
-                if !(s.is_finite() && s > 0.0) {
-                    bail!("--report-every-s must be > 0");
-                }
-                a.report_every_s = s;
-            }
-            other => bail!("unknown argument {other:?}"),
-        }
+/// At least one skill.
+fn check(c: Cli) -> anyhow::Result<Args> {
+    if c.selector.skills.is_empty() {
+        anyhow::bail!("missing --skill NAME=DIR (at least one skill)");
     }
-    a.env = env.context("missing --env ID")?;
-    if !registry::ENV_IDS.contains(&a.env.as_str()) {
-        bail!("unknown environment {:?} (known: {})", a.env, registry::ENV_IDS.join(", "));
-    }
-    a.out = out.context("missing --out DIR")?;
-    if a.skills.is_empty() {
-        bail!("missing --skill NAME=DIR (at least one skill)");
-    }
-    Ok(a)
+    Ok(Args {
+        env: c.env.env,
+        skills: c.selector.skills.into_iter().map(|k| (k.name, k.dir)).collect(),
+        out: c.out.out,
+        ppo: c.algorithm == Algorithm::Ppo,
+        domain: c.selector.domain,
+        t_option: c.selector.t_option,
+        steps: c.steps,
+        seed: c.seed.seed,
+        config_json: c.config_json,
+        run_json: c.run.run_json,
+        options_json: c.options_json,
+        eval_episodes: c.eval_episodes.min(10_000),
+        eval_seed: c.eval_seed,
+        report_every_s: c.report_every_s,
+    })
 }
 
 /// One progress line, to stdout and the progress file.
@@ -218,6 +197,7 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
     if a.ppo {
         let cfg: PpoConfig = with_overrides(a.domain.ppo(), a.config_json.as_deref(), "--config-json")?;
         let mut sel = PpoSelector::new(make, cfg, run.clone())?;
+        sel.record_metrics(&a.out)?;
         while !sel.done() {
             let p = sel.step()?;
             let wall = t0.elapsed().as_secs_f64();
@@ -235,6 +215,7 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
     } else {
         let cfg: DdqnConfig = with_overrides(a.domain.ddqn(), a.config_json.as_deref(), "--config-json")?;
         let mut sel = DdqnSelector::new(make, cfg, run.clone())?;
+        sel.record_metrics(&a.out)?;
         while !sel.done() {
             let p = sel.step()?;
             let wall = t0.elapsed().as_secs_f64();
@@ -274,24 +255,5 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
 }
 
 fn main() -> ExitCode {
-    let argv: Vec<String> = std::env::args().collect();
-    let rest = &argv[1..];
-    if rest.iter().any(|a| a == "-h" || a == "--help") {
-        println!("{USAGE}");
-        return ExitCode::SUCCESS;
-    }
-    let args = match parse(rest) {
-        Ok(a) => a,
-        Err(e) => {
-            eprintln!("devvfs-train-selector: {e:#}\n{USAGE}");
-            return ExitCode::from(2);
-        }
-    };
-    match run(args, &argv) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("devvfs-train-selector: {e:#}");
-            ExitCode::FAILURE
-        }
-    }
+    run_main(check, |a| run(a, &std::env::args().collect::<Vec<_>>()))
 }

@@ -1,0 +1,132 @@
+//! The flag groups the learner crate's binaries share (`learner`, `devvfs-train-ppo`,
+//! `devvfs-train-selector`, `devvfs-train-hiro`), each declared and documented once as a clap
+//! argument group, and their value parsers. The binaries' one `main()` shape is [`run_main`].
+
+use std::path::PathBuf;
+
+use clap::builder::{PossibleValuesParser, TypedValueParser};
+use clap::Args;
+use devvfs_algos::presets::DomainPresets;
+use devvfs_algos::selector::Domain;
+
+pub use devvfs_transport::cli::{positive_seconds, run_main};
+
+/// `--out DIR`: where a run writes.
+#[derive(Args, Clone, Debug)]
+pub struct OutArg {
+    /// The run's folder (created if missing): progress, checkpoints, summary
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+/// `--seed S`: the run's seed.
+#[derive(Args, Clone, Debug)]
+pub struct SeedArg {
+    /// The run's seed (the RunConfig's seed: environment resets, network initialisation, sampling)
+    #[arg(long, value_name = "S", default_value_t = 0, value_parser = count)]
+    pub seed: u64,
+}
+
+/// `--run-json JSON`: fields of the run's `RunConfig` to override.
+#[derive(Args, Clone, Debug, Default)]
+pub struct RunOverrides {
+    /// Fields of the run's RunConfig to override, as a JSON object (num_envs, total_timesteps, normalize_obs, normalize_reward, reward_clip), e.g. '{"num_envs": 8}'
+    #[arg(long = "run-json", value_name = "JSON")]
+    pub run_json: Option<String>,
+}
+
+/// `--ppo-json JSON --run-json JSON`: fields of a PPO preset's `PpoConfig` and `RunConfig` to
+/// override (tuning; the orchestrator passes whole objects).
+#[derive(Args, Clone, Debug, Default)]
+pub struct PpoOverrides {
+    /// Fields of the preset's PpoConfig to override, as a JSON object (the thesis's names: gamma, gae_lambda (lambda), clip_epsilon (epsilon), rollout_length (T), ppo_epochs (K), minibatch_size (M), entropy_coef (c_2), value_coef (c_1), actor_learning_rate, critic_learning_rate, ...), e.g. '{"entropy_coef": 0.001}'
+    #[arg(long = "ppo-json", value_name = "JSON")]
+    pub ppo_json: Option<String>,
+    #[command(flatten)]
+    pub run: RunOverrides,
+}
+
+/// One frozen skill of a selector run: `NAME=DIR`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SkillArg {
+    pub name: String,
+    /// A PPO checkpoint directory (`model.safetensors` + `meta.json`).
+    pub dir: PathBuf,
+}
+
+/// `--skill NAME=DIR ... [--t-option N] [--domain D]`: a VFS selector over frozen skills.
+#[derive(Args, Clone, Debug)]
+pub struct SelectorArgs {
+    /// A frozen skill, NAME=DIR with DIR a PPO checkpoint directory (model.safetensors + meta.json, e.g. a learner's checkpoints/update-N/); repeat for each skill: skill k (in the order given) is the selector's action k
+    #[arg(long = "skill", value_name = "NAME=DIR", value_parser = skill)]
+    pub skills: Vec<SkillArg>,
+    /// T_option: task steps a chosen skill acts before the selector chooses again (default: the domain's representative horizon: lunar_lander 100, bipedal_walker 200, humanoid 150)
+    #[arg(long, value_name = "N")]
+    pub t_option: Option<u32>,
+    /// The thesis's domain whose selector hyperparameters (Tables C.2/C.3, D.2/D.3, E.2/E.3) and option layer (gamma) the run takes
+    #[arg(long, value_name = "DOMAIN", default_value = "lunar_lander", value_parser = domain())]
+    pub domain: Domain,
+}
+
+impl SelectorArgs {
+    /// `--t-option`, else the domain's representative horizon.
+    pub fn t_option(&self) -> u32 {
+        self.t_option.unwrap_or(self.domain.default_t_option())
+    }
+}
+
+/// A value parser for `NAME=DIR`.
+pub fn skill(s: &str) -> Result<SkillArg, String> {
+    match s.split_once('=') {
+        Some((name, dir)) if !name.is_empty() && !dir.is_empty() => Ok(SkillArg { name: name.into(), dir: dir.into() }),
+        _ => Err(format!("{s:?}: expected NAME=DIR")),
+    }
+}
+
+/// A value parser for the thesis's domains (`lunar_lander`, `bipedal_walker`, `humanoid`).
+pub fn domain() -> impl TypedValueParser<Value = Domain> {
+    PossibleValuesParser::new(["lunar_lander", "bipedal_walker", "humanoid"]).map(|s| match s.as_str() {
+        "bipedal_walker" => Domain::BipedalWalker,
+        "humanoid" => Domain::Humanoid,
+        _ => Domain::LunarLander,
+    })
+}
+
+/// A value parser for whole numbers, `_` allowed as a digit separator (`1_000_000`).
+pub fn count(s: &str) -> Result<u64, String> {
+    s.replace('_', "").parse().map_err(|_| format!("{s:?} is not a whole number"))
+}
+
+/// [`count`], above 0.
+pub fn positive_count(s: &str) -> Result<u64, String> {
+    match count(s)? {
+        0 => Err("must be > 0".into()),
+        n => Ok(n),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::{CommandFactory, Parser};
+
+    #[derive(Parser)]
+    struct Selector {
+        #[command(flatten)]
+        sel: SelectorArgs,
+    }
+
+    #[test]
+    fn parses_skills_domains_and_counts() {
+        Selector::command().debug_assert();
+        let s = Selector::try_parse_from(["s", "--skill", "a=/x", "--skill", "b=y", "--domain", "humanoid"]).unwrap().sel;
+        assert_eq!(s.skills.iter().map(|k| k.name.as_str()).collect::<Vec<_>>(), ["a", "b"]);
+        assert_eq!((s.domain, s.t_option()), (Domain::Humanoid, 150));
+        assert_eq!(Selector::try_parse_from(["s"]).unwrap().sel.domain, Domain::LunarLander);
+        for bad in [&["s", "--skill", "a"][..], &["s", "--skill", "=x"], &["s", "--domain", "moon"], &["s", "--t-option", "-1"]] {
+            assert!(Selector::try_parse_from(bad).is_err(), "{bad:?}");
+        }
+        assert_eq!(count("1_000_000"), Ok(1_000_000));
+        assert!(positive_count("0").is_err() && count("ten").is_err());
+    }
+}
