@@ -14,8 +14,9 @@
 //!                              the trainer (devvfs_algos::metrics; names: docs/spec.md); the
 //!                              job's status follows metrics.csv
 //!     logs/PROC.out, logs/PROC.err
-//!     recordings/eval-seed-S.mcap   one deterministic evaluation episode (PPO runs: recorded
-//!                              here; selector runs: by devvfs-train-selector, named in summary.json)
+//!     recordings/eval-seed-S.mcap   the deterministic evaluation episodes, one file each (S =
+//!                              plan::eval_seed(seed, k); PPO runs: recorded here; selector runs:
+//!                              by devvfs-train-selector, named in summary.json)
 //!     done.json                written last, atomically, with the run's fingerprint and the
 //!                              evaluation's success rate (crate::success)
 //! ```
@@ -110,7 +111,7 @@ pub struct RunStatus {
     pub updates: u64,
     pub mean_return: Option<f64>,
     /// Fraction of the finished run's evaluation episodes that reached the task's goal
-    /// (crate::success; PPO runs: the recorded episode, selectors: their greedy evaluation);
+    /// (crate::success; PPO runs: their recorded episodes, selectors: their greedy evaluation);
     /// `None` while running or where the task defines no success.
     pub success_rate: Option<f64>,
     pub eta_s: Option<f64>,
@@ -146,7 +147,11 @@ pub struct DoneMarker {
     pub fingerprint: String,
     pub steps: u64,
     pub checkpoint: PathBuf,
+    /// The first evaluation episode's recording (`recordings[0]`).
     pub recording: Option<PathBuf>,
+    /// Every evaluation episode's recording, in episode order.
+    #[serde(default)]
+    pub recordings: Vec<PathBuf>,
     pub finished_unix_s: f64,
     /// Success rate of the evaluation episodes and how many it counts (crate::success).
     #[serde(default)]
@@ -204,7 +209,7 @@ pub struct JobOptions {
     pub poll: Duration,
     /// How long cancelled processes get to stop (SIGTERM) before they are killed.
     pub cancel_grace: Duration,
-    /// Record one evaluation episode per finished PPO run.
+    /// Record the evaluation episodes of finished PPO runs (`RunPlan::eval_episodes`).
     pub record_eval: bool,
 }
 
@@ -228,11 +233,15 @@ pub fn check(plan: &Plan, launcher: &dyn Launcher) -> Result<(), JobError> {
 /// start.
 struct Tracker {
     path: PathBuf,
-    /// The file last read (device and inode), how far, its columns.
+    /// The file last read (device, inode): another one is read from the start.
     file: Option<(u64, u64)>,
+    /// Bytes of it read so far.
     offset: u64,
+    /// Its header (empty until read).
     columns: Vec<String>,
+    /// An incomplete last line, completed by the next read.
     partial: String,
+    /// (time, steps) of recent rows, for the ETA.
     samples: VecDeque<(Instant, u64)>,
 }
 
@@ -314,29 +323,31 @@ struct Active {
     started: Instant,
 }
 
-/// The finished run's evaluation: its recording (PPO runs: one deterministic episode recorded
-/// here; selector runs: the one devvfs-train-selector recorded) and success rate with the
+/// The finished run's evaluation: its recordings, one per evaluation episode (PPO runs:
+/// `run.eval_episodes` deterministic episodes recorded here; selector runs: those
+/// devvfs-train-selector recorded, named in its summary.json), and the success rate with the
 /// number of episodes it counts.
-fn evaluation(run: &RunPlan, checkpoint: &Path, run_dir: &Path, record: bool) -> (Option<PathBuf>, Option<(f64, usize)>) {
+fn evaluation(run: &RunPlan, checkpoint: &Path, run_dir: &Path, record: bool) -> (Vec<PathBuf>, Option<(f64, usize)>) {
     let env_id = run.work.env_id();
     if matches!(run.work, RunWork::Selector { .. }) {
         let summary = run_dir.join("summary.json");
-        let recording = std::fs::read(&summary)
+        let recordings = std::fs::read(&summary)
             .ok()
             .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
-            .and_then(|v| v["recording"].as_str().map(PathBuf::from))
-            .filter(|p| p.is_file());
-        return (recording, crate::success::rate(env_id, &crate::success::selector_ends(&summary)));
+            .map(|v| crate::success::selector_recordings(&v).into_iter().flatten().filter(|p| p.is_file()).collect())
+            .unwrap_or_default();
+        return (recordings, crate::success::rate(env_id, &crate::success::selector_ends(&summary)));
     }
-    let recording = if record { record_eval(run, checkpoint, run_dir) } else { None };
-    let success = recording.as_deref().and_then(crate::success::recording_end).and_then(|e| crate::success::rate(env_id, &[e]));
-    (recording, success)
+    let recordings: Vec<PathBuf> = if record { (0..run.eval_episodes).map_while(|k| record_eval(run, checkpoint, run_dir, k)).collect() } else { Vec::new() };
+    let ends: Vec<crate::success::EpisodeEnd> = recordings.iter().filter_map(|p| crate::success::recording_end(p)).collect();
+    (recordings, crate::success::rate(env_id, &ends))
 }
 
-/// Records one deterministic evaluation episode of a finished PPO run's policy.
-fn record_eval(run: &RunPlan, checkpoint: &Path, run_dir: &Path) -> Option<PathBuf> {
+/// Records deterministic evaluation episode `episode` of a finished PPO run's policy
+/// (`recordings/eval-seed-S.mcap`, S = [`crate::plan::eval_seed`]).
+fn record_eval(run: &RunPlan, checkpoint: &Path, run_dir: &Path, episode: u32) -> Option<PathBuf> {
     let RunWork::Ppo { env_id, env_config, .. } = &run.work else { return None };
-    let seed = 1_000_000 + run.seed;
+    let seed = crate::plan::eval_seed(run.seed, episode);
     let out = run_dir.join("recordings").join(format!("eval-seed-{seed}.mcap"));
     if let Some(d) = out.parent() {
         std::fs::create_dir_all(d).ok()?;
@@ -466,13 +477,14 @@ pub fn run_job(plan: &Plan, spec_text: &str, launcher: &dyn Launcher, opts: &Job
                 let ck = final_checkpoint(&dir);
                 match (success, ck) {
                     (true, Some(ck)) => {
-                        let (recording, success) = evaluation(r, &ck, &dir, opts.record_eval);
+                        let (recordings, success) = evaluation(r, &ck, &dir, opts.record_eval);
                         st.success_rate = success.map(|s| s.0);
                         let marker = DoneMarker {
                             fingerprint: r.fingerprint.clone(),
                             steps: st.steps,
                             checkpoint: ck,
-                            recording,
+                            recording: recordings.first().cloned(),
+                            recordings,
                             finished_unix_s: unix_now(),
                             success_rate: success.map(|s| s.0),
                             success_episodes: success.map_or(0, |s| s.1),

@@ -9,9 +9,10 @@
 //!   `learner` (gRPC on 127.0.0.1:0) and `resources.actors` `actor` processes of
 //!   `resources.envs_per_actor` environments each; an interrupted run restarts with
 //!   `learner --resume` from its newest checkpoint.
-//! - PPO with normalisation or RND (the learner refuses those): in-process `devvfs-train-ppo`
-//!   with `resources.actors * envs_per_actor` environments; it cannot resume, so an
-//!   interrupted run starts over.
+//! - PPO with normalisation or RND (the learner refuses those), or on an environment without
+//!   a runner preset (the learner builds on one; e.g. the hard LunarLander tasks, whose
+//!   default is a thesis table): in-process `devvfs-train-ppo` with `resources.actors *
+//!   envs_per_actor` environments; it cannot resume, so an interrupted run starts over.
 //! - Selectors: in-process `devvfs-train-selector` over the final checkpoints of the skill runs
 //!   it depends on; it starts over when interrupted.
 //! - HIRO-PPO baselines: in-process `devvfs-train-hiro`; it starts over when interrupted.
@@ -102,9 +103,23 @@ pub enum PpoRoute {
 /// The route a PPO run takes (see the module docs).
 pub fn ppo_route(work: &RunWork) -> Option<PpoRoute> {
     match work {
-        RunWork::Ppo { ppo, run, .. } => Some(if run.normalize_obs || run.normalize_reward || ppo.rnd.is_some() { PpoRoute::InProcess } else { PpoRoute::Distributed }),
+        RunWork::Ppo { env_id, ppo, run, .. } => {
+            let distributed = !(run.normalize_obs || run.normalize_reward || ppo.rnd.is_some()) && runner_preset(env_id).is_some();
+            Some(if distributed { PpoRoute::Distributed } else { PpoRoute::InProcess })
+        }
         _ => None,
     }
+}
+
+/// `env_id`'s default runner preset (`presets::NAMES`), which the learner builds on.
+fn runner_preset(env_id: &str) -> Option<&'static str> {
+    presets::NAMES.iter().find(|(e, _)| *e == env_id).map(|(_, n)| n[0])
+}
+
+/// The preset `devvfs-train-ppo` starts from for `env_id` (the run's `--ppo-json` and
+/// `--run-json` then set every field): its runner preset, else its skill table.
+fn train_ppo_preset(env_id: &str) -> Option<&'static str> {
+    runner_preset(env_id).or_else(|| devvfs_envs::registry::spec(env_id).ok().and_then(|s| s.presets.skill))
 }
 
 /// The newest `checkpoints/update-N` folder under `dir`, else `checkpoint/` (train-ppo's).
@@ -182,8 +197,11 @@ impl Launcher for LocalLauncher {
         }
         match &run.work {
             RunWork::Ppo { .. } => {
-                if !presets::NAMES.iter().any(|(e, _)| e == env_id) {
-                    return unsupported(format!("the PPO binaries build on a preset and {env_id} has none (presets exist for {})", presets::NAMES.iter().map(|(e, _)| *e).collect::<Vec<_>>().join(", ")));
+                if train_ppo_preset(env_id).is_none() {
+                    return unsupported(format!(
+                        "the PPO binaries build on a preset and {env_id} has none (runner presets exist for {}; skill tables for the thesis's tasks)",
+                        presets::NAMES.iter().map(|(e, _)| *e).collect::<Vec<_>>().join(", ")
+                    ));
                 }
                 let name = if ppo_route(&run.work) == Some(PpoRoute::Distributed) { "learner" } else { "devvfs-train-ppo" };
                 self.bin(&run.id, name)?;
@@ -210,8 +228,8 @@ impl Launcher for LocalLauncher {
         let mut h = LocalRun { run: run.id.clone(), procs: Vec::new(), logs: logs.clone(), pending_actors: None, note: String::new(), started: Instant::now() };
         match &run.work {
             RunWork::Ppo { env_id, ppo, run: rc, .. } => {
-                let preset = presets::default_named(env_id);
                 if ppo_route(&run.work) == Some(PpoRoute::Distributed) {
+                    let preset = presets::default_named(env_id);
                     let addr = ctx.run_dir.join("learner.addr");
                     let _ = std::fs::remove_file(&addr);
                     let actors = run.resources.actors.max(1);
@@ -233,6 +251,7 @@ impl Launcher for LocalLauncher {
                     h.pending_actors = Some((self.bin(id, "actor")?, actors, addr));
                 } else {
                     let steps = run.budget_steps.to_string();
+                    let preset = train_ppo_preset(env_id).ok_or_else(|| LaunchError::Unsupported { run: id.into(), reason: format!("{env_id} has no preset") })?;
                     // Starts over: the in-process trainer cannot resume (its metrics start
                     // empty).
                     let args = [
@@ -260,8 +279,9 @@ impl Launcher for LocalLauncher {
                 };
                 args.extend(["--algorithm".into(), algo.into(), "--config-json".into(), cfg, "--run-json".into(), json(id, rc)?, "--options-json".into(), json(id, options)?]);
                 args.extend(["--t-option".into(), t_option.to_string(), "--steps".into(), run.budget_steps.to_string(), "--seed".into(), run.seed.to_string()]);
-                // The same evaluation seed as the PPO runs' recordings (job.rs).
-                args.extend(["--eval-seed".into(), (1_000_000 + run.seed).to_string()]);
+                // The same evaluation seeds as the PPO runs' recordings (job.rs).
+                args.extend(["--eval-episodes".into(), run.eval_episodes.to_string(), "--eval-seed".into(), crate::plan::eval_seed(run.seed, 0).to_string()]);
+                args.extend(["--eval-seed-step".into(), crate::plan::EVAL_SEED_STEP.to_string()]);
                 h.spawn(self.bin(id, "devvfs-train-selector")?, "train-selector", &args)?;
             }
             RunWork::Hiro { env_id, hiro, run: rc, .. } => {

@@ -4,6 +4,7 @@
 pub mod job;
 pub mod launcher;
 pub mod plan;
+pub mod report;
 pub mod service;
 pub mod spec;
 pub mod success;

@@ -1,4 +1,4 @@
-//! `orchestrator`: submit, watch, cancel and replay devvfs jobs; `serve` runs the daemon.
+//! `orchestrator`: submit, watch, cancel, replay and report devvfs jobs; `serve` runs the daemon.
 //!
 //! Commands and flags: [`Cli`] (`orchestrator --help`, `orchestrator COMMAND --help`).
 //!
@@ -27,7 +27,7 @@ use devvfs_telemetry::cli::ReplayArgs;
 use devvfs_transport::cli::{init_tracing, ServerAuthArgs, TokenArgs};
 use devvfs_transport::ClientAuth;
 
-/// Submits, watches, cancels and replays devvfs jobs; `serve` runs the daemon. Exit status: 0
+/// Submits, watches, cancels, replays and reports devvfs jobs; `serve` runs the daemon. Exit status: 0
 /// job done, 1 failed or cancelled, 2 bad spec, usage or error.
 #[derive(Parser)]
 #[command(name = "orchestrator", version, arg_required_else_help = true)]
@@ -50,6 +50,18 @@ enum Command {
     Logs(LogsArgs),
     /// Re-simulates a recording (FILE.mcap), checks it matches, draws its filmstrip and plots
     Replay(ReplayArgs),
+    /// Writes a job folder's report (REPORT.md: the thesis's tables beside ours; the figures as PNGs), finished or not
+    Report(ReportArgs),
+}
+
+#[derive(Args)]
+struct ReportArgs {
+    /// The job folder (OUTPUT/NAME, with plan.json)
+    #[arg(value_name = "JOB_FOLDER")]
+    job: PathBuf,
+    /// Where to write REPORT.md and the PNGs (default: JOB_FOLDER/report)
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
 }
 
 /// `--server URL` and its token: how a command reaches the daemon.
@@ -76,6 +88,14 @@ struct SubmitArgs {
     /// Return once the daemon took the job (do not watch it)
     #[arg(long)]
     detach: bool,
+    /// Only the runs of these training seeds (comma-separated; runs here, not on the daemon)
+    #[arg(long, value_name = "S,...", value_delimiter = ',')]
+    seeds: Option<Vec<u64>>,
+    /// Only these skills, selectors or baselines (comma-separated names) and the runs they
+    /// depend on (runs here, not on the daemon); a later submission of the whole spec skips
+    /// what they finished
+    #[arg(long, value_name = "NAME,...", value_delimiter = ',')]
+    only: Option<Vec<String>>,
     #[command(flatten)]
     daemon: DaemonArgs,
 }
@@ -179,8 +199,28 @@ fn run_lines(s: &pb::JobStatus) -> Vec<String> {
         .collect()
 }
 
-/// Progress on stderr: redrawn in place on a terminal, else a line per run when it changes
-/// state (and every 10 s while it runs).
+/// The job in one line: runs finished, running and failed of all, elapsed time, and the
+/// longest ETA of the running ones.
+fn job_line(s: &pb::JobStatus) -> String {
+    let count = |states: &[pb::RunStateKind]| s.runs.iter().filter(|r| states.iter().any(|&k| r.state == k as i32)).count();
+    let finished = count(&[pb::RunStateKind::RunStateDone, pb::RunStateKind::RunStateSkipped]);
+    let running = count(&[pb::RunStateKind::RunStateRunning]);
+    let failed = count(&[pb::RunStateKind::RunStateFailed]);
+    let eta = s.runs.iter().filter(|r| r.has_eta).map(|r| r.eta_s).fold(None, |m: Option<f64>, e| Some(m.map_or(e, |m| m.max(e))));
+    let mut line = format!("job {}: {finished}/{} runs finished, {running} running", s.name, s.runs.len());
+    if failed > 0 {
+        line.push_str(&format!(", {failed} failed"));
+    }
+    line.push_str(&format!(", {} elapsed", fmt_secs(s.wall_s)));
+    if let Some(e) = eta {
+        line.push_str(&format!(", running ones done in {}", fmt_secs(e)));
+    }
+    line
+}
+
+/// Progress on stderr: redrawn in place on a terminal (the job's line, then a line per run),
+/// else a line per run when it changes state (and every 10 s while it runs), with the job's
+/// line after each such batch.
 struct Progress {
     tty: bool,
     drawn: usize,
@@ -193,8 +233,9 @@ impl Progress {
         Progress { tty: unsafe { libc::isatty(2) } == 1, drawn: 0, last_plain: Default::default() }
     }
     fn show(&mut self, s: &pb::JobStatus) {
-        let lines = run_lines(s);
+        let mut lines = run_lines(s);
         if self.tty {
+            lines.insert(0, job_line(s));
             let mut out = String::new();
             if self.drawn > 0 {
                 out.push_str(&format!("\x1b[{}A", self.drawn));
@@ -207,6 +248,7 @@ impl Progress {
             eprint!("{out}");
             self.drawn = lines.len();
         } else {
+            let mut printed = false;
             for (r, l) in s.runs.iter().zip(&lines) {
                 let due = match self.last_plain.get(&r.id) {
                     None => true,
@@ -215,7 +257,11 @@ impl Progress {
                 if due {
                     eprintln!("{l}");
                     self.last_plain.insert(r.id.clone(), (r.state, Instant::now()));
+                    printed = true;
                 }
+            }
+            if printed {
+                eprintln!("{}", job_line(s));
             }
         }
     }
@@ -253,6 +299,17 @@ fn submit(c: SubmitArgs) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(2));
         }
     };
+    let plan = if c.seeds.is_some() || c.only.is_some() {
+        match plan.select(c.seeds.as_deref(), c.only.as_deref()) {
+            Ok(p) => p,
+            Err(e) => {
+                eprintln!("orchestrator: {file}: {e}; nothing was started");
+                return Ok(ExitCode::from(2));
+            }
+        }
+    } else {
+        plan
+    };
     if c.dry_run {
         print!("{}", plan.render_table());
         return Ok(ExitCode::SUCCESS);
@@ -262,7 +319,8 @@ fn submit(c: SubmitArgs) -> anyhow::Result<ExitCode> {
         eprintln!("orchestrator: {e}; nothing was started");
         return Ok(ExitCode::from(2));
     }
-    if !c.foreground {
+    // The daemon takes whole specs: a part of one runs here.
+    if !c.foreground && c.seeds.is_none() && c.only.is_none() {
         let rt = runtime()?;
         let url = &c.daemon.server;
         if let Some(mut client) = rt.block_on(connect(&c.daemon))? {
@@ -409,6 +467,17 @@ fn replay(a: ReplayArgs) -> anyhow::Result<ExitCode> {
     Ok(if r.matches { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }
 
+fn report(a: ReportArgs) -> anyhow::Result<ExitCode> {
+    let out = a.out.clone().unwrap_or_else(|| a.job.join("report"));
+    let r = devvfs_orchestrator::report::write_report(&a.job, &out)?;
+    for w in &r.warnings {
+        eprintln!("orchestrator report: {w}");
+    }
+    let missing = if r.missing.is_empty() { String::new() } else { format!("; {} runs not finished yet", r.missing.len()) };
+    eprintln!("report: {} and {} figures{missing}", r.markdown.display(), r.figures.len());
+    Ok(ExitCode::SUCCESS)
+}
+
 fn serve_cmd(c: ServeArgs) -> anyhow::Result<ExitCode> {
     let listen = c.listen;
     let auth = c.auth.config()?;
@@ -448,6 +517,7 @@ fn main() -> ExitCode {
         Command::Cancel(a) => cancel(a),
         Command::Logs(a) => logs(a),
         Command::Replay(a) => replay(a),
+        Command::Report(a) => report(a),
     };
     match res {
         Ok(c) => c,

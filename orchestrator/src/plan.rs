@@ -10,7 +10,7 @@ use devvfs_algos::{DdqnConfig, HiroConfig, PpoConfig};
 use devvfs_sampling::RunConfig;
 use serde::{Deserialize, Serialize};
 
-use crate::spec::{BaselineAlgo, JobSpec, SelectorAlgorithm};
+use crate::spec::{BaselineAlgo, JobSpec, Reference, SelectorAlgorithm};
 
 /// The whole job: every run, in an order where each run comes after all it depends on.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -147,12 +147,44 @@ pub struct RunPlan {
     pub budget_steps: u64,
     pub work: RunWork,
     /// Hash of everything that decides what the run learns (id, kind, seed, budget, work, and
-    /// the fingerprints of the runs it depends on); resources are left out. An unchanged spec
-    /// gives the same fingerprint; a finished run with the same fingerprint can be skipped.
+    /// the fingerprints of the runs it depends on); resources, evaluation and references are
+    /// left out. An unchanged spec gives the same fingerprint; a finished run with the same
+    /// fingerprint can be skipped.
     pub fingerprint: String,
+    /// Deterministic evaluation episodes once it finished, seeded [`eval_seed`]`(seed, k)`.
+    #[serde(default = "default_eval_episodes")]
+    pub eval_episodes: u32,
+    /// The thesis's numbers for its entry (`orchestrator report`).
+    #[serde(default)]
+    pub reference: Vec<Reference>,
+}
+
+fn default_eval_episodes() -> u32 {
+    crate::spec::DEFAULT_EVAL_EPISODES
+}
+
+/// Evaluation seeds of one run step by this much: episode k of training seed s is seeded
+/// `1000000 + s + 1000 k`, distinct within the run and, for seeds below 1000, across seeds;
+/// a selector and a baseline of the same seed meet the same starts.
+pub const EVAL_SEED_STEP: u64 = 1000;
+
+/// The reset seed of evaluation episode `episode` (from 0) of a run of training seed `seed`.
+pub fn eval_seed(seed: u64, episode: u32) -> u64 {
+    1_000_000 + seed + EVAL_SEED_STEP * episode as u64
 }
 
 impl RunPlan {
+    /// The spec entry the run belongs to (the skill's, selector's or baseline's name).
+    pub fn entry(&self) -> &str {
+        self.id.split('/').nth(1).unwrap_or("")
+    }
+
+    /// The runs of one entry and condition across seeds share this: the id without its seed
+    /// (`selector/vfs/ddqn-t75`).
+    pub fn condition(&self) -> &str {
+        self.id.rsplit_once('/').map_or(self.id.as_str(), |(c, _)| c)
+    }
+
     /// The fingerprint of this run given its dependencies' fingerprints (see the field).
     pub fn compute_fingerprint(&self, dep_fingerprints: &[&str]) -> String {
         let v = serde_json::json!({
@@ -239,6 +271,8 @@ impl Plan {
                     budget_steps: s.steps,
                     work: RunWork::Ppo { env_id: s.env_id.clone(), env_config: s.env_config.clone(), ppo: s.ppo.clone(), run },
                     fingerprint: String::new(),
+                    eval_episodes: spec.eval_episodes,
+                    reference: s.reference.clone(),
                 });
             }
         }
@@ -270,6 +304,8 @@ impl Plan {
                             budget_steps: sel.steps,
                             work: RunWork::Selector { env_id: sel.env_id.clone(), env_config: sel.env_config.clone(), t_option, skills, learner, run, options },
                             fingerprint: String::new(),
+                            eval_episodes: spec.eval_episodes,
+                            reference: sel.reference.clone(),
                         });
                     }
                 }
@@ -291,6 +327,8 @@ impl Plan {
                     budget_steps: b.steps,
                     work,
                     fingerprint: String::new(),
+                    eval_episodes: spec.eval_episodes,
+                    reference: b.reference.clone(),
                 });
             }
         }
@@ -301,6 +339,45 @@ impl Plan {
             fps.insert(r.id.clone(), r.fingerprint.clone());
         }
         Plan { job_name: spec.name.clone(), out_dir: spec.output.join(&spec.name), runs }
+    }
+
+    /// The part of the plan for `seeds` (all when `None`) and the entries named in `only`
+    /// (all when `None`: skills, selectors or baselines by name) with every run they depend
+    /// on; fingerprints stay those of the whole plan, so a later submission of the whole spec
+    /// skips what this part finished. An error names a seed or entry the plan does not have.
+    pub fn select(&self, seeds: Option<&[u64]>, only: Option<&[String]>) -> Result<Plan, String> {
+        if let Some(seeds) = seeds {
+            let have: Vec<u64> = self.runs.iter().map(|r| r.seed).collect();
+            if let Some(s) = seeds.iter().find(|s| !have.contains(s)) {
+                let mut all = have.clone();
+                all.sort_unstable();
+                all.dedup();
+                return Err(format!("seed {s} is not among the job's seeds {all:?}"));
+            }
+        }
+        if let Some(only) = only {
+            let names: Vec<&str> = self.runs.iter().map(RunPlan::entry).collect();
+            if let Some(n) = only.iter().find(|n| !names.contains(&n.as_str())) {
+                let mut known: Vec<&str> = Vec::new();
+                for name in names {
+                    if !known.contains(&name) {
+                        known.push(name);
+                    }
+                }
+                let hint = crate::spec::suggest(n, known.iter().copied()).map(|s| format!("; did you mean `{s}`?")).unwrap_or_default();
+                return Err(format!("no entry named `{n}`{hint} (entries: {})", known.join(", ")));
+            }
+        }
+        let wanted = |r: &RunPlan| seeds.is_none_or(|s| s.contains(&r.seed)) && only.is_none_or(|o| o.iter().any(|n| n == r.entry()));
+        let mut keep: HashSet<&str> = self.runs.iter().filter(|r| wanted(r)).map(|r| r.id.as_str()).collect();
+        // dependencies come earlier in the list: one pass from the end closes over them
+        for r in self.runs.iter().rev() {
+            if keep.contains(r.id.as_str()) {
+                keep.extend(r.depends_on.iter().map(String::as_str));
+            }
+        }
+        let runs: Vec<RunPlan> = self.runs.iter().filter(|r| keep.contains(r.id.as_str())).cloned().collect();
+        Ok(Plan { job_name: self.job_name.clone(), out_dir: self.out_dir.clone(), runs })
     }
 
     pub fn get(&self, id: &str) -> Option<&RunPlan> {

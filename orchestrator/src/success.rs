@@ -1,7 +1,8 @@
 //! Task success of evaluation episodes (docs/spec.md, "Success"): the thesis's "the agent
 //! achieves the target behavior within the episode horizon", made concrete per Gymnasium task.
 
-use std::path::Path;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
 use devvfs_envs::spec::Success;
 
@@ -12,19 +13,23 @@ pub fn criterion(env_id: &str) -> Option<Success> {
 }
 
 /// How an evaluation episode ended.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct EpisodeEnd {
     pub terminated: bool,
     pub truncated: bool,
     /// The reward of the last task step, where known.
     pub last_reward: Option<f64>,
+    /// The last task step's `info()`, where known.
+    pub last_info: Option<BTreeMap<String, f64>>,
 }
 
-/// Whether `e` succeeded under `rule`; `None` where the episode does not say (a reward-based
-/// rule without the last reward, or an episode that neither terminated nor was truncated).
+/// Whether `e` succeeded under `rule`; `None` where the episode does not say (a reward- or
+/// info-based rule without the last reward or info, or an episode that neither terminated nor
+/// was truncated).
 pub fn judge(rule: Success, e: &EpisodeEnd) -> Option<bool> {
     match rule {
         Success::ReachesTimeLimit => (e.terminated || e.truncated).then_some(e.truncated && !e.terminated),
+        Success::InfoFlag(key) => e.last_info.as_ref().map(|info| info.get(key) == Some(&1.0)),
         _ if !e.terminated => e.truncated.then_some(false),
         Success::Terminates => Some(true),
         Success::FinalRewardAtLeast(r) => e.last_reward.map(|last| last >= r),
@@ -43,24 +48,48 @@ pub fn rate(env_id: &str, episodes: &[EpisodeEnd]) -> Option<(f64, usize)> {
 /// How a recorded episode ended (`None` for an unreadable recording).
 pub fn recording_end(path: &Path) -> Option<EpisodeEnd> {
     let rec = devvfs_telemetry::record::read_recording(path).ok()?;
-    Some(EpisodeEnd { terminated: rec.summary.terminated, truncated: rec.summary.truncated, last_reward: rec.steps.last().map(|s| s.reward) })
+    Some(end_of(&rec))
 }
 
-/// The greedy evaluation episodes of a selector run's `summary.json` (`eval_episodes`), the
-/// first with its last reward from the recording (`recording`) where there is one.
+/// How the episode of `rec` ended: its summary's flags, its last step's reward and info.
+pub fn end_of(rec: &devvfs_telemetry::record::Recording) -> EpisodeEnd {
+    let last = rec.steps.last();
+    EpisodeEnd {
+        terminated: rec.summary.terminated,
+        truncated: rec.summary.truncated,
+        last_reward: last.map(|s| s.reward),
+        last_info: Some(last.map_or_else(|| rec.reset.info.clone(), |s| s.info.clone())),
+    }
+}
+
+/// The greedy evaluation episodes of a selector run's `summary.json` (`eval_episodes`), each
+/// with its last reward and info from its recording (`recordings`, one per episode in order;
+/// older runs name only the first, `recording`) where there is one that ended the same way.
 pub fn selector_ends(summary_json: &Path) -> Vec<EpisodeEnd> {
     let Ok(bytes) = std::fs::read(summary_json) else { return Vec::new() };
     let Ok(v) = serde_json::from_slice::<serde_json::Value>(&bytes) else { return Vec::new() };
     let mut ends: Vec<EpisodeEnd> = v["eval_episodes"]
         .as_array()
-        .map(|eps| eps.iter().map(|e| EpisodeEnd { terminated: e["terminated"].as_bool().unwrap_or(false), truncated: e["truncated"].as_bool().unwrap_or(false), last_reward: None }).collect())
+        .map(|eps| eps.iter().map(|e| EpisodeEnd { terminated: e["terminated"].as_bool().unwrap_or(false), truncated: e["truncated"].as_bool().unwrap_or(false), ..EpisodeEnd::default() }).collect())
         .unwrap_or_default();
-    if let (Some(first), Some(rec)) = (ends.first_mut(), v["recording"].as_str().and_then(|p| recording_end(Path::new(p)))) {
-        if (first.terminated, first.truncated) == (rec.terminated, rec.truncated) {
-            first.last_reward = rec.last_reward;
+    for (end, path) in ends.iter_mut().zip(selector_recordings(&v)) {
+        if let Some(rec) = path.and_then(|p| recording_end(&p)) {
+            if (end.terminated, end.truncated) == (rec.terminated, rec.truncated) {
+                *end = rec;
+            }
         }
     }
     ends
+}
+
+/// The recording of each evaluation episode a selector's `summary.json` names, in episode
+/// order (`None` where an episode has none).
+pub fn selector_recordings(summary: &serde_json::Value) -> Vec<Option<PathBuf>> {
+    let path = |p: &serde_json::Value| p.as_str().map(PathBuf::from);
+    match summary["recordings"].as_array() {
+        Some(all) => all.iter().map(path).collect(),
+        None => vec![path(&summary["recording"])],
+    }
 }
 
 #[cfg(test)]
@@ -68,7 +97,7 @@ mod tests {
     use super::*;
 
     fn end(terminated: bool, truncated: bool, last_reward: Option<f64>) -> EpisodeEnd {
-        EpisodeEnd { terminated, truncated, last_reward }
+        EpisodeEnd { terminated, truncated, last_reward, last_info: None }
     }
 
     #[test]
@@ -90,5 +119,26 @@ mod tests {
         assert_eq!(rate("CartPole-v1", &[end(false, true, None), end(true, false, None), end(false, true, None), end(false, false, None)]), Some((2.0 / 3.0, 3)));
         assert_eq!(rate("LunarLander-v3", &[end(true, false, None)]), None);
         assert_eq!(rate("Pendulum-v1", &[end(false, true, None)]), None);
+    }
+
+    /// The hard LunarLander tasks judge their `success` info, however the episode ended: a
+    /// takeoff that reached its goal and ran into the time limit succeeded.
+    #[test]
+    fn info_flag_rule() {
+        let with = |terminated, truncated, flag: Option<f64>| EpisodeEnd {
+            terminated,
+            truncated,
+            last_reward: Some(-100.0),
+            last_info: Some(flag.map(|f| BTreeMap::from([("success".to_string(), f)])).unwrap_or_default()),
+        };
+        for id in ["LunarLanderHard-Takeoff-v0", "LunarLanderHard-Center-v0", "LunarLanderHard-Land-v0", "LunarLanderHard-Selector-v0", "LunarLanderHard-Distance-v0"] {
+            let rule = criterion(id).unwrap();
+            assert_eq!(rule, Success::InfoFlag("success"), "{id}");
+            assert_eq!(judge(rule, &with(false, true, Some(1.0))), Some(true), "{id}");
+            assert_eq!(judge(rule, &with(true, false, Some(1.0))), Some(true), "{id}");
+            assert_eq!(judge(rule, &with(true, false, Some(0.0))), Some(false), "{id}");
+            assert_eq!(judge(rule, &with(false, true, None)), Some(false), "{id}: no such info is no success");
+            assert_eq!(judge(rule, &end(true, false, Some(1000.0))), None, "{id}: no info, no verdict");
+        }
     }
 }

@@ -1,9 +1,9 @@
 //! The README's curriculum, configs/cartpole-vfs.yaml (two CartPole skills, a DDQN selector over
 //! their values, a flat PPO baseline), through `orchestrator submit` and the real binaries:
-//! every run finishes and leaves checkpoints, metrics.csv, a TensorBoard events file, an
-//! evaluation recording (the selector's with its skill and Z(s) per task step) that replays,
-//! and a CartPole success rate (the episode reached the 500-step limit); submitting again skips
-//! everything and keeps the success rates.
+//! every run finishes and leaves checkpoints, metrics.csv, a TensorBoard events file, five
+//! evaluation recordings (the selector's with its skill and Z(s) per task step) that replay,
+//! and a CartPole success rate (the episodes reached the 500-step limit); submitting again
+//! skips everything and keeps the success rates.
 
 mod common;
 
@@ -78,14 +78,21 @@ fn cartpole_vfs_curriculum_end_to_end() {
         }
         let rec = done["recording"].as_str().unwrap_or_else(|| panic!("{id}: no recording"));
         assert!(rec.contains(&format!("{id}/recordings/eval-seed-1000001.mcap")), "{id}: {rec}");
-        let back = devvfs_telemetry::record::read_recording(std::path::Path::new(rec)).unwrap();
+        // The job's 5 evaluation episodes (the default), one recording each, seeds 1000 apart.
+        let recs: Vec<&str> = done["recordings"].as_array().unwrap().iter().map(|r| r.as_str().unwrap()).collect();
+        assert_eq!(recs.len(), 5, "{id}: {done}");
+        assert_eq!(recs[0], rec, "{id}");
+        for (k, r) in recs.iter().enumerate() {
+            assert!(r.ends_with(&format!("{id}/recordings/eval-seed-{}.mcap", 1_000_001 + 1000 * k)), "{id}: {r}");
+        }
         // Success on CartPole-v1: the episode reached the time limit. PPO runs count their
-        // recorded episode; the selector its greedy evaluation episodes (summary.json).
+        // recorded episodes; the selector its greedy evaluation episodes (summary.json), which
+        // are its recordings too.
         let ends: Vec<bool> = if id.starts_with("selector/") {
             let summary = read_json(&d.join("summary.json")).unwrap();
             summary["eval_episodes"].as_array().unwrap().iter().map(|e| e["truncated"] == true && e["terminated"] == false).collect()
         } else {
-            vec![back.summary.truncated && !back.summary.terminated]
+            recs.iter().map(|r| devvfs_telemetry::record::read_recording(std::path::Path::new(r)).unwrap().summary).map(|s| s.truncated && !s.terminated).collect()
         };
         let want = ends.iter().filter(|&&x| x).count() as f64 / ends.len() as f64;
         assert_eq!(r["success_rate"].as_f64(), Some(want), "{id}: {r}");

@@ -71,8 +71,8 @@ fn serve_off_loopback_needs_a_token_and_checks_it() {
     let mut by_env = orchestrator_env("status-env", &[("DEVVFS_TOKEN", &token)], &["status", "--server", &url], &dir);
     assert!(by_env.wait_exit(20 * S).expect("status returns").success(), "{}", logs(&dir, "status-env"));
 
-    // A job through the guarded daemon reports its success rate (CartPole: the recorded
-    // episode reached the 500-step limit or not) in GetJob and `status`.
+    // A job through the guarded daemon reports its success rate (CartPole: the fraction of
+    // its 5 recorded evaluation episodes that reached the 500-step limit) in GetJob and `status`.
     let out = dir.join("jobs");
     let spec = spec(&dir, "tiny", &cartpole_job("tiny", 2, 1, &[("balance", 2048, "preset: zoo")]), &out);
     let mut submit = orchestrator_env("submit", &[("DEVVFS_TOKEN", &token)], &["submit", spec.to_str().unwrap(), "--server", &url, "--detach"], &dir);
@@ -85,11 +85,17 @@ fn serve_off_loopback_needs_a_token_and_checks_it() {
     let run = &job.runs[0];
     assert!(run.has_success_rate, "{run:?}");
     let done = read_json(&out.join("tiny/runs/skill/balance/seed-2/done.json")).unwrap();
-    let rec = devvfs_telemetry::record::read_recording(Path::new(done["recording"].as_str().unwrap())).unwrap();
-    let reached = rec.summary.truncated && !rec.summary.terminated;
-    assert_eq!(run.success_rate, if reached { 1.0 } else { 0.0 }, "{run:?} vs a recording of {} steps", rec.summary.steps);
+    let ends: Vec<bool> = done["recordings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| devvfs_telemetry::record::read_recording(Path::new(r.as_str().unwrap())).unwrap().summary)
+        .map(|s| s.truncated && !s.terminated)
+        .collect();
+    assert_eq!(ends.len(), 5, "{done}");
+    assert_eq!(run.success_rate, ends.iter().filter(|&&r| r).count() as f64 / 5.0, "{run:?} vs {ends:?}");
     assert_eq!(done["success_rate"].as_f64(), Some(run.success_rate));
-    assert_eq!(done["success_episodes"], 1);
+    assert_eq!(done["success_episodes"], 5);
     let mut shown = orchestrator_env("status-job", &[], &["status", "tiny", "--server", &url, "--token-file", tf], &dir);
     assert!(shown.wait_exit(20 * S).expect("status returns").success(), "{}", logs(&dir, "status-job"));
     let text = std::fs::read_to_string(dir.join("status-job.out")).unwrap();

@@ -134,29 +134,6 @@ pub fn server_url(addr_file: &Path, scheme: &str) -> String {
     format!("{scheme}://{host}:{port}")
 }
 
-/// A status client for the learner at `url`.
-pub struct StatusClient(GrpcCarrier);
-
-impl StatusClient {
-    pub fn new(url: &str) -> StatusClient {
-        StatusClient(GrpcCarrier::new(url).unwrap())
-    }
-
-    /// A status client for a learner that wants credentials.
-    pub fn with_auth(url: &str, auth: &ClientAuth) -> StatusClient {
-        StatusClient(GrpcCarrier::with_auth(url, auth).unwrap())
-    }
-
-    pub fn get(&mut self) -> Result<LearnerStatus, TransportError> {
-        self.0.status()
-    }
-}
-
-/// The JSON lines of `out/progress.jsonl`.
-pub fn progress(out: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(out.join("progress.jsonl")).unwrap_or_default().lines().filter_map(|l| serde_json::from_str(l).ok()).collect()
-}
-
 /// How actors move rollouts and weights to and from the learner (registration and heartbeats
 /// always go over gRPC).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -232,7 +209,8 @@ pub struct Cluster {
     pub actors: Vec<Proc>,
     /// The learner's URL, as actors are given it.
     pub url: String,
-    status: StatusClient,
+    /// Status calls (GetStatus over gRPC, with the learner's credentials).
+    status: GrpcCarrier,
     auth: ClientAuth,
 }
 
@@ -248,7 +226,7 @@ impl Cluster {
         c
     }
 
-    fn spawn_learner(out: &Path, label: &str, first: &[&str], l: &LearnerArgs) -> (Proc, String, StatusClient) {
+    fn spawn_learner(out: &Path, label: &str, first: &[&str], l: &LearnerArgs) -> (Proc, String, GrpcCarrier) {
         let o = out.to_str().unwrap();
         let mut args: Vec<&str> = first.to_vec();
         args.extend(["--out", o, "--listen", &l.listen]);
@@ -256,7 +234,7 @@ impl Cluster {
         let proc = Proc::spawn("learner", label, &args, out);
         let scheme = if matches!(l.auth, ClientAuth::MutualTls(_)) { "https" } else { "http" };
         let url = server_url(&out.join("learner.addr"), scheme);
-        let status = StatusClient::with_auth(&url, &l.auth);
+        let status = GrpcCarrier::with_auth(&url, &l.auth).unwrap();
         (proc, url, status)
     }
 
@@ -289,12 +267,12 @@ impl Cluster {
 
     /// The learner's status now.
     pub fn status(&mut self) -> Result<LearnerStatus, TransportError> {
-        self.status.get()
+        self.status.status()
     }
 
     /// Polls the learner's status until `ok` holds (panics after `timeout`, naming `what`).
     pub fn wait_status(&mut self, timeout: Duration, what: &str, mut ok: impl FnMut(&LearnerStatus) -> bool) -> LearnerStatus {
-        wait_until(timeout, what, || self.status.get().ok().filter(&mut ok))
+        wait_until(timeout, what, || self.status.status().ok().filter(&mut ok))
     }
 
     /// The learner exits 0 within `timeout` (it finished its budget).
@@ -339,9 +317,9 @@ impl Cluster {
         }
     }
 
-    /// The JSON lines of `OUT/progress.jsonl`.
+    /// The JSON lines of `OUT/progress.jsonl` (one per update).
     pub fn progress(&self) -> Vec<serde_json::Value> {
-        progress(&self.out)
+        std::fs::read_to_string(self.out.join("progress.jsonl")).unwrap_or_default().lines().filter_map(|l| serde_json::from_str(l).ok()).collect()
     }
 
     /// What the process labelled `label` wrote to stderr so far.

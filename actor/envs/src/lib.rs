@@ -11,6 +11,7 @@ pub mod mujoco;
 pub mod registry;
 pub mod rng;
 pub mod spec;
+pub mod task;
 pub mod time_limit;
 pub mod vec_env;
 
@@ -220,6 +221,25 @@ pub fn check_action(space: &Space, action: Action<'_>) -> Result<(), EnvError> {
             Err(EnvError::ActionKind { expected: "continuous", got: "discrete" })
         }
     }
+}
+
+/// What every `reset(seed)` does first: checks the observation buffer, then, given a seed,
+/// restarts `rng` as `np.random.default_rng(seed)` (without one the stream goes on).
+pub fn begin_reset(space: &Space, obs: &[f32], rng: &mut rng::NumpyRng, seed: Option<u64>) -> Result<(), EnvError> {
+    check_obs_buffer(space, obs)?;
+    if let Some(seed) = seed {
+        *rng = rng::NumpyRng::from_seed(seed);
+    }
+    Ok(())
+}
+
+/// `state`'s data if it is a state of `id` with exactly `n` values (a closed-form
+/// environment's), else the error saying what it is.
+pub fn state_values<'a>(state: &'a SimState, id: &str, n: usize) -> Result<&'a [f64], EnvError> {
+    if state.env_id != id || state.data.len() != n {
+        return Err(EnvError::State(format!("expected a {id} state of {n} values, got {} with {}", state.env_id, state.data.len())));
+    }
+    Ok(&state.data)
 }
 
 /// Checks that an observation buffer fits a space.

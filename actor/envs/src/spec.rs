@@ -31,7 +31,7 @@ pub enum Domain {
 
 /// What success means for an evaluation episode: the thesis's "the agent achieves the target
 /// behaviour within the episode horizon", made concrete per task. A truncated episode is a
-/// failure under every rule but [`Success::ReachesTimeLimit`].
+/// failure under every rule but [`Success::ReachesTimeLimit`] and [`Success::InfoFlag`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Success {
     /// Reaches the time limit without terminating (CartPole: the pole stays up throughout).
@@ -44,6 +44,10 @@ pub enum Success {
     /// Terminates with a last reward other than this (BipedalWalker: -100 is a fall, any other
     /// termination is the end of the terrain).
     TerminatesWithoutReward(f64),
+    /// The episode's last `info()` has this key at 1, however it ended (the hard LunarLander
+    /// tasks' `success`: a goal reached at some step, which the task keeps set, or a safe
+    /// landing).
+    InfoFlag(&'static str),
 }
 
 /// The learner presets (names in `devvfs_algos::presets`) that a job spec's runs on this task

@@ -6,24 +6,21 @@
 //! the start pictures show the overhang and the stairs.
 mod common;
 
-use common::{reference_rollout, replay, Tolerance};
+use common::pictures::{check_pictures, docs_img, write_pictures};
+use common::{assert_refuses, info, reference_rollout, replay, spoilt, Tolerance};
 use devvfs_envs::box2d::bipedal_walker::{BipedalWalker, Scene, HULL_AHEAD, INIT_X, TERRAIN_HEIGHT};
 use devvfs_envs::box2d::bipedal_walker_course::*;
 use devvfs_envs::box2d::bipedal_walker_tasks::*;
-use devvfs_envs::{registry, Action, Env, EnvError, SimState, SimStateJson, TimeLimit};
+use devvfs_envs::{registry, Action, Env, SimState, SimStateJson, TimeLimit};
 use devvfs_core::canvas::Canvas;
-use std::path::PathBuf;
+use devvfs_core::fixtures::Picture;
 
 fn make(task: &Task) -> TimeLimit<BipedalWalkerTask> {
     BipedalWalkerTask::make(&CourseConfig::default(), TaskRules::default(), task.clone()).unwrap()
 }
 
-fn info(env: &dyn Env, name: &str) -> f64 {
-    env.info().into_iter().find(|(n, _)| *n == name).map(|(_, v)| v).unwrap_or_else(|| panic!("no info {name}"))
-}
-
-/// Gymnasium's `BipedalWalkerHeuristics` (bipedal_walker.py), line for line: an upright gait
-/// that uses no lidar value.
+/// Gymnasium's `BipedalWalkerHeuristics` (bipedal_walker.py), line for line but in float64
+/// (numpy computes it in float32): an upright gait that reads no lidar value.
 struct Heuristic {
     state: u8,
     moving_leg: usize,
@@ -114,28 +111,6 @@ fn walk(env: &mut dyn Env, seed: u64, steps: usize, hull_x: impl Fn(&dyn Env) ->
     out
 }
 
-fn walker_x(env: &TimeLimit<BipedalWalker>) -> f64 {
-    env.inner().walker_status().unwrap().x
-}
-
-#[test]
-fn the_heuristic_port_is_gymnasiums() {
-    // Our port of the heuristic, acting on our BipedalWalker-v3, reproduces Gymnasium's scripted
-    // rollout: the same actions, so the scripted walks below are Gymnasium's gait.
-    let rollout = reference_rollout("BipedalWalker-v3", 1, 300, "scripted", "{}");
-    let mut env = BipedalWalker::make(Default::default()).unwrap();
-    let walked = walk(&mut env, 1, 300, |_| 0.0);
-    let mut theirs = rollout.records.iter().skip(1);
-    for (t, (obs, reward, _, _)) in walked.iter().enumerate() {
-        match theirs.next() {
-            Some(common::Record::Step { obs: o, reward: r, .. }) => {
-                assert!(obs.iter().zip(o).all(|(a, b)| *a as f64 == *b) && reward == r, "step {t}");
-            }
-            _ => panic!("Gymnasium's rollout is shorter"),
-        }
-    }
-}
-
 #[test]
 fn without_its_obstacles_it_is_gymnasium_bit_for_bit() {
     // Each terrain with its overhang and stairs taken away and Gymnasium's hills back is
@@ -199,14 +174,14 @@ fn the_overhang_is_a_body_the_walker_runs_into_and_the_lidar_sees() {
     let near = walk(&mut env, 2, 1000, |e| e.state().data[26]);
     let mut seen = 0;
     for (t, (w, f)) in near.iter().zip(&free).enumerate() {
+        if w.2 {
+            break; // the hull touched it
+        }
         let (lidar_low, lidar_free) = (&w.0[14..24], &f.0[14..24]);
         assert_eq!(w.0[..14], f.0[..14], "step {t}: the same walk until the hull touches it");
         if lidar_low != lidar_free {
             assert!(lidar_low.iter().zip(lidar_free).all(|(a, b)| a <= b), "step {t}: shorter, never longer");
             seen += 1;
-        }
-        if w.2 {
-            break;
         }
     }
     eprintln!("overhang at clearance 1.5: seen by the lidar on {seen} steps before contact (of {})", near.len());
@@ -283,12 +258,14 @@ fn resets_are_deterministic_and_start_before_the_obstacles() {
     }
 }
 
-/// Moves every walker body `dx` along x in a state (hull and the four leg parts).
+/// Moves every walker body `dx` along x in a state (hull and the four leg parts), and
+/// Gymnasium's `prev_shaping` with them (130 / SCALE per unit), so the move earns nothing.
 fn shifted(state: &SimState, dx: f64) -> SimState {
     let mut s = state.clone();
     for body in 0..5 {
         s.data[26 + 6 * body] += dx;
     }
+    s.data[6] += 130.0 * dx / 30.0;
     s
 }
 
@@ -323,7 +300,7 @@ fn rewards_are_what_the_tasks_say() {
             let expected = match &task {
                 Task::Grass(r) => g.reward + r.velocity_weight * st.vx,
                 Task::Stairs(r) => {
-                    let excess = ((obs[4] - obs[9]).abs() as f64 - r.hip_spread_limit).max(0.0);
+                    let excess = ((obs[4] as f64 - obs[9] as f64).abs() - r.hip_spread_limit).max(0.0);
                     g.reward + r.velocity_weight * st.vx - r.hip_penalty * excess
                 }
                 Task::Selector(_) | Task::Sparse(_) => 0.0,
@@ -359,14 +336,16 @@ fn rewards_are_what_the_tasks_say() {
         s.data[26 + 3] = 2.0; // the hull's vx: it moves on by 0.04 in a step
         env.set_state(&s, &mut obs).unwrap();
         let step = env.step(Action::Continuous(&[0.0; 4]), &mut obs).unwrap();
-        let success_reward = match &task {
-            Task::Grass(r) => r.success_reward,
-            Task::Stairs(r) => r.success_reward,
-            Task::Selector(r) | Task::Sparse(r) => r.success_reward,
-            Task::IntermediateGoals(r) => r.success_reward,
-            Task::Distance(r) => r.success_reward,
+        // The skills and the distance baseline add their small per-step terms; the moved walker
+        // passed every waypoint in one step.
+        let (success_reward, others) = match &task {
+            Task::Grass(r) => (r.success_reward, 1.0),
+            Task::Stairs(r) => (r.success_reward, 1.0),
+            Task::Selector(r) | Task::Sparse(r) => (r.success_reward, 0.0),
+            Task::IntermediateGoals(r) => (r.success_reward + info(&env, "waypoints_reached") * r.waypoint_reward, 0.0),
+            Task::Distance(r) => (r.success_reward, 1.0),
         };
-        assert!(step.terminated && (step.reward - success_reward).abs() < 20.0, "{}: {step:?}", task.id());
+        assert!(step.terminated && (step.reward - success_reward).abs() <= others, "{}: {step:?}", task.id());
         assert_eq!((info(&env, "success"), info(&env, "fell"), info(&env, "progress")), (1.0, 0.0, 1.0), "{}", task.id());
 
         // No torque: the walker folds up and its hull hits the ground.
@@ -429,16 +408,11 @@ fn states_round_trip_mid_episode() {
     env.reset(Some(1), &mut obs).unwrap();
     let before = env.state();
     let n = before.data.len();
-    let edit = |i: usize, v: f64| {
-        let mut s = before.clone();
-        s.data[i] = v;
-        s
-    };
+    let edit = |i: usize, v: f64| spoilt(&before, |s| s.data[i] = v);
     let wrong_id = SimState { env_id: "BipedalWalkerCourse-v0".into(), ..before.clone() };
     let short = SimState { data: before.data[..2].to_vec(), ..before.clone() };
-    for bad in [edit(n - 3, 0.5), edit(n - 2, 2.0), edit(n - 1, -1.0), edit(n - 1, 1.5), edit(n - 1, 1e6), wrong_id, short] {
-        assert!(matches!(env.set_state(&bad, &mut obs), Err(EnvError::State(_))), "{bad:?}");
-    }
+    let bad = [edit(n - 3, 0.5), edit(n - 2, 2.0), edit(n - 1, -1.0), edit(n - 1, 1.5), edit(n - 1, 1e6), wrong_id, short];
+    assert_refuses(&mut env, bad, &mut obs);
     assert_eq!(env.state(), before);
 }
 
@@ -477,6 +451,10 @@ fn registered_as_env_specs() {
     assert!(e.to_string().contains("no keyword argument `fall_reward`"), "{e}");
     let e = registry::make_with("BipedalWalkerCourse-Stairs-v0", &serde_json::json!({ "stairs_x": 3.0 })).err().unwrap();
     assert!(e.to_string().contains("ahead of the walker's nose"), "{e}");
+    let e = registry::make_with("BipedalWalkerCourse-IntermediateGoals-v0", &serde_json::json!({ "waypoint_spacing": 0.0 })).err().unwrap();
+    assert!(e.to_string().contains("waypoint_spacing is 0; it must be at least 0.1"), "{e}");
+    let e = registry::spec("BipedalWalkerCourse-Stairs-v0").unwrap().check(&serde_json::json!({ "hip_spread_limit": -1.0 })).unwrap_err();
+    assert!(e.to_string().contains("hip_spread_limit"), "{e}");
     let mut two = registry::make_with("BipedalWalkerStairs-v0", &serde_json::json!({ "stair_count": 2, "stairs_down": false })).unwrap();
     two.reset(Some(0), &mut oa).unwrap();
     assert_eq!(two.state().data[361], 2.0, "two steps, no descent: two obstacles");
@@ -487,10 +465,6 @@ fn registered_as_env_specs() {
 }
 
 // ---- Start pictures ----
-
-fn pictures_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../docs/img/bipedalwalker")
-}
 
 /// Every id's picture right after `reset(Some(0))`.
 fn start_pictures() -> Vec<(&'static str, Canvas)> {
@@ -507,25 +481,14 @@ fn start_pictures() -> Vec<(&'static str, Canvas)> {
         .collect()
 }
 
-fn decode_png(bytes: &[u8]) -> (usize, usize, Vec<u8>) {
-    let mut reader = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
-    let frame = reader.next_frame(&mut buf).unwrap();
-    assert_eq!(frame.color_type, png::ColorType::Rgb);
-    buf.truncate(frame.buffer_size());
-    (frame.width as usize, frame.height as usize, buf)
-}
-
-/// A decoded picture shows the terrain: several colours, the overhang's and the stairs' colour
-/// where the id has them (hundreds of pixels), not where it has none.
-fn check_picture(id: &str, (w, h, rgb): (usize, usize, Vec<u8>)) {
-    assert_eq!((w, h), (600, 400), "{id}");
-    let colours: std::collections::BTreeSet<[u8; 3]> = rgb.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-    assert!(colours.len() >= 6, "{id}: {} colours", colours.len());
-    let count = |c: [u8; 3]| rgb.chunks_exact(3).filter(|p| *p == c).count();
+/// A picture shows the terrain: several colours, the overhang's and the stairs' colour where
+/// the id has them (hundreds of pixels), not where it has none.
+fn check_picture(id: &str, p: &Picture) {
+    assert_eq!(p.size(), (600, 400), "{id}");
+    assert!(p.colours() >= 6, "{id}: {} colours", p.colours());
     let has_overhang = id.contains("Grass") || id.contains("Course") && !id.contains("Stairs-");
     let has_stairs = id.contains("Stairs") || id.contains("Course") && !id.contains("Grass-");
-    let (overhang, stairs) = (count(OVERHANG_FILL), count(STAIRS_FILL));
+    let (overhang, stairs) = (p.count(OVERHANG_FILL), p.count(STAIRS_FILL));
     eprintln!("{id}: {overhang} overhang pixels, {stairs} stairs pixels");
     assert_eq!(overhang > 1000, has_overhang, "{id}: {overhang} overhang pixels");
     assert_eq!(stairs > 500, has_stairs, "{id}: {stairs} stairs pixels");
@@ -535,17 +498,8 @@ fn check_picture(id: &str, (w, h, rgb): (usize, usize, Vec<u8>)) {
 
 #[test]
 fn start_pictures_show_the_obstacles() {
-    for (id, canvas) in start_pictures() {
-        let file = std::env::temp_dir().join(format!("devvfs-{}-{id}.png", std::process::id()));
-        canvas.save_png(&file).unwrap();
-        let bytes = std::fs::read(&file).unwrap();
-        std::fs::remove_file(&file).unwrap();
-        check_picture(id, decode_png(&bytes));
-        // The committed pictures (docs/img/bipedalwalker, written by `write_start_pictures`).
-        let committed = pictures_dir().join(format!("{id}.png"));
-        let bytes = std::fs::read(&committed).unwrap_or_else(|e| panic!("{}: {e}", committed.display()));
-        check_picture(id, decode_png(&bytes));
-    }
+    // Drawn now and committed (docs/img/bipedalwalker, written by `write_start_pictures`).
+    check_pictures(&docs_img("bipedalwalker"), start_pictures(), check_picture);
 }
 
 /// Rewrites docs/img/bipedalwalker/*.png: `cargo test --release -p devvfs-envs --test
@@ -553,8 +507,5 @@ fn start_pictures_show_the_obstacles() {
 #[test]
 #[ignore]
 fn write_start_pictures() {
-    std::fs::create_dir_all(pictures_dir()).unwrap();
-    for (id, canvas) in start_pictures() {
-        canvas.save_png(&pictures_dir().join(format!("{id}.png"))).unwrap();
-    }
+    write_pictures(&docs_img("bipedalwalker"), start_pictures());
 }

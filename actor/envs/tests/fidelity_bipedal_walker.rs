@@ -18,7 +18,7 @@
 
 mod common;
 
-use common::{reference_rollout, replay, Record, Tolerance};
+use common::{assert_refuses, reference_rollout, replay, spoilt, Record, Tolerance};
 use devvfs_envs::bipedal_walker::{BipedalWalker, BipedalWalkerConfig};
 use devvfs_envs::rng::NumpyRng;
 use devvfs_envs::{Action, Env, EnvError, SimState};
@@ -171,20 +171,15 @@ fn bad_input_is_a_typed_error_and_changes_nothing() {
 
     // Bad states are typed errors too, and leave the environment as it was.
     let before = env.state();
-    let mut wrong_id = before.clone();
-    wrong_id.env_id = "BipedalWalkerHardcore-v3".into();
-    let mut short = before.clone();
-    short.data.truncate(100);
-    let mut nan = before.clone();
-    nan.data[30] = f64::NAN;
-    let mut huge = before.clone();
-    huge.data[26] = 1e300;
-    let mut bad_flag = before.clone();
-    bad_flag.data[4] = 0.5;
-    let empty = SimState { data: vec![], ..before.clone() };
-    for bad in [wrong_id, short, nan, huge, bad_flag, empty] {
-        assert!(matches!(env.set_state(&bad, &mut obs), Err(EnvError::State(_))));
-    }
+    let bad = [
+        SimState { env_id: "BipedalWalkerHardcore-v3".into(), ..before.clone() },
+        spoilt(&before, |s| s.data.truncate(100)),
+        spoilt(&before, |s| s.data[30] = f64::NAN),
+        spoilt(&before, |s| s.data[26] = 1e300),
+        spoilt(&before, |s| s.data[4] = 0.5),
+        SimState { data: vec![], ..before.clone() },
+    ];
+    assert_refuses(&mut env, bad, &mut obs);
     assert_eq!(env.state(), before);
 }
 

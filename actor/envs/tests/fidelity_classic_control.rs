@@ -7,29 +7,28 @@ use devvfs_envs::{Action, Env, EnvError};
 
 const TOL: Tolerance = Tolerance { atol: 1e-4, rtol: 0.0 };
 
-#[test]
-fn cartpole_matches_gymnasium() {
+/// `make`'s environment replays Gymnasium's `id` for `steps` steps from seeds 0, 7 and 12345,
+/// with random and with scripted actions.
+fn assert_matches_gymnasium<E: Env>(id: &str, steps: usize, make: fn() -> E) {
     for seed in [0, 7, 12345] {
         for mode in ["random", "scripted"] {
-            let rollout = reference_rollout("CartPole-v1", seed, 600, mode, "{}");
-            let mut env = CartPole::make();
-            let worst = replay(&mut env, &rollout, TOL).unwrap_or_else(|e| panic!("seed {seed} {mode}: {e}"));
+            let rollout = reference_rollout(id, seed, steps, mode, "{}");
+            let mut env = make();
+            let worst = replay(&mut env, &rollout, TOL).unwrap_or_else(|e| panic!("{id} seed {seed} {mode}: {e}"));
             // Same arithmetic in f64 on both sides: anything but float-rounding noise is a bug.
-            assert!(worst < 1e-6, "seed {seed} {mode}: largest difference {worst:e}");
+            assert!(worst < 1e-6, "{id} seed {seed} {mode}: largest difference {worst:e}");
         }
     }
 }
 
 #[test]
+fn cartpole_matches_gymnasium() {
+    assert_matches_gymnasium("CartPole-v1", 600, CartPole::make);
+}
+
+#[test]
 fn pendulum_matches_gymnasium() {
-    for seed in [0, 7, 12345] {
-        for mode in ["random", "scripted"] {
-            let rollout = reference_rollout("Pendulum-v1", seed, 450, mode, "{}");
-            let mut env = Pendulum::make();
-            let worst = replay(&mut env, &rollout, TOL).unwrap_or_else(|e| panic!("seed {seed} {mode}: {e}"));
-            assert!(worst < 1e-6, "seed {seed} {mode}: largest difference {worst:e}");
-        }
-    }
+    assert_matches_gymnasium("Pendulum-v1", 450, Pendulum::make);
 }
 
 #[test]

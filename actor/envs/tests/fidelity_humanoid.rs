@@ -12,7 +12,7 @@
 
 mod common;
 
-use common::{reference_rollout, replay, ActionJson, Record, Rollout, Tolerance};
+use common::{assert_refuses, reference_rollout, replay, spoilt, ActionJson, Record, Rollout, Tolerance};
 use devvfs_envs::humanoid::{self, Humanoid, HumanoidConfig, HumanoidVersion};
 use devvfs_envs::rng::NumpyRng;
 use devvfs_envs::{Action, Env, EnvError, Space, TimeLimit};
@@ -149,6 +149,20 @@ fn check_against_gymnasium(version: HumanoidVersion, kwargs_json: &str, seed: u6
     );
 }
 
+/// [`check_against_gymnasium`] with each of `kwargs_json` from each `(seed, mode)` of `runs`.
+fn check_runs(version: HumanoidVersion, kwargs_json: &[&str], runs: &[(u64, &str)]) {
+    for kwargs in kwargs_json {
+        for &(seed, mode) in runs {
+            check_against_gymnasium(version, kwargs, seed, mode);
+        }
+    }
+}
+
+/// Every seed of [`SEEDS`], with random and with scripted actions.
+fn every_seed_both_modes() -> Vec<(u64, &'static str)> {
+    SEEDS.iter().flat_map(|&seed| [(seed, "random"), (seed, "scripted")]).collect()
+}
+
 /// Actions drawn 25% beyond the bounds, as gym_rollout.py's random mode does.
 fn random_actions(seed: u64, n: usize) -> Vec<Vec<f32>> {
     let mut rng = NumpyRng::from_seed(seed);
@@ -159,20 +173,12 @@ fn random_actions(seed: u64, n: usize) -> Vec<Vec<f32>> {
 
 #[test]
 fn v4_matches_gymnasium() {
-    for seed in SEEDS {
-        for mode in ["random", "scripted"] {
-            check_against_gymnasium(HumanoidVersion::V4, "{}", seed, mode);
-        }
-    }
+    check_runs(HumanoidVersion::V4, &["{}"], &every_seed_both_modes());
 }
 
 #[test]
 fn v5_matches_gymnasium() {
-    for seed in SEEDS {
-        for mode in ["random", "scripted"] {
-            check_against_gymnasium(HumanoidVersion::V5, "{}", seed, mode);
-        }
-    }
+    check_runs(HumanoidVersion::V5, &["{}"], &every_seed_both_modes());
 }
 
 #[test]
@@ -194,11 +200,7 @@ fn v5_with_kwargs_matches_gymnasium() {
             r#""ctrl_cost_weight": 0.0}"#
         ),
     ];
-    for kwargs in kwargs {
-        for (seed, mode) in [(3, "random"), (4, "scripted")] {
-            check_against_gymnasium(HumanoidVersion::V5, kwargs, seed, mode);
-        }
-    }
+    check_runs(HumanoidVersion::V5, &kwargs, &[(3, "random"), (4, "scripted")]);
 }
 
 #[test]
@@ -210,11 +212,7 @@ fn v4_with_kwargs_matches_gymnasium() {
             r#""healthy_z_range": [1.1, 1.9]}"#
         ),
     ];
-    for kwargs in kwargs {
-        for (seed, mode) in [(5, "random"), (6, "scripted")] {
-            check_against_gymnasium(HumanoidVersion::V4, kwargs, seed, mode);
-        }
-    }
+    check_runs(HumanoidVersion::V4, &kwargs, &[(5, "random"), (6, "scripted")]);
 }
 
 /// `info()` against Gymnasium's info dict after a reset and a few steps.
@@ -451,17 +449,11 @@ fn bad_states_are_errors() {
     let mut obs = vec![0f32; 348];
     v5.reset(Some(1), &mut obs).unwrap();
     let state = v5.state();
-    let mut obs4 = vec![0f32; 376];
-    assert!(matches!(v4.set_state(&state, &mut obs4), Err(EnvError::State(_))));
-    let mut short = state.clone();
-    short.data.pop();
-    assert!(matches!(v5.set_state(&short, &mut obs), Err(EnvError::State(_))));
-    let mut nan = state.clone();
-    nan.data[5] = f64::NAN;
-    assert!(matches!(v5.set_state(&nan, &mut obs), Err(EnvError::State(_))));
-    let mut flag = state.clone();
-    flag.data[0] = 0.5;
-    assert!(matches!(v5.set_state(&flag, &mut obs), Err(EnvError::State(_))));
+    assert_refuses(&mut v4, [state.clone()], &mut [0f32; 376]);
+    let short = spoilt(&state, |s| s.data.truncate(s.data.len() - 1));
+    let nan = spoilt(&state, |s| s.data[5] = f64::NAN);
+    let flag = spoilt(&state, |s| s.data[0] = 0.5);
+    assert_refuses(&mut v5, [short, nan, flag], &mut obs);
     assert_eq!(v5.state(), state, "a refused state changed the environment");
     // A state taken before any reset restores to "not reset".
     let fresh = Humanoid::new(HumanoidConfig::v5()).unwrap().state();

@@ -28,7 +28,8 @@
 //! ground impact most likely means that patch is not in effect.
 mod common;
 
-use common::{reference_rollout, replay, Tolerance};
+use common::lander::heuristic;
+use common::{assert_refuses, reference_rollout, replay, spoilt, Tolerance};
 use devvfs_envs::lunar_lander::{LunarLander, LunarLanderConfig};
 use devvfs_envs::{Action, Env, EnvError};
 
@@ -150,17 +151,12 @@ fn bad_input_is_a_typed_error() {
         matches!(other.set_state(&before, &mut obs), Err(EnvError::State(_))),
         "continuous state into discrete env"
     );
-    let mut bad = discrete.state();
-    bad.data.pop();
-    assert!(matches!(other.set_state(&bad, &mut obs), Err(EnvError::State(_))));
-    let mut bad = discrete.state();
-    bad.data[11] = f64::NAN;
-    assert!(matches!(other.set_state(&bad, &mut obs), Err(EnvError::State(_))));
-    let mut bad = discrete.state();
-    bad.data[30] = 0.5;
-    assert!(matches!(other.set_state(&bad, &mut obs), Err(EnvError::State(_))));
+    let state = discrete.state();
+    let short = spoilt(&state, |s| s.data.truncate(s.data.len() - 1));
+    let nan = spoilt(&state, |s| s.data[11] = f64::NAN);
+    let flag = spoilt(&state, |s| s.data[30] = 0.5);
     let not_reset = LunarLander::new(LunarLanderConfig::default()).unwrap().state();
-    assert!(matches!(other.set_state(&not_reset, &mut obs), Err(EnvError::State(_))));
+    assert_refuses(&mut other, [short, nan, flag, not_reset], &mut obs);
     assert_eq!(other.step(Action::Discrete(0), &mut obs), Err(EnvError::NotReset), "failed restores leave it unreset");
 }
 
@@ -182,28 +178,6 @@ fn continuous_actions_are_clipped() {
     let sa = a.step(Action::Continuous(&[2.5, 0.7]), &mut oa).unwrap();
     let sb = b.step(Action::Continuous(&[1.0, 0.7]), &mut ob).unwrap();
     assert_eq!((oa, sa), (ob, sb));
-}
-
-/// Gymnasium's `heuristic` for the discrete lander (lunar_lander.py).
-fn heuristic(s: &[f32; 8]) -> u32 {
-    let s = s.map(f64::from);
-    let angle_targ = (s[0] * 0.5 + s[2] * 1.0).clamp(-0.4, 0.4);
-    let hover_targ = 0.55 * s[0].abs();
-    let mut angle_todo = (angle_targ - s[4]) * 0.5 - s[5] * 1.0;
-    let mut hover_todo = (hover_targ - s[1]) * 0.5 - s[3] * 0.5;
-    if s[6] != 0.0 || s[7] != 0.0 {
-        angle_todo = 0.0;
-        hover_todo = -s[3] * 0.5;
-    }
-    if hover_todo > angle_todo.abs() && hover_todo > 0.05 {
-        2
-    } else if angle_todo < -0.05 {
-        3
-    } else if angle_todo > 0.05 {
-        1
-    } else {
-        0
-    }
 }
 
 /// Runs `env` from `reset(seed)` with the heuristic until `stop` says so; returns the last

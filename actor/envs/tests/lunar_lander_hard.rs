@@ -4,47 +4,23 @@
 //! scripted controllers meet every success rule; the start pictures show the platform.
 mod common;
 
-use common::{reference_rollout, replay, Tolerance};
+use common::lander::heuristic_to;
+use common::pictures::{check_pictures, docs_img, write_pictures};
+use common::{info, reference_rollout, replay, Tolerance};
 use devvfs_envs::box2d::lunar_lander::{LunarLander, Scene, Start, SCALE, STATE_LEN, VIEWPORT_H};
 use devvfs_envs::box2d::lunar_lander_hard::{HardLanderConfig, HARD_ID, WORLD_H, WORLD_W};
 use devvfs_envs::box2d::lunar_lander_tasks::*;
 use devvfs_envs::{registry, Action, Env, EnvError, SimStateJson, TimeLimit};
 use devvfs_core::canvas::Canvas;
-use std::path::PathBuf;
+use devvfs_core::fixtures::Picture;
 
 fn make(task: &Task) -> TimeLimit<LunarLanderTask> {
     LunarLanderTask::make(&HardLanderConfig::default(), TaskRules::default(), task.clone()).unwrap()
 }
 
-fn info(env: &dyn Env, name: &str) -> f64 {
-    env.info().into_iter().find(|(n, _)| *n == name).map(|(_, v)| v).unwrap_or_else(|| panic!("no info {name}"))
-}
-
-/// Gymnasium's `heuristic` (lunar_lander.py) aimed at `target` (observation x, y). Flying
-/// (`land` false): a stronger pull toward the target's x and a hover just above its height
-/// (Gymnasium's bang-bang hover settles 0.1 below its aim). Landing: Gymnasium's own descent
-/// toward the target's x, engines cut on touchdown.
-fn heuristic_to(s: &[f32; 8], target: (f64, f64), land: bool) -> u32 {
-    let s = s.map(f64::from);
-    let ex = s[0] - target.0;
-    let angle_targ = if land { ex * 0.5 + s[2] * 1.0 } else { ex * 1.5 + s[2] * 1.5 }.clamp(-0.4, 0.4);
-    let hover_targ = if land { 0.55 * ex.abs() + target.1 } else { target.1 + 0.1 };
-    let mut angle_todo = (angle_targ - s[4]) * 0.5 - s[5] * 1.0;
-    let mut hover_todo = (hover_targ - s[1]) * 0.5 - s[3] * 0.5;
-    if land && (s[6] != 0.0 || s[7] != 0.0) {
-        angle_todo = 0.0;
-        hover_todo = -s[3] * 0.5;
-    }
-    if hover_todo > angle_todo.abs() && hover_todo > 0.05 {
-        2
-    } else if angle_todo < -0.05 {
-        3
-    } else if angle_todo > 0.05 {
-        1
-    } else {
-        0
-    }
-}
+/// The script's pilot gains: a stronger pull toward the target's x than Gymnasium's (1.5 and 1.5
+/// for its 0.5 and 1.0: the flights here are 7 units long).
+const PILOT_GAINS: (f64, f64) = (1.5, 1.5);
 
 /// A scripted stand-in for the skills and the selector: flies to the takeoff goal, then to the
 /// center goal, then lands (the phase moves on when it is at its goal and slower than 0.5 units/s).
@@ -70,11 +46,13 @@ impl Script {
             let g = self.goals[self.phase];
             let d = ((obs[0] as f64 - g.0) * WORLD_W / 2.0).hypot((obs[1] as f64 - g.1) * WORLD_H / 2.0);
             let speed = (obs[2] as f64 * 50.0 / (WORLD_W / 2.0)).hypot(obs[3] as f64 * 50.0 / (WORLD_H / 2.0));
-            if d <= TaskRules::default().goal_radius && speed < 0.5 {
+            // The pilot moves on once close and slow (tighter than the tasks' goal radius, so
+            // that it arrives where the next leg of its flight starts).
+            if d <= 0.5 && speed < 0.5 {
                 self.phase += 1;
             }
         }
-        heuristic_to(obs, self.goals[self.phase], self.phase == 2)
+        heuristic_to(obs, self.goals[self.phase], PILOT_GAINS, self.phase == 2)
     }
 }
 
@@ -223,6 +201,13 @@ fn resets_are_deterministic_and_start_where_they_say() {
                         assert!(s.y > hard.pad_y() + 1.0, "land starts above the pad: {s:?}");
                     }
                 }
+                Task::Takeoff(TakeoffReward { start_lift, .. }) => {
+                    // Upright and still above its resting point, at most `start_lift` higher.
+                    let rest = hard.ground_y + 0.63;
+                    assert!((s.x - hard.start_x).abs() < 1e-3 && !s.game_over, "{s:?}");
+                    assert!(s.y >= rest - 0.02 && s.y <= rest + start_lift + 0.02, "{s:?}");
+                    assert!(speed < 0.21 && s.angle.abs() < 1e-3, "{}: speed {speed}, angle {}", task.id(), s.angle);
+                }
                 _ => {
                     // Resting on the ground left of the platform: both legs down, no speed.
                     assert!(oa[6] == 1.0 && oa[7] == 1.0 && !s.game_over, "{}: {oa:?}", task.id());
@@ -233,7 +218,7 @@ fn resets_are_deterministic_and_start_where_they_say() {
             }
             starts.push(oa);
         }
-        let noisy = matches!(task, Task::Center(_) | Task::Land(_));
+        let noisy = matches!(task, Task::Center(_) | Task::Land(_) | Task::Takeoff(_));
         assert_eq!(starts[0] != starts[1], noisy, "{}: seeds {} the start", task.id(), if noisy { "move" } else { "keep" });
     }
 }
@@ -296,8 +281,11 @@ fn scripted_skills_meet_their_success_rules() {
             eprintln!("{} seed {seed}: {} steps, return {:.1}, success {}", task.id(), out.steps, out.ret, out.success);
             assert!(out.success, "{} seed {seed}: the scripted controller reaches the target", task.id());
             match task {
-                // Takeoff and center hold their goal until the horizon.
-                Task::Takeoff(_) | Task::Center(_) => assert!(!out.terminated && out.steps == 200, "{}", task.id()),
+                // Takeoff and center end on reaching their goal (`end_on_goal`), with its reward.
+                Task::Takeoff(_) | Task::Center(_) => {
+                    assert!(out.terminated && out.steps < 200, "{}", task.id());
+                    assert!(*out.rewards.last().unwrap() >= 100.0, "{}: the goal reward", task.id());
+                }
                 // Land ends on the safe landing, with its success reward.
                 _ => {
                     let status = env.inner().lander().lander_status().unwrap();
@@ -358,6 +346,11 @@ fn crashing_and_leaving_cost_the_crash_reward() {
             }
         }
         let step = last.unwrap_or_else(|| panic!("{}: full throttle never ended", task.id()));
+        if matches!(task, Task::Takeoff(_)) {
+            // Takeoff's goal lies on the way up: the episode ends there, a success.
+            assert!(step.terminated && step.reward >= 100.0 && info(&env, "success") == 1.0, "{step:?}");
+            continue;
+        }
         assert!(step.terminated && step.reward == -100.0, "{}: {step:?}", task.id());
         assert_eq!((info(&env, "out_of_bounds"), info(&env, "crashed")), (1.0, 0.0), "{}", task.id());
         // Passing through takeoff's goal on the way up is takeoff's success; nothing else succeeds.
@@ -423,10 +416,6 @@ fn bad_kwargs_are_typed_errors() {
     assert!(serde_json::from_str::<TaskConfig<LandReward>>(r#"{"legs_bonus": "x"}"#).is_err());
 }
 
-fn pictures_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../docs/img/lunarlander-hard")
-}
-
 /// Each id's start picture (seed 0): the bare variant's and every task's.
 fn start_pictures() -> Vec<(&'static str, Canvas)> {
     let mut obs = [0f32; 8];
@@ -441,27 +430,13 @@ fn start_pictures() -> Vec<(&'static str, Canvas)> {
     out
 }
 
-fn decode_png(bytes: &[u8]) -> (usize, usize, Vec<u8>) {
-    let mut reader = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
-    let frame = reader.next_frame(&mut buf).unwrap();
-    assert_eq!(frame.color_type, png::ColorType::Rgb);
-    buf.truncate(frame.buffer_size());
-    (frame.width as usize, frame.height as usize, buf)
-}
-
-/// A decoded picture shows the scene: several colours, the platform white (moon) where the sky
-/// would be black, the sky black beside it.
-fn check_picture(id: &str, (w, h, rgb): (usize, usize, Vec<u8>)) {
+/// A picture shows the scene: several colours, the platform white (moon) where the sky would be
+/// black, the sky black beside it.
+fn check_picture(id: &str, p: &Picture) {
     let hard = HardLanderConfig::default();
-    let at = |x: f64, y: f64| {
-        let (px, py) = ((x * SCALE) as usize, (VIEWPORT_H - y * SCALE) as usize);
-        let i = (py * w + px) * 3;
-        [rgb[i], rgb[i + 1], rgb[i + 2]]
-    };
-    assert_eq!((w, h), (600, 400), "{id}");
-    let colours: std::collections::BTreeSet<[u8; 3]> = rgb.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-    assert!(colours.len() >= 4, "{id}: {} colours", colours.len());
+    let at = |x: f64, y: f64| p.pixel((x * SCALE) as usize, (VIEWPORT_H - y * SCALE) as usize);
+    assert_eq!(p.size(), (600, 400), "{id}");
+    assert!(p.colours() >= 4, "{id}: {} colours", p.colours());
     let mid = hard.ground_y + hard.platform_height / 2.0;
     assert_eq!(at(hard.platform_x, mid), [255, 255, 255], "{id}: the platform");
     assert_eq!(at(hard.platform_x + hard.platform_width / 2.0 + 1.0, mid), [0, 0, 0], "{id}: the sky beside it");
@@ -470,17 +445,8 @@ fn check_picture(id: &str, (w, h, rgb): (usize, usize, Vec<u8>)) {
 
 #[test]
 fn start_pictures_show_the_platform() {
-    for (id, canvas) in start_pictures() {
-        let file = std::env::temp_dir().join(format!("devvfs-{}-{id}.png", std::process::id()));
-        canvas.save_png(&file).unwrap();
-        let bytes = std::fs::read(&file).unwrap();
-        std::fs::remove_file(&file).unwrap();
-        check_picture(id, decode_png(&bytes));
-        // The committed pictures (docs/img/lunarlander-hard, written by `write_start_pictures`).
-        let committed = pictures_dir().join(format!("{id}.png"));
-        let bytes = std::fs::read(&committed).unwrap_or_else(|e| panic!("{}: {e}", committed.display()));
-        check_picture(id, decode_png(&bytes));
-    }
+    // Drawn now and committed (docs/img/lunarlander-hard, written by `write_start_pictures`).
+    check_pictures(&docs_img("lunarlander-hard"), start_pictures(), check_picture);
 }
 
 /// Rewrites docs/img/lunarlander-hard/*.png: `cargo test --release -p devvfs-envs --test
@@ -488,10 +454,7 @@ fn start_pictures_show_the_platform() {
 #[test]
 #[ignore]
 fn write_start_pictures() {
-    std::fs::create_dir_all(pictures_dir()).unwrap();
-    for (id, canvas) in start_pictures() {
-        canvas.save_png(&pictures_dir().join(format!("{id}.png"))).unwrap();
-    }
+    write_pictures(&docs_img("lunarlander-hard"), start_pictures());
 }
 
 

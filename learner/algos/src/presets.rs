@@ -269,6 +269,25 @@ pub fn ppo(env_id: &str, name: &str, goal_dim: usize) -> Option<(PpoConfig, Opti
     }
 }
 
+/// `env_id`'s default PPO preset for a stand-alone run: its first runner preset, else the
+/// skill table its `EnvSpec` names (e.g. `C.1` for the LunarLanderHard tasks), else `zoo`.
+pub fn default_ppo(env_id: &str) -> &'static str {
+    if let Some((_, n)) = NAMES.iter().find(|(e, _)| *e == env_id) {
+        return n[0];
+    }
+    devvfs_envs::registry::spec(env_id).ok().and_then(|s| s.presets.skill).unwrap_or("zoo")
+}
+
+/// The PPO preset `name` for `env_id` with a run config: a runner preset's own, or for a thesis
+/// table (which gives no run settings) one environment and the table's rollout as budget (the
+/// caller sets the budget), seeded `seed`.
+pub fn ppo_with_run(env_id: &str, name: &str, seed: u64) -> Result<(PpoConfig, RunConfig)> {
+    if let Some(table) = ppo_table(name, 0) {
+        return Ok((table, RunConfig { seed, ..RunConfig::default() }));
+    }
+    named(env_id, name, seed)
+}
+
 /// The PPO preset names `env_id` accepts: its runner presets, then the thesis's tables.
 pub fn ppo_names(env_id: &str) -> Vec<&'static str> {
     let mut v: Vec<&'static str> = NAMES.iter().filter(|(e, _)| *e == env_id).flat_map(|(_, n)| n.iter().copied()).collect();

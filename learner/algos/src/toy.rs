@@ -3,7 +3,7 @@
 //! VFS selectors' skill ordering, a 1-D corridor with a waypoint, a goal and a pit.
 
 use devvfs_envs::rng::NumpyRng;
-use devvfs_envs::{check_action, check_obs_buffer, Action, Env, EnvError, SimState, Space, Step, TimeLimit};
+use devvfs_envs::{begin_reset, check_action, check_obs_buffer, Action, Env, EnvError, SimState, Space, Step, TimeLimit};
 
 /// A point in the square [-1, 1]^2 that moves by `speed * clip(action, -1, 1)` per step
 /// (clamped to the square). Observation: its position (x, y). Reward: minus the distance to
@@ -70,10 +70,7 @@ impl Env for PointMass {
         &self.action_space
     }
     fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<(), EnvError> {
-        check_obs_buffer(&self.observation_space, obs)?;
-        if let Some(seed) = seed {
-            self.rng = NumpyRng::from_seed(seed);
-        }
+        begin_reset(&self.observation_space, obs, &mut self.rng, seed)?;
         let x = self.rng.uniform(-self.start, self.start);
         let y = self.rng.uniform(-self.start, self.start);
         self.pos = Some([x, y]);
@@ -160,10 +157,7 @@ impl Env for Corridor {
         &self.action_space
     }
     fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<(), EnvError> {
-        check_obs_buffer(&self.observation_space, obs)?;
-        if let Some(seed) = seed {
-            self.rng = NumpyRng::from_seed(seed);
-        }
+        begin_reset(&self.observation_space, obs, &mut self.rng, seed)?;
         let x = self.rng.uniform(-0.1, 0.1);
         self.x = Some(x);
         self.steps = 0;

@@ -5,6 +5,8 @@ use devvfs_envs::classic_control::{CartPole, Pendulum};
 use devvfs_envs::{Env, EnvError};
 use devvfs_algos::presets;
 use devvfs_algos::runner::{evaluate, Trainer};
+use devvfs_algos::PpoConfig;
+use devvfs_sampling::RunConfig;
 
 fn cartpole() -> Result<Box<dyn Env>, EnvError> {
     Ok(Box::new(CartPole::make()))
@@ -13,26 +15,24 @@ fn pendulum() -> Result<Box<dyn Env>, EnvError> {
     Ok(Box::new(Pendulum::make()))
 }
 
+/// Trains PPO with `preset` on `make`'s environment (`id`), then checks that the mean return of
+/// 20 evaluation episodes reaches `threshold`.
+fn assert_ppo_solves(id: &str, make: fn() -> Result<Box<dyn Env>, EnvError>, (ppo, run): (PpoConfig, RunConfig), threshold: f64) {
+    let t0 = std::time::Instant::now();
+    let mut trainer = Trainer::new(make, ppo, run).unwrap();
+    trainer.run(0, |_| {}).unwrap();
+    let returns = evaluate(&trainer.ppo.policy(), trainer.collector.obs_norm(), make, 20, 10_000).unwrap();
+    let mean = returns.iter().sum::<f64>() / returns.len() as f64;
+    eprintln!("{id}: mean return {mean:.1} over {} evaluation episodes after {:.1}s", returns.len(), t0.elapsed().as_secs_f64());
+    assert!(mean >= threshold, "mean return {mean} < {threshold}: {returns:?}");
+}
+
 #[test]
 fn ppo_discrete_solves_cartpole() {
-    let t0 = std::time::Instant::now();
-    let (ppo, run) = presets::cartpole(1);
-    let mut trainer = Trainer::new(cartpole, ppo, run).unwrap();
-    trainer.run(0, |_| {}).unwrap();
-    let returns = evaluate(&trainer.ppo.policy(), trainer.collector.obs_norm(), cartpole, 20, 10_000).unwrap();
-    let mean = returns.iter().sum::<f64>() / returns.len() as f64;
-    eprintln!("CartPole-v1: mean return {mean:.1} over {} evaluation episodes after {:.1}s", returns.len(), t0.elapsed().as_secs_f64());
-    assert!(mean >= 475.0, "mean return {mean} < 475: {returns:?}");
+    assert_ppo_solves("CartPole-v1", cartpole, presets::cartpole(1), 475.0);
 }
 
 #[test]
 fn ppo_continuous_solves_pendulum() {
-    let t0 = std::time::Instant::now();
-    let (ppo, run) = presets::pendulum(1);
-    let mut trainer = Trainer::new(pendulum, ppo, run).unwrap();
-    trainer.run(0, |_| {}).unwrap();
-    let returns = evaluate(&trainer.ppo.policy(), trainer.collector.obs_norm(), pendulum, 20, 10_000).unwrap();
-    let mean = returns.iter().sum::<f64>() / returns.len() as f64;
-    eprintln!("Pendulum-v1: mean return {mean:.1} over {} evaluation episodes after {:.1}s", returns.len(), t0.elapsed().as_secs_f64());
-    assert!(mean >= -200.0, "mean return {mean} < -200: {returns:?}");
+    assert_ppo_solves("Pendulum-v1", pendulum, presets::pendulum(1), -200.0);
 }

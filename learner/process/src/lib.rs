@@ -8,16 +8,16 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use devvfs_algos::presets;
 
 use devvfs_sampling::RunConfig;
 use devvfs_algos::metrics::{names, Row, RunMetrics};
 use devvfs_algos::{with_overrides, LearnerError, Ppo, PpoConfig, UpdateStats};
-use devvfs_core::Rollout;
+use devvfs_core::{ActorCriticConfig, Rollout};
 use devvfs_nets::{param_infos, Checkpoint, NetsError};
-use devvfs_transport::{HubInit, LearnerHub, PolicySnapshot};
+use devvfs_transport::{HubConfig, HubInit, LearnerHub, PolicySnapshot};
 use serde::{Deserialize, Serialize};
 
 pub mod cli;
@@ -84,6 +84,43 @@ pub fn new_run(env_id: &str, preset: &str, seed: u64, ppo_json: Option<&str>, ru
 /// The policy to publish.
 pub fn snapshot(ppo: &Ppo) -> PolicySnapshot {
     PolicySnapshot { version: ppo.state().policy_version, infos: ppo.param_infos().to_vec(), params: ppo.params().to_vec() }
+}
+
+/// How a hub treats its actors: how often they beat, how long one may fall silent, how many.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ActorLimits {
+    pub heartbeat_interval: Duration,
+    /// An actor silent for this long is dropped.
+    pub actor_timeout: Duration,
+    pub max_actors: usize,
+    /// The first update waits for this many actors.
+    pub min_actors: usize,
+}
+
+impl ActorLimits {
+    /// The `learner` binary's: a heartbeat every quarter of `actor_timeout`, within 50 ms to 2 s.
+    pub fn with_timeout(actor_timeout: Duration, max_actors: usize, min_actors: usize) -> Self {
+        let heartbeat_interval = (actor_timeout / 4).clamp(Duration::from_millis(50), Duration::from_secs(2));
+        ActorLimits { heartbeat_interval, actor_timeout, max_actors, min_actors }
+    }
+}
+
+/// The hub of run `s` (its ids, environments per actor and seed) for `net`, taking rollouts of
+/// `rollout_length` steps (DDQN: pushes of that many transitions) in chunks of at most 1 MiB.
+pub fn hub_config(s: &RunState, rollout_length: usize, net: ActorCriticConfig, limits: ActorLimits) -> HubConfig {
+    HubConfig {
+        run_id: s.run_id.clone(),
+        env_id: s.env_id.clone(),
+        num_envs: s.run.num_envs,
+        rollout_length,
+        seed: s.run.seed,
+        net,
+        max_chunk_bytes: 1 << 20,
+        heartbeat_interval: limits.heartbeat_interval,
+        actor_timeout: limits.actor_timeout,
+        max_actors: limits.max_actors,
+        min_actors: limits.min_actors,
+    }
 }
 
 /// Counters a hub for this run starts from.

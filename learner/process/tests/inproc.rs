@@ -7,8 +7,8 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use devvfs_actor::{run_actor, ActorOptions};
-use devvfs_learner::{hub_init, new_run, run_rounds, snapshot, RoundsEnd};
-use devvfs_transport::{HubConfig, InProcCarrier, LearnerHub};
+use devvfs_learner::{hub_config, hub_init, new_run, run_rounds, snapshot, ActorLimits, RoundsEnd};
+use devvfs_transport::{InProcCarrier, LearnerHub};
 
 #[test]
 fn two_inproc_actors_train_cartpole_in_synchronous_rounds() {
@@ -16,19 +16,8 @@ fn two_inproc_actors_train_cartpole_in_synchronous_rounds() {
     let (mut ppo, mut state) = new_run("CartPole-v1", "zoo", 3, None, None).unwrap();
     // 2 actors x 8 envs x 32 steps = 512 steps per update; 40 updates.
     state.run.total_timesteps = 40 * 512;
-    let cfg = HubConfig {
-        run_id: state.run_id.clone(),
-        env_id: state.env_id.clone(),
-        num_envs: state.run.num_envs,
-        rollout_length: ppo.config.rollout_length,
-        seed: state.run.seed,
-        net: ppo.net_config().clone(),
-        max_chunk_bytes: 1 << 20,
-        heartbeat_interval: Duration::from_millis(100),
-        actor_timeout: Duration::from_secs(5),
-        max_actors: 8,
-        min_actors: 2,
-    };
+    let limits = ActorLimits { heartbeat_interval: Duration::from_millis(100), actor_timeout: Duration::from_secs(5), max_actors: 8, min_actors: 2 };
+    let cfg = hub_config(&state, ppo.config.rollout_length, ppo.net_config().clone(), limits);
     let hub = LearnerHub::new(cfg, snapshot(&ppo), hub_init(&ppo, &state));
     let actors: Vec<_> = (0..2)
         .map(|i| {

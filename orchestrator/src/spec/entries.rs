@@ -10,15 +10,38 @@ use devvfs_sampling::RunConfig;
 use super::yaml::{Key, Mark, Node, Value};
 use super::*;
 
-const SKILL_KEYS: [&str; 12] = ["task", "description", "after", "algorithm", "preset", "steps", "ppo", "run", "reward_weights", "init_noise", "goal", "resources"];
-const SELECTOR_KEYS: [&str; 14] =
-    ["task", "description", "skills", "algorithm", "algorithms", "t_option", "t_options", "steps", "domain", "ddqn", "ppo", "run", "deterministic_skills", "resources"];
-const BASELINE_KEYS: [&str; 9] = ["kind", "task", "description", "preset", "steps", "ppo", "hiro", "run", "resources"];
+const SKILL_KEYS: [&str; 13] = ["task", "description", "after", "algorithm", "preset", "steps", "ppo", "run", "reward_weights", "init_noise", "goal", "resources", "reference"];
+const SELECTOR_KEYS: [&str; 15] =
+    ["task", "description", "skills", "algorithm", "algorithms", "t_option", "t_options", "steps", "domain", "ddqn", "ppo", "run", "deterministic_skills", "resources", "reference"];
+const BASELINE_KEYS: [&str; 10] = ["kind", "task", "description", "preset", "steps", "ppo", "hiro", "run", "resources", "reference"];
 
 fn resolve_resources(own: PartialResources, top: &PartialResources, default_envs: usize) -> Resources {
     let actors = own.actors.or(top.actors).unwrap_or(1);
     let envs_per_actor = own.envs_per_actor.or(top.envs_per_actor).unwrap_or_else(|| (default_envs / actors as usize).max(1) as u32);
     Resources { actors, envs_per_actor, cores: own.cores.or(top.cores).unwrap_or(1) }
+}
+
+/// Whether a skill trained on `skill`'s task can act in `selector`'s: the same observation and
+/// action spaces (read from the environments the registry builds); else why not.
+fn same_spaces(skill: &TaskSpec, selector: &TaskSpec) -> Result<(), String> {
+    let spaces = |t: &TaskSpec| make_env(&t.env_id, &t.env_config).map(|e| (e.observation_space().clone(), e.action_space().clone())).map_err(|e| e.to_string());
+    let ((so, sa), (to, ta)) = (spaces(skill)?, spaces(selector)?);
+    for (what, a, b) in [("observation", &so, &to), ("action", &sa, &ta)] {
+        if a != b {
+            let (da, db) = (describe(a), describe(b));
+            let bounds = if da == db { ", other bounds" } else { "" };
+            return Err(format!("their {what} spaces differ ({da} vs {db}{bounds})"));
+        }
+    }
+    Ok(())
+}
+
+/// A space in a few words: `Discrete(4)`, `Box(8)`.
+fn describe(s: &devvfs_core::Space) -> String {
+    match s {
+        devvfs_core::Space::Discrete { n } => format!("Discrete({n})"),
+        devvfs_core::Space::Box { low, .. } => format!("Box({})", low.len()),
+    }
 }
 
 impl Ck {
@@ -142,8 +165,9 @@ impl Ck {
         let ppo = self.ppo_config(&f, &ppo_base, v.mark);
         let run = self.run_config(&f, &run_base, &resources, v.mark);
         let env_config = self.skill_env_config(&f, &task);
+        let reference = self.references(f.get("reference"), &f.p("reference"));
         (ok).then_some(())?;
-        Some(SkillEntry { name: k.name.clone(), task: task.name.clone(), env_id, env_config: env_config?, after, steps: steps?, resources, ppo: ppo?, run: run?, goal })
+        Some(SkillEntry { name: k.name.clone(), task: task.name.clone(), env_id, env_config: env_config?, after, steps: steps?, resources, ppo: ppo?, run: run?, goal, reference: reference? })
     }
 
     /// The task's kwargs with the skill's `reward_weights` and `init_noise` applied.
@@ -301,8 +325,10 @@ impl Ck {
                                     _ => None,
                                 });
                                 if let Some(st) = skill_task.filter(|st| !st.env_id.is_empty() && st.env_id != t.env_id) {
-                                    self.err(mark, &p, format!("skill `{name}` trains on {} but this selector's task is {}: a skill's critic must see the selector's observations", st.env_id, t.env_id));
-                                    ok = false;
+                                    if let Err(why) = same_spaces(st, t) {
+                                        self.err(mark, &p, format!("skill `{name}` trains on {} but this selector's task is {}: {why}; a skill's critic must see the selector's observations and its actions must fit", st.env_id, t.env_id));
+                                        ok = false;
+                                    }
                                 }
                             }
                             skills.push(name);
@@ -399,6 +425,7 @@ impl Ck {
             })
         };
         let ppo = self.ppo_config(&f, &domain.ppo(), v.mark);
+        let reference = self.references(f.get("reference"), &f.p("reference"));
         let task = task?;
         ok.then_some(())?;
         Some(SelectorEntry {
@@ -415,6 +442,7 @@ impl Ck {
             ppo: ppo?,
             run: run?,
             deterministic_skills: deterministic_skills?,
+            reference: reference?,
         })
     }
 
@@ -448,6 +476,15 @@ impl Ck {
                     None
                 }
             });
+            if let Ok(env) = make_env(&env_id, &task.env_config) {
+                if !matches!(env.action_space(), devvfs_core::Space::Box { .. }) {
+                    self.err(
+                        f.get("task").map_or(v.mark, |n| n.mark),
+                        &f.p("task"),
+                        format!("HIRO-PPO needs a continuous (Box) action space, its low level being a Gaussian policy (learner/algos/src/hiro.rs); {env_id}'s is {}", describe(env.action_space())),
+                    );
+                }
+            }
             let steps = self.steps(&f, None, " (HIRO-PPO has no preset step budget)");
             (hiro.map(BaselineAlgo::Hiro), RunConfig::default(), steps)
         } else {
@@ -464,6 +501,7 @@ impl Ck {
         };
         let resources = resolve_resources(own_res, top, run_base.num_envs);
         let run = self.run_config(&f, &run_base, &resources, v.mark);
-        Some(BaselineEntry { name: k.name.clone(), task: task.name.clone(), env_id, env_config: task.env_config.clone(), steps: steps?, resources, algo: algo?, run: run? })
+        let reference = self.references(f.get("reference"), &f.p("reference"));
+        Some(BaselineEntry { name: k.name.clone(), task: task.name.clone(), env_id, env_config: task.env_config.clone(), steps: steps?, resources, algo: algo?, run: run?, reference: reference? })
     }
 }

@@ -80,6 +80,52 @@ pub struct LauncherSpec {
     pub max_cores: u32,
 }
 
+/// What a thesis number measures: the success rate of the evaluation episodes, or the mean
+/// sequence progress (the final x over the course's length, BipedalWalker's Table 6.3).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Metric {
+    #[default]
+    Success,
+    Progress,
+}
+
+impl Metric {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Metric::Success => "success",
+            Metric::Progress => "progress",
+        }
+    }
+}
+
+/// The thesis's number an entry is compared with in `orchestrator report` (an entry's
+/// `reference`, one or a list): a row of one of its tables.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Reference {
+    /// The thesis's table, e.g. `5.1`.
+    pub table: String,
+    /// The row's name in that table, e.g. `Takeoff`.
+    pub row: String,
+    /// The thesis's training steps for the row.
+    #[serde(default)]
+    pub steps: Option<u64>,
+    /// The thesis's value (success rate or sequence progress) and its standard deviation.
+    #[serde(default)]
+    pub value: Option<f64>,
+    #[serde(default)]
+    pub sd: Option<f64>,
+    #[serde(default)]
+    pub metric: Metric,
+    /// The thesis's steps count the selector's skills' training too (Tables 5.3, 6.3): ours
+    /// are then the skills' steps plus the selector's task steps.
+    #[serde(default)]
+    pub total_steps: bool,
+    /// Free text shown under the table (e.g. the thesis's footnote).
+    #[serde(default)]
+    pub note: Option<String>,
+}
+
 /// A task: an environment id with its kwargs.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TaskSpec {
@@ -104,6 +150,8 @@ pub struct SkillEntry {
     pub ppo: PpoConfig,
     pub run: RunConfig,
     pub goal: Option<Vec<f32>>,
+    /// The thesis's numbers for this entry's runs (`orchestrator report`).
+    pub reference: Vec<Reference>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -122,6 +170,8 @@ pub struct SelectorEntry {
     pub ppo: PpoConfig,
     pub run: RunConfig,
     pub deterministic_skills: bool,
+    /// The thesis's numbers for this entry's runs (`orchestrator report`).
+    pub reference: Vec<Reference>,
 }
 
 /// A baseline's learner.
@@ -143,6 +193,8 @@ pub struct BaselineEntry {
     pub resources: Resources,
     pub algo: BaselineAlgo,
     pub run: RunConfig,
+    /// The thesis's numbers for this entry's runs (`orchestrator report`).
+    pub reference: Vec<Reference>,
 }
 
 /// A valid job spec, every default resolved.
@@ -152,6 +204,8 @@ pub struct JobSpec {
     /// Folder under which the job folder `output/name` is made.
     pub output: PathBuf,
     pub seeds: Vec<u64>,
+    /// Deterministic evaluation episodes per finished run (distinct seeds, each recorded).
+    pub eval_episodes: u32,
     pub launcher: LauncherSpec,
     pub tasks: BTreeMap<String, TaskSpec>,
     /// In file order.
@@ -295,6 +349,11 @@ fn domain_of(env_id: &str) -> Domain {
 fn default_presets(env_id: &str) -> DefaultPresets {
     registry::spec(env_id).map_or(DefaultPresets::NONE, |s| s.presets)
 }
+
+/// Evaluation episodes per run when the spec gives none: the thesis's 5 (sections 5.1.4, 6.1.4).
+pub const DEFAULT_EVAL_EPISODES: u32 = 5;
+/// The most evaluation episodes a run may have (each one is a recording).
+pub const MAX_EVAL_EPISODES: u32 = 1000;
 
 /// `RunConfig` fields the planner sets from the spec's other keys.
 const RUN_SET_ELSEWHERE: [(&str, &str); 3] =
@@ -532,8 +591,45 @@ impl Ck {
         r
     }
 
+    /// An entry's `reference`: one mapping or a list of them ([`Reference`]).
+    fn references(&mut self, n: Option<&Node>, path: &str) -> Option<Vec<Reference>> {
+        let Some(n) = n else { return Some(Vec::new()) };
+        match &n.value {
+            Value::Seq(items) => {
+                // every item is checked (each error reported) before any is given up
+                let all: Vec<Option<Reference>> = items.iter().enumerate().map(|(i, it)| self.reference(it, &format!("{path}[{i}]"))).collect();
+                all.into_iter().collect()
+            }
+            _ => self.reference(n, path).map(|r| vec![r]),
+        }
+    }
+
+    fn reference(&mut self, n: &Node, path: &str) -> Option<Reference> {
+        let f = self.map(n, path, &["table", "row", "steps", "value", "sd", "metric", "total_steps", "note"])?;
+        let text = |ck: &mut Ck, key: &str, what: &str| match f.get(key) {
+            Some(v) => ck.string(v, &f.p(key)).map(Some),
+            None if what.is_empty() => Some(None),
+            None => {
+                ck.missing(&f, key, what);
+                None
+            }
+        };
+        let table = text(self, "table", " (the thesis's table, e.g. \"5.1\")");
+        let row = text(self, "row", " (the row's name in the thesis's table)");
+        let note = text(self, "note", "");
+        // absent: Some(None); given: Some(Some(v)); invalid (reported): None
+        let steps = f.get("steps").map_or(Some(None), |v| self.uint(v, &f.p("steps"), 0, 1_000_000_000_000).map(Some));
+        let value = f.get("value").map_or(Some(None), |v| self.number(v, &f.p("value"), "a finite number", |_| true).map(Some));
+        let sd = f.get("sd").map_or(Some(None), |v| self.number(v, &f.p("sd"), "a finite number >= 0", |x| x >= 0.0).map(Some));
+        let metric = f.get("metric").map_or(Some(Metric::Success), |v| {
+            self.choice(v, &f.p("metric"), &["success", "progress"]).map(|m| if m == "progress" { Metric::Progress } else { Metric::Success })
+        });
+        let total_steps = f.get("total_steps").map_or(Some(false), |v| self.boolean(v, &f.p("total_steps")));
+        Some(Reference { table: table??, row: row??, steps: steps?, value: value?, sd: sd?, metric: metric?, total_steps: total_steps?, note: note? })
+    }
+
     fn job(&mut self, root: &Node) -> Option<JobSpec> {
-        const TOP: [&str; 10] = ["name", "description", "output", "seeds", "resources", "launcher", "tasks", "skills", "selectors", "baselines"];
+        const TOP: [&str; 11] = ["name", "description", "output", "seeds", "eval_episodes", "resources", "launcher", "tasks", "skills", "selectors", "baselines"];
         let f = self.map(root, "", &TOP)?;
         let name = match f.get("name") {
             Some(n) => self.string(n, "name").filter(|s| self.check_name(s, n.mark, "name", "job")),
@@ -552,6 +648,10 @@ impl Ck {
                 self.err(root.mark, "seeds", "missing field `seeds` (a list of training seeds, e.g. [1, 2, 3])");
                 None
             }
+        };
+        let eval_episodes = match f.get("eval_episodes") {
+            Some(n) => self.uint(n, "eval_episodes", 0, MAX_EVAL_EPISODES as u64).map(|e| e as u32),
+            None => Some(DEFAULT_EVAL_EPISODES),
         };
         let top_res = self.resources(f.get("resources"), "resources");
         let launcher = self.launcher(f.get("launcher"));
@@ -609,7 +709,7 @@ impl Ck {
                 }
             }
         }
-        Some(JobSpec { name: name?, output: output?, seeds: seeds?, launcher: launcher?, tasks: tasks?, skills, selectors, baselines })
+        Some(JobSpec { name: name?, output: output?, seeds: seeds?, eval_episodes: eval_episodes?, launcher: launcher?, tasks: tasks?, skills, selectors, baselines })
     }
 
     fn seeds(&mut self, n: &Node) -> Option<Vec<u64>> {

@@ -73,6 +73,8 @@ pub fn transitions(k: usize, obs_dim: usize, n_actions: u32, version: u64) -> Tr
 #[derive(Clone)]
 pub struct Picture {
     pub canvas: Canvas,
+    /// Whether the PNG it was read from had an alpha channel (dropped); false for a canvas.
+    pub alpha: bool,
     counts: HashMap<Rgb, usize>,
 }
 
@@ -85,7 +87,7 @@ impl Picture {
                 *counts.entry(canvas.pixel(x, y)).or_insert(0) += 1;
             }
         }
-        Picture { canvas: canvas.clone(), counts }
+        Picture { canvas: canvas.clone(), alpha: false, counts }
     }
 
     /// Decodes the 8-bit RGB or RGBA PNG at `path` (alpha dropped); panics, naming the file,
@@ -109,7 +111,7 @@ impl Picture {
                 canvas.put(x as i64, y as i64, [p[0], p[1], p[2]]);
             }
         }
-        Picture::of(&canvas)
+        Picture { alpha: channels == 4, ..Picture::of(&canvas) }
     }
 
     pub fn size(&self) -> (usize, usize) {
@@ -184,7 +186,7 @@ mod tests {
         c.fill_polygon(&[(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)], [10, 20, 30]);
         c.put(29, 19, [1, 2, 3]);
         let p = Picture::read_png(&saved(&c, "drawn"));
-        assert_eq!(p.size(), (30, 20));
+        assert_eq!((p.size(), p.alpha), ((30, 20), false));
         assert_eq!((p.pixel(5, 5), p.pixel(29, 19), p.pixel(20, 5)), ([10, 20, 30], [1, 2, 3], [255, 255, 255]));
         assert_eq!((p.colours(), p.count([10, 20, 30]), p.background()), (3, 100, [255, 255, 255]));
         assert!((p.drawn() - 101.0 / 600.0).abs() < 1e-12, "{p:?}");

@@ -17,11 +17,14 @@
 //!   draws `filmstrip.png`, plots (reward, return, actions, VFS values, active skill, value)
 //!   and `episode.mp4` when ffmpeg is on PATH.
 //! - [`plot`]: line plots on the software canvas (also behind `devvfs-plot-curve`).
+//! - [`figures`]: report figures (panels in a grid with segment-coloured lines and bands,
+//!   heatmaps, labelled filmstrip rows); [`replay::frames_at`] gives a recording's pictures.
 //! - The `devvfs-replay` binary: `record` and `replay` from the command line.
 
 pub mod cli;
 pub mod crc32c;
 pub mod error;
+pub mod figures;
 pub use devvfs_core::json;
 pub mod metrics;
 pub mod plot;

@@ -367,8 +367,11 @@ pub fn read_events(path: &Path) -> Result<Vec<Event>> {
     Ok(records(path, &bytes)?.into_iter().map(|(_, e)| e).collect())
 }
 
-/// The records of an event file's bytes: each one's byte range (framing included) and event.
-fn records(path: &Path, bytes: &[u8]) -> Result<Vec<(std::ops::Range<usize>, Event)>> {
+/// An event file's record: its byte range (framing included) and its event.
+type Record = (std::ops::Range<usize>, Event);
+
+/// The records of an event file's bytes.
+fn records(path: &Path, bytes: &[u8]) -> Result<Vec<Record>> {
     let bad = |what: String| TelemetryError::Format { path: path.into(), what };
     let mut at = 0usize;
     let mut out = Vec::new();
@@ -442,7 +445,7 @@ fn truncate_csv(path: &Path, step: u64) -> Result<()> {
 fn truncate_events(path: &Path, step: u64) -> Result<()> {
     let bytes = std::fs::read(path).map_err(io(path))?;
     let all = records(path, &bytes)?;
-    let kept: Vec<&(std::ops::Range<usize>, Event)> = all.iter().filter(|(_, e)| u64::try_from(e.step).unwrap_or(0) <= step).collect();
+    let kept: Vec<&Record> = all.iter().filter(|(_, e)| u64::try_from(e.step).unwrap_or(0) <= step).collect();
     if !kept.iter().any(|(_, e)| e.file_version.is_none()) {
         return std::fs::remove_file(path).map_err(io(path));
     }

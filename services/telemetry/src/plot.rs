@@ -87,6 +87,13 @@ fn glyph(c: char) -> Option<[u8; 5]> {
         '+' => [0, 2, 7, 2, 0],
         ',' => [0, 0, 0, 2, 4],
         ' ' => [0, 0, 0, 0, 0],
+        '[' => [3, 2, 2, 2, 3],
+        ']' => [6, 2, 2, 2, 6],
+        '%' => [5, 1, 2, 4, 5],
+        '*' => [0, 5, 2, 5, 0],
+        '<' => [1, 2, 4, 2, 1],
+        '>' => [4, 2, 1, 2, 4],
+        '|' => [2, 2, 2, 2, 2],
         _ => return None,
     })
 }
@@ -99,7 +106,7 @@ pub fn text_width(s: &str) -> i64 {
     s.chars().count() as i64 * 4 * TEXT_SCALE - TEXT_SCALE
 }
 
-/// Draws `s` (digits, letters, `-._()/:=+,`) with its top-left corner at (x, y); glyphs are
+/// Draws `s` (digits, letters, `-._()/:=+,[]%*<>|`) with its top-left corner at (x, y); glyphs are
 /// 5 dots (10 pixels) high.
 pub fn text(c: &mut Canvas, s: &str, x: i64, y: i64, color: Rgb) {
     for (k, ch) in s.chars().enumerate() {
@@ -141,11 +148,103 @@ pub fn steps_label(v: f64) -> String {
     }
 }
 
+/// A tick's label: step counts (`1.5M`, `200k`) from a tick spacing of 1000 up, else the
+/// value with as many decimals as the spacing needs.
+pub fn tick_label(v: f64, step: f64) -> String {
+    if step >= 1000.0 {
+        return steps_label(v);
+    }
+    let decimals = if step >= 1.0 { 0 } else { (-step.log10()).ceil() as usize };
+    let s = format!("{v:.decimals$}");
+    if s.trim_start_matches('-').chars().all(|c| c == '0' || c == '.') {
+        "0".into()
+    } else {
+        s
+    }
+}
+
+/// The ticks of a data range: its spacing (about `n` ticks) and the range widened to whole ticks.
+pub fn ticks(lo: f64, hi: f64, n: f64) -> (f64, f64, f64) {
+    let step = nice_step(hi - lo, n);
+    (step, (lo / step).floor() * step, (hi / step).ceil() * step)
+}
+
+/// A plot area on a canvas: data coordinates to pixels.
+#[derive(Clone, Copy, Debug)]
+pub struct Frame {
+    /// The plot area's left and top pixel, width and height.
+    pub left: f64,
+    pub top: f64,
+    pub width: f64,
+    pub height: f64,
+    /// The data ranges it shows.
+    pub x: (f64, f64),
+    pub y: (f64, f64),
+}
+
+impl Frame {
+    pub fn px(&self, x: f64) -> f64 {
+        self.left + (x - self.x.0) / (self.x.1 - self.x.0) * self.width
+    }
+    pub fn py(&self, y: f64) -> f64 {
+        self.top + (self.y.1 - y) / (self.y.1 - self.y.0) * self.height
+    }
+}
+
+/// Grid, tick labels and axes for data in `x` and `y` (each widened to whole ticks, about 8 and
+/// 6 of them; an empty range is widened by 0.5 each way) inside the rectangle (left, top,
+/// width, height) of `c`, the labels within it; returns the plot area.
+pub fn axes(c: &mut Canvas, rect: (i64, i64, i64, i64), x: (f64, f64), y: (f64, f64)) -> Frame {
+    let widen = |(lo, hi): (f64, f64)| if hi - lo < 1e-9 { (lo - 0.5, hi + 0.5) } else { (lo, hi) };
+    let (x, y) = (widen(x), widen(y));
+    let (ys, y_lo, y_hi) = ticks(y.0, y.1, 6.0);
+    let (xs, x_lo, x_hi) = ticks(x.0, x.1, 8.0);
+    let y_labels: Vec<(f64, String)> = (0..).map(|k| y_lo + k as f64 * ys).take_while(|&v| v <= y_hi + ys * 0.5).map(|v| (v, tick_label(v, ys))).collect();
+    let left = rect.0 + 24 + y_labels.iter().map(|(_, s)| text_width(s)).max().unwrap_or(0).max(40);
+    let bottom = rect.1 + rect.3 - 36;
+    let f = Frame { left: left as f64, top: rect.1 as f64, width: (rect.0 + rect.2 - left) as f64, height: (bottom - rect.1) as f64, x: (x_lo, x_hi), y: (y_lo, y_hi) };
+    let (grid, axis, label) = ([225, 225, 225], [60, 60, 60], [40, 40, 40]);
+    for (v, s) in &y_labels {
+        let zero = v.abs() < ys * 1e-6;
+        c.line((f.px(x_lo), f.py(*v)), (f.px(x_hi), f.py(*v)), if zero { [170, 170, 170] } else { grid }, 1.0);
+        text(c, s, left - 8 - text_width(s), f.py(*v) as i64 - 5, label);
+    }
+    for v in (0..).map(|k| x_lo + k as f64 * xs).take_while(|&v| v <= x_hi + xs * 0.5) {
+        c.line((f.px(v), f.py(y_lo)), (f.px(v), f.py(y_hi)), grid, 1.0);
+        let s = tick_label(v, xs);
+        text(c, &s, f.px(v) as i64 - text_width(&s) / 2, bottom + 10, label);
+    }
+    c.line((f.px(x_lo), f.py(y_lo)), (f.px(x_hi), f.py(y_lo)), axis, 1.5);
+    c.line((f.px(x_lo), f.py(y_lo)), (f.px(x_lo), f.py(y_hi)), axis, 1.5);
+    f
+}
+
+/// A polyline through the finite points of `points` (a dot for a single one).
+pub fn polyline(c: &mut Canvas, f: &Frame, points: &[(f64, f64)], color: Rgb, width: f64) {
+    let finite: Vec<(f64, f64)> = points.iter().copied().filter(|q| q.0.is_finite() && q.1.is_finite()).collect();
+    if finite.len() == 1 {
+        c.fill_circle((f.px(finite[0].0), f.py(finite[0].1)), width.max(2.0) + 0.5, color);
+    }
+    for pair in finite.windows(2) {
+        c.line((f.px(pair[0].0), f.py(pair[0].1)), (f.px(pair[1].0), f.py(pair[1].1)), color, width);
+    }
+}
+
+/// A legend box of coloured line samples and names, its top-right corner at (right, top).
+pub fn legend(c: &mut Canvas, entries: &[(String, Rgb)], right: i64, top: i64) {
+    let width = entries.iter().map(|(n, _)| text_width(n)).max().unwrap_or(0) + 30;
+    let x0 = right - width - 8;
+    for (k, (name, color)) in entries.iter().enumerate() {
+        let y = top + 8 + k as i64 * 16;
+        c.line((x0 as f64, y as f64 + 5.0), (x0 as f64 + 16.0, y as f64 + 5.0), *color, 3.0);
+        text(c, name, x0 + 22, y, [40, 40, 40]);
+    }
+}
+
 /// Draws the plot.
 pub fn draw(p: &LinePlot) -> Canvas {
     let (w, h) = (p.width.max(64) as i64, p.height.max(64) as i64);
     let top = if p.title.is_some() { 36i64 } else { 16 };
-    let (right, bottom) = (32i64, 36i64);
     let mut c = Canvas::new(w as usize, h as usize, [255, 255, 255]);
     let pts = p.series.iter().flat_map(|s| s.points.iter()).filter(|q| q.0.is_finite() && q.1.is_finite());
     let x_max = pts.clone().map(|q| q.0).fold(1.0f64, f64::max);
@@ -159,74 +258,25 @@ pub fn draw(p: &LinePlot) -> Canvas {
     if !y_min.is_finite() {
         (y_min, y_max) = (0.0, 1.0);
     }
-    if y_max - y_min < 1e-9 {
-        (y_min, y_max) = (y_min - 0.5, y_max + 0.5);
-    }
-    let ys = nice_step(y_max - y_min, 6.0);
-    let decimals = if ys >= 1.0 { 0 } else { (-ys.log10()).ceil() as usize };
-    let (y_lo, y_hi) = ((y_min / ys).floor() * ys, (y_max / ys).ceil() * ys);
-    let xs = nice_step(x_max - x_min, 8.0);
-    let (x_lo, x_hi) = ((x_min / xs).floor() * xs, (x_max / xs).ceil() * xs);
-    let y_labels: Vec<(f64, String)> = {
-        let mut v = Vec::new();
-        let mut k = 0.0;
-        while y_lo + k * ys <= y_hi + ys * 0.5 {
-            let y = y_lo + k * ys;
-            v.push((y, format!("{y:.decimals$}")));
-            k += 1.0;
-        }
-        v
-    };
-    let left = 24 + y_labels.iter().map(|(_, s)| text_width(s)).max().unwrap_or(0).max(40);
-    let (pw, ph) = ((w - left - right) as f64, (h - top - bottom) as f64);
-    let px = |x: f64| left as f64 + (x - x_lo) / (x_hi - x_lo) * pw;
-    let py = |y: f64| top as f64 + (y_hi - y) / (y_hi - y_lo) * ph;
-    let (grid, axis, label) = ([225, 225, 225], [60, 60, 60], [40, 40, 40]);
-    for (y, s) in &y_labels {
-        let zero = y.abs() < ys * 1e-6;
-        c.line((px(x_lo), py(*y)), (px(x_hi), py(*y)), if zero { [170, 170, 170] } else { grid }, 1.0);
-        text(&mut c, s, left - 8 - text_width(s), py(*y) as i64 - 5, label);
-    }
-    let mut k = 0.0;
-    while x_lo + k * xs <= x_hi + xs * 0.5 {
-        let x = x_lo + k * xs;
-        c.line((px(x), py(y_lo)), (px(x), py(y_hi)), grid, 1.0);
-        let s = steps_label(x);
-        text(&mut c, &s, px(x) as i64 - text_width(&s) / 2, h - bottom + 10, label);
-        k += 1.0;
-    }
-    c.line((px(x_lo), py(y_lo)), (px(x_hi), py(y_lo)), axis, 1.5);
-    c.line((px(x_lo), py(y_lo)), (px(x_lo), py(y_hi)), axis, 1.5);
+    let f = axes(&mut c, (0, top, w - 32, h - top), (x_min, x_max), (y_min, y_max));
     if let Some(t) = p.target.filter(|t| t.is_finite()) {
+        let (x_lo, x_hi) = f.x;
         let mut x = x_lo;
         let dash = (x_hi - x_lo) / 80.0;
         while x < x_hi {
-            c.line((px(x), py(t)), (px((x + dash * 0.6).min(x_hi)), py(t)), [210, 40, 40], 2.0);
+            c.line((f.px(x), f.py(t)), (f.px((x + dash * 0.6).min(x_hi)), f.py(t)), [210, 40, 40], 2.0);
             x += dash;
         }
     }
     for (k, s) in p.series.iter().enumerate() {
-        let color = COLORS[k % COLORS.len()];
-        let finite: Vec<(f64, f64)> = s.points.iter().copied().filter(|q| q.0.is_finite() && q.1.is_finite()).collect();
-        if finite.len() == 1 {
-            c.fill_circle((px(finite[0].0), py(finite[0].1)), 2.5, color);
-        }
-        for pair in finite.windows(2) {
-            c.line((px(pair[0].0), py(pair[0].1)), (px(pair[1].0), py(pair[1].1)), color, 2.0);
-        }
+        polyline(&mut c, &f, &s.points, COLORS[k % COLORS.len()], 2.0);
     }
     if let Some(t) = &p.title {
-        text(&mut c, t, left, 12, [20, 20, 20]);
+        text(&mut c, t, f.left as i64, 12, [20, 20, 20]);
     }
     if p.legend {
-        let width = p.series.iter().map(|s| text_width(&s.name)).max().unwrap_or(0) + 30;
-        let x0 = w - right - width - 8;
-        for (k, s) in p.series.iter().enumerate() {
-            let y = top + 8 + k as i64 * 16;
-            let color = COLORS[k % COLORS.len()];
-            c.line((x0 as f64, y as f64 + 5.0), (x0 as f64 + 16.0, y as f64 + 5.0), color, 3.0);
-            text(&mut c, &s.name, x0 + 22, y, label);
-        }
+        let entries: Vec<(String, Rgb)> = p.series.iter().enumerate().map(|(k, s)| (s.name.clone(), COLORS[k % COLORS.len()])).collect();
+        legend(&mut c, &entries, w - 32, top);
     }
     c
 }

@@ -197,17 +197,7 @@ pub fn replay_recording(rec: &Recording, out_dir: &Path, mut opts: ReplayOptions
     let tol = opts.tolerance;
     let bad_rec = |what: String| TelemetryError::Usage(format!("recording: {what}"));
     let mut obs = vec![0.0f32; meta.observation_space.flat_dim()];
-    let start = match meta.reset_seed {
-        Some(seed) if is_box2d(&meta.env_id) => {
-            env.reset(Some(seed), &mut obs)?;
-            ReplayStart::ResetSeed(seed)
-        }
-        _ => {
-            let s = rec.reset.state.to_sim().map_err(bad_rec)?;
-            env.set_state(&s, &mut obs)?;
-            ReplayStart::RecordedState
-        }
-    };
+    let start = start_episode(env.as_mut(), rec, &mut obs)?;
     let mut max_obs = max_diff_f32(&rec.reset.obs, &obs);
     let mut max_reward = 0.0f64;
     let mut max_state: Option<f64> = None;
@@ -227,12 +217,7 @@ pub fn replay_recording(rec: &Recording, out_dir: &Path, mut opts: ReplayOptions
         if frames_wanted == 1 { vec![0] } else { (0..frames_wanted).map(|k| (k * n + (frames_wanted - 1) / 2) / (frames_wanted - 1)).collect() };
     let mut frames: Vec<Canvas> = Vec::new();
     let mut warnings = Vec::new();
-    let label = |c: &mut Canvas, t: usize| {
-        let s = format!("T={t}");
-        let w = plot::text_width(&s) as f64;
-        c.fill_polygon(&[(2.0, 2.0), (w + 10.0, 2.0), (w + 10.0, 20.0), (2.0, 20.0)], [255, 255, 255]);
-        plot::text(c, &s, 6, 6, [20, 20, 20]);
-    };
+    let label = |c: &mut Canvas, t: usize| crate::figures::label_box(c, &format!("T={t}"), 2, 2);
     let mut video = None;
     if opts.video {
         if let (Some(ffmpeg), Some(first)) = (on_path("ffmpeg"), env.render()) {
@@ -265,20 +250,7 @@ pub fn replay_recording(rec: &Recording, out_dir: &Path, mut opts: ReplayOptions
     let mut steps_done = 0u64;
     let mut clipped: Vec<f32> = Vec::new();
     for s in &rec.steps {
-        let action = match &meta.action_space {
-            Space::Discrete { .. } => {
-                let a = s.action[0];
-                if !(a >= 0.0 && a.fract() == 0.0 && a <= u32::MAX as f32) {
-                    return Err(bad_rec(format!("step {}: discrete action {a} is not an index", s.t)));
-                }
-                Action::Discrete(a as u32)
-            }
-            Space::Box { .. } => {
-                clipped.clear();
-                clipped.extend_from_slice(&s.action);
-                Action::Continuous(&clipped)
-            }
-        };
+        let action = recorded_action(&meta.action_space, s, &mut clipped)?;
         let step = env.step(action, &mut obs)?;
         steps_done += 1;
         replayed_return += step.reward;
@@ -336,6 +308,68 @@ pub fn replay_recording(rec: &Recording, out_dir: &Path, mut opts: ReplayOptions
         video,
         warnings,
     })
+}
+
+/// Starts the recorded episode in `env` (see the module docs: `reset(seed)` for Box2D
+/// episodes that began with one, else the recorded first state), writing its observation.
+fn start_episode(env: &mut dyn Env, rec: &Recording, obs: &mut [f32]) -> Result<ReplayStart> {
+    match rec.meta.reset_seed {
+        Some(seed) if is_box2d(&rec.meta.env_id) => {
+            env.reset(Some(seed), obs)?;
+            Ok(ReplayStart::ResetSeed(seed))
+        }
+        _ => {
+            let s = rec.reset.state.to_sim().map_err(|what| TelemetryError::Usage(format!("recording: {what}")))?;
+            env.set_state(&s, obs)?;
+            Ok(ReplayStart::RecordedState)
+        }
+    }
+}
+
+/// The recorded action of step `s` as the environment takes it (`buf` holds a Box action).
+fn recorded_action<'a>(space: &Space, s: &crate::record::StepRecord, buf: &'a mut Vec<f32>) -> Result<Action<'a>> {
+    match space {
+        Space::Discrete { .. } => {
+            let a = s.action.first().copied().unwrap_or(f32::NAN);
+            if !(a >= 0.0 && a.fract() == 0.0 && a <= u32::MAX as f32) {
+                return Err(TelemetryError::Usage(format!("recording: step {}: discrete action {a} is not an index", s.t)));
+            }
+            Ok(Action::Discrete(a as u32))
+        }
+        Space::Box { .. } => {
+            buf.clear();
+            buf.extend_from_slice(&s.action);
+            Ok(Action::Continuous(buf))
+        }
+    }
+}
+
+/// Pictures of the recorded episode at steps `at` (0: the start; steps past its end are left
+/// out), re-simulated in `env` (built with the recording's configuration) as [`replay`] does,
+/// without checking: (step, picture) in step order.
+pub fn frames_at(rec: &Recording, mut env: Box<dyn Env>, at: &[u64]) -> Result<Vec<(u64, Canvas)>> {
+    if env.id() != rec.meta.env_id {
+        return Err(TelemetryError::Usage(format!("the recording is of {}, the environment is {}", rec.meta.env_id, env.id())));
+    }
+    let mut obs = vec![0.0f32; env.observation_space().flat_dim()];
+    start_episode(env.as_mut(), rec, &mut obs)?;
+    let last = at.iter().copied().max().unwrap_or(0).min(rec.steps.len() as u64);
+    let mut out = Vec::new();
+    let grab = |t: u64, env: &dyn Env, out: &mut Vec<(u64, Canvas)>| {
+        if at.contains(&t) {
+            if let Some(c) = env.render() {
+                out.push((t, c));
+            }
+        }
+    };
+    grab(0, env.as_ref(), &mut out);
+    let mut buf = Vec::new();
+    for s in rec.steps.iter().take(last as usize) {
+        let action = recorded_action(&rec.meta.action_space, s, &mut buf)?;
+        env.step(action, &mut obs)?;
+        grab(s.t, env.as_ref(), &mut out);
+    }
+    Ok(out)
 }
 
 /// The filmstrip's size for `frames` frames of `w` x `h` in rows of `per_row`.

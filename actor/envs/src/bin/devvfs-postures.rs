@@ -14,7 +14,7 @@ use clap::{Parser, Subcommand};
 use devvfs_envs::humanoid::{Humanoid, HumanoidConfig};
 use devvfs_envs::mujoco::postures::{
     self, check_rest, Design, GeneratorRecord, GeneratorSettings, HoldController, Posture, RestCheck, Support,
-    FORMAT_VERSION, NAMES, NQ, NV, PICTURE_PANEL, REST_TOLERANCE,
+    FORMAT_VERSION, NAMES, NV, PICTURE_PANEL, REST_TOLERANCE,
 };
 use mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
 use std::collections::BTreeMap;
@@ -33,7 +33,11 @@ struct DesignSpec {
     description: &'static str,
     /// Intrinsic x-y-z Euler angles (roll, pitch, yaw) of the root; pitch 90 = face down.
     root_euler_deg: [f64; 3],
-    joints: &'static [(&'static str, f64)],
+    /// Trunk and leg joints.
+    body: &'static [(&'static str, f64)],
+    /// The right arm's shoulder1, shoulder2, elbow; the left arm mirrors it (shoulders negated,
+    /// the same elbow), as the two arms' axes in humanoid.xml mirror each other.
+    right_arm: [f64; 3],
     /// Newton steps balancing the root on two feet (only the stand needs them).
     balance_iterations: u32,
     /// Seconds held by the motors alone before the state is taken: long enough for the
@@ -42,15 +46,24 @@ struct DesignSpec {
     motor_settle_s: f64,
 }
 
+impl DesignSpec {
+    /// Every named joint angle (degrees): the body's, then both arms'.
+    fn joints(&self) -> Vec<(&'static str, f64)> {
+        let [s1, s2, elbow] = self.right_arm;
+        let arms = [
+            ("right_shoulder1", s1),
+            ("right_shoulder2", s2),
+            ("right_elbow", elbow),
+            ("left_shoulder1", -s1),
+            ("left_shoulder2", -s2),
+            ("left_elbow", elbow),
+        ];
+        self.body.iter().copied().chain(arms).collect()
+    }
+}
+
 /// Arms hanging at the sides, elbows bent a little (upright postures).
-const ARMS_DOWN: [(&str, f64); 6] = [
-    ("right_shoulder1", 45.0),
-    ("right_shoulder2", -30.0),
-    ("right_elbow", -85.0),
-    ("left_shoulder1", -45.0),
-    ("left_shoulder2", 30.0),
-    ("left_elbow", -85.0),
-];
+const ARMS_DOWN: [f64; 3] = [45.0, -30.0, -85.0];
 
 const DESIGNS: [DesignSpec; 6] = [
     DesignSpec {
@@ -58,15 +71,9 @@ const DESIGNS: [DesignSpec; 6] = [
         description: "Lying face down on the floor, legs straight, arms stretched forward and out \
                       on the floor (where they come to rest without control).",
         root_euler_deg: [0.0, 90.0, 0.0],
-        joints: &[
-            // Upper arms out and a little forward, elbows bent so the forearms point forward.
-            ("right_shoulder1", -80.0),
-            ("right_shoulder2", -10.0),
-            ("right_elbow", -65.0),
-            ("left_shoulder1", 80.0),
-            ("left_shoulder2", 10.0),
-            ("left_elbow", -65.0),
-        ],
+        body: &[],
+        // Upper arms out and a little forward, elbows bent so the forearms point forward.
+        right_arm: [-80.0, -10.0, -65.0],
         balance_iterations: 0,
         motor_settle_s: 3.0,
     },
@@ -76,19 +83,10 @@ const DESIGNS: [DesignSpec; 6] = [
                       vertical under the shoulders, forearms forward on the floor); legs straight \
                       back on the feet, pelvis just clear of the floor.",
         root_euler_deg: [0.0, 50.0, 0.0],
-        joints: &[
-            // The trunk arched back 25 deg and the hips extended 15 deg: legs flat, chest up.
-            ("abdomen_y", 25.0),
-            ("right_hip_y", 15.0),
-            ("left_hip_y", 15.0),
-            // Upper arms down to the floor, elbows bent ~90 deg, forearms forward.
-            ("right_shoulder1", 25.0),
-            ("right_shoulder2", 20.0),
-            ("right_elbow", -20.0),
-            ("left_shoulder1", -25.0),
-            ("left_shoulder2", -20.0),
-            ("left_elbow", -20.0),
-        ],
+        // The trunk arched back 25 deg and the hips extended 15 deg: legs flat, chest up.
+        body: &[("abdomen_y", 25.0), ("right_hip_y", 15.0), ("left_hip_y", 15.0)],
+        // Upper arms down to the floor, elbows bent ~90 deg, forearms forward.
+        right_arm: [25.0, 20.0, -20.0],
         balance_iterations: 0,
         motor_settle_s: 3.0,
     },
@@ -98,7 +96,7 @@ const DESIGNS: [DesignSpec; 6] = [
                       floor behind, arms nearly straight down to the hands, torso tilted 15 deg \
                       head-up from horizontal.",
         root_euler_deg: [0.0, 75.0, 0.0],
-        joints: &[
+        body: &[
             // Thighs 72 deg forward of the trunk: about vertical, hips a little behind the knees
             // so the knees carry most of the weight; knees at 96 deg, so that the shins slope
             // down to the knees (the foot spheres are larger than the shins).
@@ -106,14 +104,9 @@ const DESIGNS: [DesignSpec; 6] = [
             ("left_hip_y", -72.0),
             ("right_knee", -96.0),
             ("left_knee", -96.0),
-            // Arms down to the floor, elbows near their straightest (-90 is the limit).
-            ("right_shoulder1", 10.0),
-            ("right_shoulder2", 35.0),
-            ("right_elbow", -85.0),
-            ("left_shoulder1", -10.0),
-            ("left_shoulder2", -35.0),
-            ("left_elbow", -85.0),
         ],
+        // Arms down to the floor, elbows near their straightest (-90 is the limit).
+        right_arm: [10.0, 35.0, -85.0],
         balance_iterations: 0,
         motor_settle_s: 3.0,
     },
@@ -123,20 +116,16 @@ const DESIGNS: [DesignSpec; 6] = [
                       8 deg so the weight is over the shins), shins and feet on the floor behind, \
                       arms at the sides.",
         root_euler_deg: [0.0, -8.0, 0.0],
-        joints: &[
+        body: &[
             ("abdomen_y", -5.0),
             ("right_hip_y", 3.0),
             ("left_hip_y", 3.0),
             // 100 deg knees: the shins lie on the floor (the foot spheres are larger than the shins).
             ("right_knee", -100.0),
             ("left_knee", -100.0),
-            ARMS_DOWN[0],
-            ("right_shoulder2", -40.0),
-            ARMS_DOWN[2],
-            ARMS_DOWN[3],
-            ("left_shoulder2", 40.0),
-            ARMS_DOWN[5],
         ],
+        // Arms down (shoulder2 turned 10 deg further than ARMS_DOWN for the backward lean).
+        right_arm: [45.0, -40.0, -85.0],
         balance_iterations: 0,
         motor_settle_s: 3.0,
     },
@@ -146,7 +135,7 @@ const DESIGNS: [DesignSpec; 6] = [
                       foot planted in front with the left thigh horizontal and the left shin \
                       vertical (both knees at about 90 deg), trunk upright, arms at the sides.",
         root_euler_deg: [0.0, 0.0, 0.0],
-        joints: &[
+        body: &[
             // Front (left) leg: thigh forward to horizontal, knee 90 deg, foot out 15 deg.
             ("left_hip_y", -90.0),
             ("left_knee", -90.0),
@@ -157,13 +146,8 @@ const DESIGNS: [DesignSpec; 6] = [
             ("right_knee", -97.0),
             ("right_hip_x", 5.0),
             ("right_hip_z", -25.0),
-            ARMS_DOWN[0],
-            ARMS_DOWN[1],
-            ARMS_DOWN[2],
-            ARMS_DOWN[3],
-            ARMS_DOWN[4],
-            ARMS_DOWN[5],
         ],
+        right_arm: ARMS_DOWN,
         balance_iterations: 0,
         motor_settle_s: 3.0,
     },
@@ -172,18 +156,8 @@ const DESIGNS: [DesignSpec; 6] = [
         description: "Standing upright in a slight split stance, left foot forward (left thigh \
                       10 deg forward, right 6 deg back), knees almost straight, arms at the sides.",
         root_euler_deg: [0.0, 0.0, 0.0],
-        joints: &[
-            ("left_hip_y", -10.0),
-            ("left_knee", -4.0),
-            ("right_hip_y", 6.0),
-            ("right_knee", -4.0),
-            ARMS_DOWN[0],
-            ARMS_DOWN[1],
-            ARMS_DOWN[2],
-            ARMS_DOWN[3],
-            ARMS_DOWN[4],
-            ARMS_DOWN[5],
-        ],
+        body: &[("left_hip_y", -10.0), ("left_knee", -4.0), ("right_hip_y", 6.0), ("right_knee", -4.0)],
+        right_arm: ARMS_DOWN,
         balance_iterations: 30,
         motor_settle_s: 0.0,
     },
@@ -399,8 +373,18 @@ impl Sim {
         }
     }
 
-    /// This simulation's motor PD as a stored controller holding the joints of `targets`.
-    fn hold_controller(&self, targets: &[f64], max_ctrl_at_rest: f64) -> HoldController {
+    /// This simulation's motor PD as a stored controller holding the joints of `targets`, with
+    /// the largest `|ctrl|` it commands at `qpos` and zero velocity (clamped to the range).
+    fn hold_controller(&self, targets: &[f64], qpos: &[f64]) -> HoldController {
+        let range = self.data.model().actuator_ctrlrange();
+        let max_ctrl_at_rest = self
+            .motors
+            .iter()
+            .map(|m| {
+                let ctrl = self.kp[m.dof] * (targets[m.qpos] - qpos[m.qpos]) / m.gear;
+                ctrl.clamp(range[m.ctrl][0], range[m.ctrl][1]).abs()
+            })
+            .fold(0.0, f64::max);
         HoldController {
             actuators: self.actuator_names.clone(),
             targets_rad: self.motors.iter().map(|m| targets[m.qpos]).collect(),
@@ -408,12 +392,6 @@ impl Sim {
             kd: self.motors.iter().map(|m| self.kd[m.dof]).collect(),
             max_ctrl_at_rest,
         }
-    }
-
-    /// The largest `|ctrl|` (after MuJoCo's clamp to the range) the motors use now.
-    fn max_ctrl(&self) -> f64 {
-        let range = self.data.model().actuator_ctrlrange();
-        self.data.ctrl().iter().zip(range).map(|(c, r)| c.clamp(r[0], r[1]).abs()).fold(0.0, f64::max)
     }
 }
 
@@ -467,7 +445,7 @@ fn design_qpos(model: &MjModel, spec: &DesignSpec, base: &[f64]) -> Result<Vec<f
     q[0] = 0.0;
     q[1] = 0.0;
     q[3..7].copy_from_slice(&euler_quat(spec.root_euler_deg));
-    for &(joint, deg) in spec.joints {
+    for (joint, deg) in spec.joints() {
         let id = model
             .name_to_id(MjtObjBase::mjOBJ_JOINT, joint)
             .with_context(|| format!("{}: humanoid.xml has no joint {joint:?}", spec.name))?;
@@ -525,30 +503,29 @@ fn generate(spec: &DesignSpec) -> Result<Posture> {
         sim.run_held(&design, Some(root), BALANCE_EVAL_S);
     }
     sim.run_held(&design, None, settings.motor_settle_s);
-    let max_ctrl = sim.max_ctrl();
     let held_qpos = sim.data.qpos().to_vec();
     let zero_qvel = vec![0.0; NV];
-    println!("{}: held by the motors, torso height {:.3} m, largest |ctrl| {max_ctrl:.3}", spec.name, held_qpos[2]);
+    println!("{}: held by the motors, torso height {:.3} m", spec.name, held_qpos[2]);
 
     // Passive if, left alone a while, it comes to rest and then stays put without control.
     sim.restore(&Saved { qpos: held_qpos.clone(), qvel: zero_qvel.clone(), warmstart: vec![0.0; NV] });
     sim.run_passive(settings.passive_settle_s);
     let rested = sim.data.qpos().to_vec();
-    let (support, qpos) = if check_rest(&rested, &zero_qvel, None, &REST_TOLERANCE)?.passed {
+    let (support, mut qpos) = if check_rest(&rested, &zero_qvel, None, &REST_TOLERANCE)?.passed {
         (Support::Passive, rested)
     } else {
         (Support::Held, held_qpos.clone())
     };
-    let mut qpos = qpos;
     let quat = quat_normalized(root_quat(&qpos));
     qpos[3..7].copy_from_slice(&quat);
     // A held posture keeps the targets that hold it; a passive one is held where it lies.
-    let hold = sim.hold_controller(if support == Support::Passive { &qpos } else { &design }, max_ctrl);
+    let hold = sim.hold_controller(if support == Support::Passive { &qpos } else { &design }, &qpos);
+    println!("{}: {support:?}, largest |ctrl| holding it {:.3}", spec.name, hold.max_ctrl_at_rest);
     let rest_check = check_rest(&qpos, &zero_qvel, None, &REST_TOLERANCE)?;
     let held_check = check_rest(&qpos, &zero_qvel, Some(&hold), &REST_TOLERANCE)?;
     print_check(spec.name, "no control", &rest_check);
     print_check(spec.name, "held", &held_check);
-    let joint_targets_deg: BTreeMap<String, f64> = spec.joints.iter().map(|&(j, d)| (j.to_string(), d)).collect();
+    let joint_targets_deg: BTreeMap<String, f64> = spec.joints().into_iter().map(|(j, d)| (j.to_string(), d)).collect();
     Ok(Posture {
         name: spec.name.to_string(),
         description: spec.description.to_string(),
@@ -585,18 +562,6 @@ fn draw_all(postures: &[Posture], dir: &Path) -> Result<()> {
         println!("{}: picture {}", p.name, path.display());
     }
     Ok(())
-}
-
-/// Whether two checks agree (the same run gives the same numbers; 1e-12 allows for nothing else).
-fn same_check(a: &RestCheck, b: &RestCheck) -> bool {
-    let close = |x: f64, y: f64| (x - y).abs() <= 1e-12 * (1.0 + x.abs().max(y.abs()));
-    a.tolerance == b.tolerance
-        && a.steps == b.steps
-        && a.passed == b.passed
-        && close(a.max_root_displacement_m, b.max_root_displacement_m)
-        && close(a.max_joint_drift_rad, b.max_joint_drift_rad)
-        && close(a.max_torso_height_change_m, b.max_torso_height_change_m)
-        && close(a.within_tolerance_s, b.within_tolerance_s)
 }
 
 // ---- command line ------------------------------------------------------------------------------
@@ -653,7 +618,12 @@ fn main() -> Result<()> {
                 println!("{}: {:?}, written to {}", posture.name, posture.support, path.display());
                 made.push(posture);
             }
-            draw_all(&made, &pictures.unwrap_or_else(postures::pictures_dir))
+            draw_all(&made, &pictures.unwrap_or_else(postures::pictures_dir))?;
+            let moving: Vec<&str> = made.iter().filter(|p| !p.stays_put()).map(|p| p.name.as_str()).collect();
+            if !moving.is_empty() {
+                bail!("written, but these move in the check their support calls for: {}", moving.join(", "));
+            }
+            Ok(())
         }
         Command::Check { dir } => {
             let dir = dir.unwrap_or_else(postures::postures_dir);
@@ -662,17 +632,12 @@ fn main() -> Result<()> {
                 let (rest, held) = posture.check()?;
                 print_check(&posture.name, "no control", &rest);
                 print_check(&posture.name, "held", &held);
-                if !same_check(&rest, &posture.rest_check) || !same_check(&held, &posture.held_check) {
+                if rest != posture.rest_check || held != posture.held_check {
                     failures.push(format!("{}: the checks differ from the file's", posture.name));
                 }
-                let kept = match posture.support {
-                    Support::Passive => rest.passed,
-                    Support::Held => held.passed,
-                };
-                if !kept {
+                if !posture.stays_put() {
                     failures.push(format!("{}: {:?} but its check moves", posture.name, posture.support));
                 }
-                debug_assert_eq!(posture.qpos.len(), NQ);
             }
             if !failures.is_empty() {
                 bail!("{}", failures.join("; "));

@@ -90,7 +90,7 @@ use wrapped2d::user_data::{UserData, UserDataTypes};
 use super::util::{vec2, ClosestRayCast};
 use crate::rng::NumpyRng;
 use devvfs_core::canvas::Canvas;
-use crate::{check_action, check_obs_buffer, Action, Env, EnvError, SimState, Space, Step, TimeLimit};
+use crate::{begin_reset, check_action, check_obs_buffer, Action, Env, EnvError, SimState, Space, Step, TimeLimit};
 
 const FPS: f64 = 50.0;
 const SCALE: f64 = 30.0;
@@ -938,10 +938,7 @@ impl BipedalWalker {
         // reward = shaping - prev_shaping (float64), then `reward -= 0.028 * np.float32(...)`
         // turns it into float32 (numpy 2 promotion), as does `0 - np.float32(...)`.
         let shaping_reward = ep.prev_shaping.map_or(0.0, |prev| shaping - prev);
-        let mut reward32 = match ep.prev_shaping {
-            Some(_) => shaping_reward as f32,
-            None => 0.0f32,
-        };
+        let mut reward32 = shaping_reward as f32;
         let cost = (0.00035 * MOTORS_TORQUE) as f32;
         for c in clipped {
             reward32 -= cost * c;
@@ -1130,10 +1127,7 @@ impl Env for BipedalWalker {
     }
 
     fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<(), EnvError> {
-        check_obs_buffer(&self.observation_space, obs)?;
-        if let Some(seed) = seed {
-            self.rng = NumpyRng::from_seed(seed);
-        }
+        begin_reset(&self.observation_space, obs, &mut self.rng, seed)?;
         self.destroy();
         let (terrain_y, mut obstacles, mut bodies) = self.generate_terrain();
         for b in &self.scene.bodies {

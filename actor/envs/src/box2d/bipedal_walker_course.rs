@@ -157,7 +157,8 @@ impl CourseConfig {
             return bad(format!("stair_count is {}; it must be 1 to 20", self.stair_count));
         }
         let ceiling = 2.0 * TERRAIN_HEIGHT;
-        if self.overhang_clearance + self.overhang_thickness > ceiling || self.stair_count as f64 * self.stair_rise > ceiling {
+        let stairs_top = self.stair_count as f64 * self.stair_rise;
+        if self.overhang_clearance + self.overhang_thickness > ceiling || stairs_top > ceiling {
             return bad(format!("the overhang's top and the stairs' top must be within {ceiling:.2} of the ground"));
         }
         for terrain in Terrain::ALL {

@@ -22,9 +22,8 @@
 use super::bipedal_walker::{BipedalWalker, WalkerStatus, INIT_X};
 use super::bipedal_walker_course::{CourseConfig, Layout, Terrain};
 use crate::spec::{defaults_of, typed, Build, DefaultPresets, Domain, Engine, EnvSpec, KwargsSchema, Success};
-use crate::{Action, Env, EnvError, SimState, Space, Step, TimeLimit};
-use devvfs_core::canvas::Canvas;
-use serde::de::DeserializeOwned;
+use crate::task::{bit, flags, task_kwargs, TaskLayer, TaskReward};
+use crate::{EnvError, Step, TimeLimit};
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
@@ -77,7 +76,7 @@ pub struct StairsReward {
 
 impl Default for StairsReward {
     fn default() -> Self {
-        StairsReward { velocity_weight: 0.1, hip_spread_limit: 0.8, hip_penalty: 0.5, success_reward: 100.0 }
+        StairsReward { velocity_weight: 0.1, hip_spread_limit: 1.0, hip_penalty: 0.5, success_reward: 100.0 }
     }
 }
 
@@ -111,7 +110,13 @@ pub struct GoalsReward {
 
 impl Default for GoalsReward {
     fn default() -> Self {
-        GoalsReward { success_reward: 1000.0, waypoint_spacing: 2.0, waypoint_reward: 10.0, hip_spread_limit: 0.8, hip_bonus: 0.1 }
+        GoalsReward {
+            success_reward: 1000.0,
+            waypoint_spacing: 2.0,
+            waypoint_reward: 10.0,
+            hip_spread_limit: 1.0,
+            hip_bonus: 0.1,
+        }
     }
 }
 
@@ -197,8 +202,13 @@ impl Task {
             if !v.is_finite() {
                 return Err(EnvError::Config(format!("{name} is {v}; it must be finite")));
             }
-            if (name == "hip_spread_limit" && v < 0.0) || (name == "waypoint_spacing" && v < 0.1) {
-                return Err(EnvError::Config(format!("{name} is {v}; it must be at least {}", if v < 0.0 { 0.0 } else { 0.1 })));
+            let least = match name {
+                "hip_spread_limit" => 0.0,
+                "waypoint_spacing" => 0.1,
+                _ => f64::NEG_INFINITY,
+            };
+            if v < least {
+                return Err(EnvError::Config(format!("{name} is {v}; it must be at least {least}")));
             }
         }
         Ok(())
@@ -220,7 +230,7 @@ pub struct TaskConfig<R> {
 
 /// What the episode has reached so far (exported with the state).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-struct Progress {
+pub struct Progress {
     success: bool,
     fell: bool,
     /// Waypoints passed (every task counts them; the intermediate-goals baseline is paid for them).
@@ -331,43 +341,33 @@ impl BipedalWalkerTask {
     }
 }
 
-fn bit(b: bool) -> f64 {
-    if b {
-        1.0
-    } else {
-        0.0
-    }
-}
+impl TaskLayer for BipedalWalkerTask {
+    type Inner = BipedalWalker;
+    type Progress = Progress;
+    const TAIL: usize = TASK_TAIL;
 
-impl Env for BipedalWalkerTask {
-    fn id(&self) -> &str {
-        self.task.id()
+    /// The terrain underneath; its picture is the task's (the overhang and the stairs in their
+    /// colours).
+    fn inner_env(&self) -> &BipedalWalker {
+        &self.env
     }
 
-    fn observation_space(&self) -> &Space {
-        self.env.observation_space()
+    fn inner_env_mut(&mut self) -> &mut BipedalWalker {
+        &mut self.env
     }
 
-    fn action_space(&self) -> &Space {
-        self.env.action_space()
+    fn progress_mut(&mut self) -> &mut Progress {
+        &mut self.progress
     }
 
-    fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<(), EnvError> {
-        self.env.reset(seed, obs)?;
-        self.progress = Progress::default();
-        Ok(())
-    }
-
-    fn step(&mut self, action: Action<'_>, obs: &mut [f32]) -> Result<Step, EnvError> {
-        let gymnasium = self.env.step(action, obs)?;
+    fn judge_step(&mut self, gymnasium: &Step, obs: &[f32]) -> Result<(f64, bool), EnvError> {
         let status = self.env.walker_status().ok_or(EnvError::NotReset)?;
-        let (reward, terminated) = self.judge(&status, obs, &gymnasium);
-        Ok(Step { reward, terminated, truncated: false })
+        Ok(self.judge(&status, obs, gymnasium))
     }
 
     /// `success` (the terrain completed in this episode), `fell`, `progress` (the hull's x over
     /// the finish line's, in [0, 1]) and `waypoints_reached`.
-    fn info(&self) -> Vec<(&'static str, f64)> {
+    fn task_info(&self) -> Vec<(&'static str, f64)> {
         let p = &self.progress;
         let progress = self.env.walker_status().map_or(0.0, |s| self.progress_of(&s));
         vec![
@@ -378,44 +378,18 @@ impl Env for BipedalWalkerTask {
         ]
     }
 
-    /// The terrain's picture (the overhang and the stairs in their colours).
-    fn render(&self) -> Option<Canvas> {
-        self.env.render()
-    }
-
-    fn physics_clock(&mut self) -> Option<&mut crate::PhysicsClock> {
-        self.env.physics_clock()
-    }
-
-    fn state(&self) -> SimState {
-        let mut state = self.env.state();
+    fn progress_values(&self) -> Vec<f64> {
         let p = &self.progress;
-        state.data.extend([bit(p.success), bit(p.fell), p.waypoints as f64]);
-        state
+        vec![bit(p.success), bit(p.fell), p.waypoints as f64]
     }
 
-    fn set_state(&mut self, state: &SimState, obs: &mut [f32]) -> Result<(), EnvError> {
-        let bad = |why: String| Err(EnvError::State(format!("{} state: {why}", self.task.id())));
-        if state.env_id != self.id() {
-            return bad(format!("it is a state of {:?}", state.env_id));
-        }
-        let n = state.data.len();
-        if n < TASK_TAIL {
-            return bad(format!("{TASK_TAIL} task values expected at the end, got {n} values"));
-        }
-        let tail = &state.data[n - TASK_TAIL..];
-        let flag = |v: f64| if v == 1.0 { Some(true) } else if v == 0.0 { Some(false) } else { None };
-        let (Some(success), Some(fell)) = (flag(tail[0]), flag(tail[1])) else {
-            return bad(format!("success and fell must be 0 or 1, got {} and {}", tail[0], tail[1]));
-        };
+    fn read_progress(&self, tail: &[f64]) -> Result<Progress, String> {
+        let [success, fell] = flags(&tail[..2], ["success", "fell"])?;
         let waypoints = tail[2];
         if !(waypoints >= 0.0 && waypoints.fract() == 0.0 && waypoints <= self.waypoint_count as f64) {
-            return bad(format!("waypoints passed is {waypoints}; it must be a count up to {}", self.waypoint_count));
+            return Err(format!("waypoints passed is {waypoints}; it must be a count up to {}", self.waypoint_count));
         }
-        let inner = SimState { data: state.data[..n - TASK_TAIL].to_vec(), ..state.clone() };
-        self.env.set_state(&inner, obs)?;
-        self.progress = Progress { success, fell, waypoints: waypoints as u32 };
-        Ok(())
+        Ok(Progress { success, fell, waypoints: waypoints as u32 })
     }
 }
 
@@ -429,12 +403,33 @@ fn configure_terrain(kwargs: &Map<String, Value>, terrain: Terrain) -> Result<Bu
 }
 
 /// `configure` of a task's entry: the kwargs as [`TaskConfig<R>`], checked, built on demand.
-fn configure<R: DeserializeOwned + Default>(kwargs: &Map<String, Value>, task: fn(R) -> Task) -> Result<Build, EnvError> {
+fn configure<R: TaskReward>(kwargs: &Map<String, Value>, task: fn(R) -> Task) -> Result<Build, EnvError> {
     let c: TaskConfig<R> = typed(kwargs)?;
     let task = task(c.reward);
     BipedalWalkerTask::check(&c.course, &c.rules, &task)?;
     let (course, rules) = (c.course, c.rules);
     Ok(Build::new(move || BipedalWalkerTask::new(&course, rules, task)))
+}
+
+impl TaskReward for GrassReward {
+    const REWARD_WEIGHTS: &'static [&'static str] = &["velocity_weight", "success_reward", "fall_reward"];
+}
+impl TaskReward for StairsReward {
+    const REWARD_WEIGHTS: &'static [&'static str] = &["velocity_weight", "hip_penalty", "success_reward", "fall_reward"];
+}
+impl TaskReward for SparseReward {
+    const REWARD_WEIGHTS: &'static [&'static str] = &["success_reward", "fall_reward"];
+}
+impl TaskReward for GoalsReward {
+    const REWARD_WEIGHTS: &'static [&'static str] = &["success_reward", "waypoint_reward", "hip_bonus", "fall_reward"];
+}
+impl TaskReward for DistanceReward {
+    const REWARD_WEIGHTS: &'static [&'static str] = &["success_reward", "velocity_weight", "fall_reward"];
+}
+
+/// A task entry's kwargs: those of [`TaskConfig<R>`].
+const fn kwargs<R: TaskReward>() -> KwargsSchema {
+    task_kwargs::<TaskConfig<R>, R>()
 }
 
 /// An entry: BipedalWalker's domain, presets D.1 (skills) and D.4 (baselines), 1600 steps.
@@ -467,58 +462,10 @@ pub const BIPEDAL_WALKER_SPECS: [EnvSpec; 9] = [
     entry("BipedalWalkerGrass-v0", TERRAIN_KWARGS, |k| configure_terrain(k, Terrain::Grass)),
     entry("BipedalWalkerStairs-v0", TERRAIN_KWARGS, |k| configure_terrain(k, Terrain::Stairs)),
     entry("BipedalWalkerCourse-v0", TERRAIN_KWARGS, |k| configure_terrain(k, Terrain::Course)),
-    entry(
-        "BipedalWalkerCourse-Grass-v0",
-        KwargsSchema {
-            defaults: || defaults_of(&TaskConfig::<GrassReward>::default(), &[]),
-            reward_weights: &["velocity_weight", "success_reward", "fall_reward"],
-            init_noise: None,
-        },
-        |k| configure(k, Task::Grass),
-    ),
-    entry(
-        "BipedalWalkerCourse-Stairs-v0",
-        KwargsSchema {
-            defaults: || defaults_of(&TaskConfig::<StairsReward>::default(), &[]),
-            reward_weights: &["velocity_weight", "hip_penalty", "success_reward", "fall_reward"],
-            init_noise: None,
-        },
-        |k| configure(k, Task::Stairs),
-    ),
-    entry(
-        "BipedalWalkerCourse-Selector-v0",
-        KwargsSchema {
-            defaults: || defaults_of(&TaskConfig::<SparseReward>::default(), &[]),
-            reward_weights: &["success_reward", "fall_reward"],
-            init_noise: None,
-        },
-        |k| configure(k, Task::Selector),
-    ),
-    entry(
-        "BipedalWalkerCourse-Sparse-v0",
-        KwargsSchema {
-            defaults: || defaults_of(&TaskConfig::<SparseReward>::default(), &[]),
-            reward_weights: &["success_reward", "fall_reward"],
-            init_noise: None,
-        },
-        |k| configure(k, Task::Sparse),
-    ),
-    entry(
-        "BipedalWalkerCourse-IntermediateGoals-v0",
-        KwargsSchema {
-            defaults: || defaults_of(&TaskConfig::<GoalsReward>::default(), &[]),
-            reward_weights: &["success_reward", "waypoint_reward", "hip_bonus", "fall_reward"],
-            init_noise: None,
-        },
-        |k| configure(k, Task::IntermediateGoals),
-    ),
-    entry(
-        "BipedalWalkerCourse-Distance-v0",
-        KwargsSchema {
-            defaults: || defaults_of(&TaskConfig::<DistanceReward>::default(), &[]),
-            reward_weights: &["success_reward", "velocity_weight", "fall_reward"],
-            init_noise: None,
-        },
-        |k| configure(k, Task::Distance),
-    ),
+    entry("BipedalWalkerCourse-Grass-v0", kwargs::<GrassReward>(), |k| configure(k, Task::Grass)),
+    entry("BipedalWalkerCourse-Stairs-v0", kwargs::<StairsReward>(), |k| configure(k, Task::Stairs)),
+    entry("BipedalWalkerCourse-Selector-v0", kwargs::<SparseReward>(), |k| configure(k, Task::Selector)),
+    entry("BipedalWalkerCourse-Sparse-v0", kwargs::<SparseReward>(), |k| configure(k, Task::Sparse)),
+    entry("BipedalWalkerCourse-IntermediateGoals-v0", kwargs::<GoalsReward>(), |k| configure(k, Task::IntermediateGoals)),
+    entry("BipedalWalkerCourse-Distance-v0", kwargs::<DistanceReward>(), |k| configure(k, Task::Distance)),
 ];

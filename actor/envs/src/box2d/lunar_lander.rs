@@ -87,7 +87,7 @@ use wrapped2d::dynamics::world::callbacks::ContactAccess;
 use wrapped2d::user_data::NoUserData;
 
 // Gymnasium's constants, with its types (Python floats or ints; all exact in f64).
-const FPS: f64 = 50.0;
+pub const FPS: f64 = 50.0;
 /// World units per pixel of Gymnasium's 600x400 viewport.
 pub const SCALE: f64 = 30.0;
 const MAIN_ENGINE_POWER: f64 = 13.0;

@@ -4,7 +4,7 @@
 
 use crate::rng::NumpyRng;
 use devvfs_core::canvas::Canvas;
-use crate::{check_action, check_obs_buffer, Action, Env, EnvError, SimState, Space, Step, TimeLimit};
+use crate::{begin_reset, check_action, check_obs_buffer, state_values, Action, Env, EnvError, SimState, Space, Step, TimeLimit};
 
 /// CartPole-v1 (Barto, Sutton & Anderson's cart-pole, Euler integration).
 ///
@@ -74,10 +74,7 @@ impl Env for CartPole {
     }
 
     fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<(), EnvError> {
-        check_obs_buffer(&self.observation_space, obs)?;
-        if let Some(seed) = seed {
-            self.rng = NumpyRng::from_seed(seed);
-        }
+        begin_reset(&self.observation_space, obs, &mut self.rng, seed)?;
         let mut s = [0.0; 4];
         for v in &mut s {
             *v = self.rng.uniform(-0.05, 0.05);
@@ -165,15 +162,9 @@ impl Env for CartPole {
 
     fn set_state(&mut self, state: &SimState, obs: &mut [f32]) -> Result<(), EnvError> {
         check_obs_buffer(&self.observation_space, obs)?;
-        if state.env_id != self.id() || state.data.len() != 5 {
-            return Err(EnvError::State(format!(
-                "expected a CartPole-v1 state of 5 values, got {} with {}",
-                state.env_id,
-                state.data.len()
-            )));
-        }
-        self.state = Some([state.data[0], state.data[1], state.data[2], state.data[3]]);
-        self.steps_beyond_terminated = (state.data[4] >= 0.0).then(|| state.data[4] as u64);
+        let d = state_values(state, self.id(), 5)?;
+        self.state = Some([d[0], d[1], d[2], d[3]]);
+        self.steps_beyond_terminated = (d[4] >= 0.0).then(|| d[4] as u64);
         self.rng = NumpyRng::from_state(state.rng);
         self.write_obs(obs);
         Ok(())
@@ -242,10 +233,7 @@ impl Env for Pendulum {
     }
 
     fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<(), EnvError> {
-        check_obs_buffer(&self.observation_space, obs)?;
-        if let Some(seed) = seed {
-            self.rng = NumpyRng::from_seed(seed);
-        }
+        begin_reset(&self.observation_space, obs, &mut self.rng, seed)?;
         let pi = std::f64::consts::PI;
         let theta = self.rng.uniform(-pi, pi);
         let theta_dot = self.rng.uniform(-1.0, 1.0);
@@ -298,14 +286,8 @@ impl Env for Pendulum {
 
     fn set_state(&mut self, state: &SimState, obs: &mut [f32]) -> Result<(), EnvError> {
         check_obs_buffer(&self.observation_space, obs)?;
-        if state.env_id != self.id() || state.data.len() != 2 {
-            return Err(EnvError::State(format!(
-                "expected a Pendulum-v1 state of 2 values, got {} with {}",
-                state.env_id,
-                state.data.len()
-            )));
-        }
-        self.state = Some([state.data[0], state.data[1]]);
+        let d = state_values(state, self.id(), 2)?;
+        self.state = Some([d[0], d[1]]);
         self.rng = NumpyRng::from_state(state.rng);
         self.write_obs(obs);
         Ok(())

@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::rng::NumpyRng;
-use crate::{check_action, check_obs_buffer, Action, Env, EnvError, SimState, Space, Step};
+use crate::{begin_reset, check_action, check_obs_buffer, state_values, Action, Env, EnvError, SimState, Space, Step};
 use devvfs_core::canvas::Canvas;
 
 const MIN_POSITION: f64 = -1.2;
@@ -84,10 +84,7 @@ impl Env for MountainCar {
     }
 
     fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<(), EnvError> {
-        check_obs_buffer(&self.observation_space, obs)?;
-        if let Some(seed) = seed {
-            self.rng = NumpyRng::from_seed(seed);
-        }
+        begin_reset(&self.observation_space, obs, &mut self.rng, seed)?;
         self.state = Some([self.rng.uniform(-0.6, -0.4), 0.0]);
         self.write_obs(obs);
         Ok(())
@@ -147,10 +144,8 @@ impl Env for MountainCar {
 
     fn set_state(&mut self, state: &SimState, obs: &mut [f32]) -> Result<(), EnvError> {
         check_obs_buffer(&self.observation_space, obs)?;
-        if state.env_id != self.id() || state.data.len() != 2 {
-            return Err(EnvError::State(format!("expected a MountainCar-v0 state of 2 values, got {} with {}", state.env_id, state.data.len())));
-        }
-        self.state = Some([state.data[0], state.data[1]]);
+        let d = state_values(state, self.id(), 2)?;
+        self.state = Some([d[0], d[1]]);
         self.rng = NumpyRng::from_state(state.rng);
         self.write_obs(obs);
         Ok(())

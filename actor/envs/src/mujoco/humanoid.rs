@@ -30,7 +30,7 @@
 
 use crate::rng::NumpyRng;
 use devvfs_core::canvas::Canvas;
-use crate::{check_action, check_obs_buffer, Action, Env, EnvError, SimState, Space, Step, TimeLimit};
+use crate::{begin_reset, check_action, check_obs_buffer, Action, Env, EnvError, SimState, Space, Step, TimeLimit};
 use mujoco_rs::mujoco_c::mjtState;
 use mujoco_rs::prelude::{MjData, MjModel, MjtObjBase};
 use serde::{Deserialize, Serialize};
@@ -789,10 +789,7 @@ impl Env for Humanoid {
     }
 
     fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<(), EnvError> {
-        check_obs_buffer(&self.observation_space, obs)?;
-        if let Some(seed) = seed {
-            self.rng = NumpyRng::from_seed(seed);
-        }
+        begin_reset(&self.observation_space, obs, &mut self.rng, seed)?;
         self.data.reset();
         let s = self.config.reset_noise_scale;
         for (q, &q0) in self.data.qpos_mut().iter_mut().zip(&self.init_qpos) {

@@ -11,9 +11,9 @@
 //! once the control stops. Each file records how long it stays within the tolerance without control.
 
 use crate::humanoid::{Humanoid, HumanoidConfig, View};
-use devvfs_core::canvas::Canvas;
 use crate::rng::NumpyRng;
 use crate::{Env, EnvError};
+use devvfs_core::canvas::Canvas;
 use mujoco_rs::prelude::MjtObjBase;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -120,7 +120,7 @@ pub struct HoldController {
     /// Stiffness (N m/rad) and damping (N m s/rad), one per actuator.
     pub kp: Vec<f64>,
     pub kd: Vec<f64>,
-    /// The largest `|ctrl|` the controller needed at rest, when the tool made the posture.
+    /// The largest `|ctrl|` the controller commands at the stored state (zero velocity).
     pub max_ctrl_at_rest: f64,
 }
 
@@ -361,6 +361,15 @@ impl Posture {
         humanoid.reset_to(&self.qpos, &self.qvel, &mut obs)?;
         let views = [View::Side, View::Front, View::Top].map(|v| humanoid.render_view(v, panel));
         Ok(Canvas::filmstrip(&views, 3, PICTURE_GAP))
+    }
+
+    /// Whether the recorded check that the support calls for passed: `rest_check` for a
+    /// passive posture, `held_check` for a held one.
+    pub fn stays_put(&self) -> bool {
+        match self.support {
+            Support::Passive => self.rest_check.passed,
+            Support::Held => self.held_check.passed,
+        }
     }
 
     /// Runs both checks on the stored state now: (no control, under [`Posture::hold`]).

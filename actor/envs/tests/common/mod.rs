@@ -1,9 +1,13 @@
 //! Shared by the fidelity tests: records a rollout of Gymnasium's own environment (through
 //! `reference/gym_rollout.py` in the project's .venv) and replays it on ours, comparing
-//! observation, reward, terminated and truncated at every step.
+//! observation, reward, terminated and truncated at every step. Also: Gymnasium's lander pilot
+//! ([`lander`]), the variants' start pictures ([`pictures`]).
 #![allow(dead_code)]
 
-use devvfs_envs::{Action, Env};
+pub mod lander;
+pub mod pictures;
+
+use devvfs_envs::{Action, Env, EnvError, SimState};
 use serde::Deserialize;
 use std::path::PathBuf;
 use std::process::Command;
@@ -109,4 +113,23 @@ pub fn replay(env: &mut dyn Env, rollout: &Rollout, tol: Tolerance) -> Result<f6
         }
     }
     Ok(worst)
+}
+
+/// `env`'s `info()` value `name`; panics where it has none.
+pub fn info(env: &dyn Env, name: &str) -> f64 {
+    env.info().into_iter().find(|(n, _)| *n == name).map(|(_, v)| v).unwrap_or_else(|| panic!("no info {name}"))
+}
+
+/// `state` with `edit` applied: a spoilt copy for the refusal checks.
+pub fn spoilt(state: &SimState, edit: impl FnOnce(&mut SimState)) -> SimState {
+    let mut s = state.clone();
+    edit(&mut s);
+    s
+}
+
+/// `env` refuses each of `states` with a typed error.
+pub fn assert_refuses(env: &mut dyn Env, states: impl IntoIterator<Item = SimState>, obs: &mut [f32]) {
+    for s in states {
+        assert!(matches!(env.set_state(&s, obs), Err(EnvError::State(_))), "{} accepted {s:?}", env.id());
+    }
 }

@@ -29,14 +29,16 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context};
-use devvfs_learner::{hub_init, load_newest, new_run, run_rounds, save_checkpoint, snapshot, status_json, trim_progress, RoundsEnd};
+use devvfs_learner::{
+    hub_config, hub_init, load_newest, new_run, run_rounds, save_checkpoint, snapshot, status_json, trim_progress, ActorLimits, RoundsEnd,
+};
 use devvfs_learner::ddqn;
 use devvfs_sampling::options::SkillSpec;
 use devvfs_algos::presets::DomainPresets;
 use devvfs_algos::selector::{evaluate_selector, greedy_q, Domain};
 use devvfs_sampling::SelectorSpec;
 use devvfs_transport::grpc::serve_with_auth;
-use devvfs_transport::{AuthConfig, HubConfig, LearnerHub, Token};
+use devvfs_transport::{AuthConfig, LearnerHub, Token};
 use clap::{Args as ClapArgs, Parser, ValueEnum};
 use devvfs_learner::cli::{count, positive_seconds, run_main, OutArg, PpoOverrides, SeedArg, SelectorArgs};
 use devvfs_transport::cli::ServerAuthArgs;
@@ -147,9 +149,7 @@ struct Args {
     out: PathBuf,
     listen: SocketAddr,
     checkpoint_every: u64,
-    actor_timeout: Duration,
-    min_actors: usize,
-    max_actors: usize,
+    actors: ActorLimits,
     resume: bool,
     ppo_json: Option<String>,
     run_json: Option<String>,
@@ -212,9 +212,11 @@ fn check(c: Cli) -> anyhow::Result<Plan> {
         out,
         listen: c.listen,
         checkpoint_every: c.checkpoint_every,
-        actor_timeout: Duration::from_secs_f64(c.actor_timeout_s),
-        min_actors: c.min_actors.clamp(1, 4096) as usize,
-        max_actors: c.max_actors.clamp(1, 4096) as usize,
+        actors: ActorLimits::with_timeout(
+            Duration::from_secs_f64(c.actor_timeout_s),
+            c.max_actors.clamp(1, 4096) as usize,
+            c.min_actors.clamp(1, 4096) as usize,
+        ),
         resume: c.resume,
         ppo_json: c.overrides.ppo_json,
         run_json: c.overrides.run.run_json,
@@ -262,20 +264,7 @@ fn run(a: Args) -> anyhow::Result<()> {
     if let Some(s) = a.steps {
         state.run.total_timesteps = s;
     }
-    let heartbeat = (a.actor_timeout / 4).clamp(Duration::from_millis(50), Duration::from_secs(2));
-    let cfg = HubConfig {
-        run_id: state.run_id.clone(),
-        env_id: state.env_id.clone(),
-        num_envs: state.run.num_envs,
-        rollout_length: ppo.config.rollout_length,
-        seed: state.run.seed,
-        net: ppo.net_config().clone(),
-        max_chunk_bytes: 1 << 20,
-        heartbeat_interval: heartbeat,
-        actor_timeout: a.actor_timeout,
-        max_actors: a.max_actors,
-        min_actors: a.min_actors,
-    };
+    let cfg = hub_config(&state, ppo.config.rollout_length, ppo.net_config().clone(), a.actors);
     let hub = LearnerHub::new(cfg, snapshot(&ppo), hub_init(&ppo, &state));
     // Shared memory before gRPC answers anyone, so that every assignment carries the offer.
     let serving = Serving::start(&a, &hub, !a.no_shm, &state.run_id, &state.env_id)?;
@@ -330,20 +319,7 @@ fn run_ddqn(a: Args) -> anyhow::Result<()> {
         state.run.total_timesteps = s;
         d.set_total_steps(s);
     }
-    let heartbeat = (a.actor_timeout / 4).clamp(Duration::from_millis(50), Duration::from_secs(2));
-    let cfg = HubConfig {
-        run_id: state.run_id.clone(),
-        env_id: state.env_id.clone(),
-        num_envs: state.run.num_envs,
-        rollout_length: a.ddqn.push_steps,
-        seed: state.run.seed,
-        net: ddqn::spaces_config(&d),
-        max_chunk_bytes: 1 << 20,
-        heartbeat_interval: heartbeat,
-        actor_timeout: a.actor_timeout,
-        max_actors: a.max_actors,
-        min_actors: a.min_actors,
-    };
+    let cfg = hub_config(&state, a.ddqn.push_steps, ddqn::spaces_config(&d), a.actors);
     let hub = LearnerHub::new(cfg, ddqn::ddqn_snapshot(&d), ddqn::ddqn_hub_init(&d, &state));
     let mut off = ddqn::off_policy_config(&d, a.ddqn.push_steps, a.ddqn.max_policy_lag, a.ddqn.queue_transitions);
     if let Some(spec) = &selector {

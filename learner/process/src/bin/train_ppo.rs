@@ -36,7 +36,7 @@ use devvfs_algos::{with_overrides, LearnerError, PpoConfig};
 struct Cli {
     #[command(flatten)]
     env: EnvArg,
-    /// The PPO preset: zoo (CartPole-v1, Pendulum-v1, LunarLander-v3, BipedalWalker-v3) or thesis (LunarLander-v3, BipedalWalker-v3); default: the environment's first (zoo)
+    /// The PPO preset: zoo (CartPole-v1, Pendulum-v1, LunarLander-v3, BipedalWalker-v3), thesis (LunarLander-v3, BipedalWalker-v3), or a thesis table id (C.1, C.4, D.1, D.4, E.1, E.4; one env, budget from --steps); default: the environment's first runner preset, else its EnvSpec's skill table
     #[arg(long, value_name = "NAME")]
     preset: Option<String>,
     /// Environment steps to train for, in whole rollouts of num_envs x rollout_length (default: the preset's total_timesteps)
@@ -60,6 +60,9 @@ struct Cli {
     checkpoint_every_s: f64,
     #[command(flatten)]
     overrides: PpoOverrides,
+    /// The environment's keyword arguments (gym.make kwargs; the task's reward weights, start noise, geometry), as a JSON object checked by its EnvSpec, e.g. '{"vx_penalty": 0.1}'
+    #[arg(long = "env-json", value_name = "JSON")]
+    env_json: Option<String>,
 }
 
 /// Why a run failed.
@@ -96,6 +99,7 @@ struct Args {
     checkpoint_every_s: f64,
     ppo_json: Option<String>,
     run_json: Option<String>,
+    env_json: Option<String>,
 }
 
 impl From<Cli> for Args {
@@ -112,6 +116,7 @@ impl From<Cli> for Args {
             checkpoint_every_s: c.checkpoint_every_s,
             ppo_json: c.overrides.ppo_json,
             run_json: c.overrides.run.run_json,
+            env_json: c.env_json,
         }
     }
 }
@@ -131,9 +136,9 @@ fn fmt_opt(x: Option<f64>) -> String {
 fn run(args: Args, argv: &[String]) -> Result<(), TrainError> {
     let preset = match &args.preset {
         Some(p) => p.clone(),
-        None => presets::default_named(&args.env).to_string(),
+        None => presets::default_ppo(&args.env).to_string(),
     };
-    let (ppo, run) = presets::named(&args.env, &preset, args.seed)?;
+    let (ppo, run) = presets::ppo_with_run(&args.env, &preset, args.seed)?;
     let ppo: PpoConfig = with_overrides(ppo, args.ppo_json.as_deref(), "ppo-json")?;
     let mut run: RunConfig = with_overrides(run, args.run_json.as_deref(), "run-json")?;
     run.seed = args.seed;
@@ -150,7 +155,11 @@ fn run(args: Args, argv: &[String]) -> Result<(), TrainError> {
 
     std::fs::create_dir_all(&args.out).map_err(io_err(&args.out))?;
     let env_id = args.env.clone();
-    let make = move || -> Result<Box<dyn Env>, EnvError> { registry::make(&env_id) };
+    let kwargs: serde_json::Value = match &args.env_json {
+        Some(j) => serde_json::from_str(j).map_err(|source| TrainError::Json { flag: "env-json", source })?,
+        None => serde_json::Value::Object(Default::default()),
+    };
+    let make = move || -> Result<Box<dyn Env>, EnvError> { registry::make_with(&env_id, &kwargs) };
     // Fail early, with the environment's own error, if it cannot be built.
     drop(make()?);
 

@@ -8,10 +8,11 @@
 //!   task_steps, episodes, mean_return, wall_s; also printed on stdout), `metrics/` (every
 //!   update's metrics, step = decisions; names in docs/spec.md), the final checkpoint
 //!   `checkpoints/update-NNNNNNNN/`, `summary.json` (greedy evaluation episodes: task
-//!   returns, skills chosen; `recording`: the path below) and, with `--eval-episodes` > 0,
-//!   `recordings/eval-seed-S.mcap` (S = `--eval-seed`): the first evaluation episode per task
-//!   step with the active skill and Z(s) (devvfs-telemetry's `SelectorRecording`). There is no
-//!   `--resume`: an interrupted selector run starts over.
+//!   returns, skills chosen; `recordings`: the paths below, `recording`: the first) and per
+//!   evaluation episode k `recordings/eval-seed-S.mcap` (S = `--eval-seed` + k
+//!   `--eval-seed-step`): the episode per task step with the active skill and Z(s)
+//!   (devvfs-telemetry's `SelectorRecording`). There is no `--resume`: an interrupted selector
+//!   run starts over.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -31,7 +32,7 @@ use devvfs_telemetry::record::{RecordingMeta, SelectorRecording};
 
 /// Trains a VFS selector (DDQN or PPO over the frozen skills' value functions; at least one
 /// --skill) in one process; writes progress.jsonl, the final checkpoint, summary.json and the
-/// first evaluation episode's recording into DIR.
+/// evaluation episodes' recordings into DIR.
 #[derive(Parser)]
 #[command(name = "devvfs-train-selector", version)]
 struct Cli {
@@ -57,12 +58,15 @@ struct Cli {
     /// Fields of the option layer's OptionConfig to override, as a JSON object: t_option, gamma (the selector's discount per task step), deterministic, seed
     #[arg(long = "options-json", value_name = "JSON")]
     options_json: Option<String>,
-    /// Greedy evaluation episodes after training (at most 10000; the first is recorded)
+    /// Greedy evaluation episodes after training (at most 10000; each is recorded)
     #[arg(long, value_name = "K", default_value_t = 5)]
     eval_episodes: usize,
-    /// Seed of the first evaluation episode (the next ones: +1, +2, ...)
+    /// Seed of the first evaluation episode (the next ones: + --eval-seed-step, + 2 x it, ...)
     #[arg(long, value_name = "S", default_value_t = 1_000_000)]
     eval_seed: u64,
+    /// How far apart the evaluation episodes' seeds are
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    eval_seed_step: u64,
     /// Seconds between progress lines (and one after the last update)
     #[arg(long = "report-every-s", value_name = "SECONDS", default_value_t = 2.0, value_parser = positive_seconds)]
     report_every_s: f64,
@@ -89,6 +93,7 @@ struct Args {
     options_json: Option<String>,
     eval_episodes: usize,
     eval_seed: u64,
+    eval_seed_step: u64,
     report_every_s: f64,
 }
 
@@ -111,6 +116,7 @@ fn check(c: Cli) -> anyhow::Result<Args> {
         options_json: c.options_json,
         eval_episodes: c.eval_episodes.min(10_000),
         eval_seed: c.eval_seed,
+        eval_seed_step: c.eval_seed_step,
         report_every_s: c.report_every_s,
     })
 }
@@ -132,41 +138,39 @@ fn save(out: &Path, updates: u64, ck: devvfs_nets::Checkpoint) -> anyhow::Result
     Ok(dir)
 }
 
-/// The greedy evaluation: `--eval-episodes` episodes seeded `--eval-seed`, +1, ...; the first
-/// recorded to `OUT/recordings/eval-seed-S.mcap` (returned) through the option layer's own loop.
+/// The greedy evaluation: `--eval-episodes` episodes seeded `--eval-seed` + k `--eval-seed-step`,
+/// each recorded to `OUT/recordings/eval-seed-S.mcap` (returned, in order) through the option
+/// layer's own loop.
 fn evaluate(
     a: &Args,
     skills: &[Skill],
     options: &OptionConfig,
     policy_dir: &Path,
     mut choose: impl FnMut(&[f32]) -> devvfs_algos::Result<u32>,
-) -> anyhow::Result<(Vec<SelectorEpisode>, Option<PathBuf>)> {
-    if a.eval_episodes == 0 {
-        return Ok((Vec::new(), None));
-    }
-    let path = a.out.join("recordings").join(format!("eval-seed-{}.mcap", a.eval_seed));
-    let mut meta = RecordingMeta::new(registry::make(&a.env)?.as_ref(), Some(a.eval_seed), Some(policy_dir));
-    meta.deterministic = options.deterministic;
-    let rec = SelectorRecording::create(&path, meta, skills, options.t_option)?;
-    let recorded = || -> Result<OptionEnv, EnvError> {
-        let inner = rec.wrap(registry::make(&a.env)?, skills).map_err(|e| EnvError::State(e.to_string()))?;
-        Ok(OptionEnv::new(inner, skills.to_vec(), options.clone())?)
-    };
-    let mut episodes = evaluate_selector(
-        recorded,
-        |z| {
+) -> anyhow::Result<(Vec<SelectorEpisode>, Vec<PathBuf>)> {
+    let mut episodes = Vec::with_capacity(a.eval_episodes);
+    let mut recordings = Vec::with_capacity(a.eval_episodes);
+    for k in 0..a.eval_episodes as u64 {
+        let seed = a.eval_seed + k * a.eval_seed_step;
+        let path = a.out.join("recordings").join(format!("eval-seed-{seed}.mcap"));
+        let mut meta = RecordingMeta::new(registry::make(&a.env)?.as_ref(), Some(seed), Some(policy_dir));
+        meta.deterministic = options.deterministic;
+        let rec = SelectorRecording::create(&path, meta, skills, options.t_option)?;
+        let recorded = || -> Result<OptionEnv, EnvError> {
+            let inner = rec.wrap(registry::make(&a.env)?, skills).map_err(|e| EnvError::State(e.to_string()))?;
+            Ok(OptionEnv::new(inner, skills.to_vec(), options.clone())?)
+        };
+        let chosen = |z: &[f32]| {
             let k = choose(z)?;
             rec.choose(k);
             Ok(k)
-        },
-        1,
-        a.eval_seed,
-    )?;
-    let summary = rec.finish()?;
-    println!("recording: {} ({} task steps, return {:.1})", summary.path.display(), summary.steps, summary.episode_return);
-    let make = || -> Result<OptionEnv, EnvError> { Ok(OptionEnv::new(registry::make(&a.env)?, skills.to_vec(), options.clone())?) };
-    episodes.extend(evaluate_selector(make, &mut choose, a.eval_episodes - 1, a.eval_seed + 1)?);
-    Ok((episodes, Some(summary.path)))
+        };
+        episodes.extend(evaluate_selector(recorded, chosen, 1, seed)?);
+        let summary = rec.finish()?;
+        println!("recording: {} ({} task steps, return {:.1})", summary.path.display(), summary.steps, summary.episode_return);
+        recordings.push(summary.path);
+    }
+    Ok((episodes, recordings))
 }
 
 fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
@@ -192,7 +196,7 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
     let t0 = Instant::now();
     let mut last = f64::NEG_INFINITY;
     let episodes: Vec<SelectorEpisode>;
-    let recording: Option<PathBuf>;
+    let recordings: Vec<PathBuf>;
     let updates;
     if a.ppo {
         let cfg: PpoConfig = with_overrides(a.domain.ppo(), a.config_json.as_deref(), "--config-json")?;
@@ -211,7 +215,7 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
         let dir = save(&a.out, updates, sel.checkpoint()?)?;
         println!("checkpoint: {}", dir.display());
         let policy = sel.ppo.policy();
-        (episodes, recording) = evaluate(&a, &skills, &options, &dir, ppo_mode(&policy, sel.collector.obs_norm()))?;
+        (episodes, recordings) = evaluate(&a, &skills, &options, &dir, ppo_mode(&policy, sel.collector.obs_norm()))?;
     } else {
         let cfg: DdqnConfig = with_overrides(a.domain.ddqn(), a.config_json.as_deref(), "--config-json")?;
         let mut sel = DdqnSelector::new(make, cfg, run.clone())?;
@@ -229,7 +233,7 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
         let dir = save(&a.out, updates, sel.checkpoint(false)?)?;
         println!("checkpoint: {}", dir.display());
         let q = sel.ddqn.policy();
-        (episodes, recording) = evaluate(&a, &skills, &options, &dir, greedy_q(&q))?;
+        (episodes, recordings) = evaluate(&a, &skills, &options, &dir, greedy_q(&q))?;
     }
     let returns: Vec<f64> = episodes.iter().map(|e| e.task_return).collect();
     let mean = (!returns.is_empty()).then(|| returns.iter().sum::<f64>() / returns.len() as f64);
@@ -247,7 +251,9 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
         "eval_returns": returns,
         "eval_mean": mean,
         "eval_episodes": episodes,
-        "recording": recording,
+        "eval_seeds": (0..episodes.len() as u64).map(|k| a.eval_seed + k * a.eval_seed_step).collect::<Vec<_>>(),
+        "recordings": recordings,
+        "recording": recordings.first(),
     });
     let path = a.out.join("summary.json");
     std::fs::write(&path, serde_json::to_vec_pretty(&summary)?).with_context(|| format!("writing {}", path.display()))?;
