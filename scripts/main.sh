@@ -1,17 +1,20 @@
 #!/usr/bin/env bash
-# The main job: `orchestrator submit configs/cartpole-vfs.yaml`, a small VFS curriculum (two
-# CartPole PPO skills over the distributed runtime, a DDQN selector over their value
-# functions, a flat-PPO baseline) that finishes in a few minutes on 2 cores, leaving the job
-# folder out/jobs/cartpole-vfs/ (resolved spec, plan, per run: checkpoints, metrics.csv and a
-# TensorBoard events file, logs, an MCAP evaluation recording); then `orchestrator replay` of
-# one recording (re-simulated and checked, filmstrip and plots in out/jobs/cartpole-vfs/replay/).
-# Submitting again resumes: finished runs are skipped. Extra arguments go to `submit`
-# (e.g. --dry-run).
+# The main job: the thesis's first experiment (chapter 5) for one seed at its budget. Submits
+# configs/lunarlander-devvfs.yaml's seed-1 part for the README (`--seeds 1 --only ddqn_t75`:
+# the three LunarLander skills and one DDQN selector at T_option 75, chained through the DAG,
+# each run evaluated on 5 recorded episodes), with the orchestrator's progress lines (one per
+# run, one for the job; redrawn in place on a terminal), then writes its report:
+# out/jobs/lunarlander-devvfs/report/REPORT.md (Tables 5.1, 5.2 beside the thesis's numbers)
+# and the figures' PNGs. Submitting again resumes: finished runs are skipped. Extra arguments go
+# to `submit` (e.g. --dry-run). The quick CI job is configs/cartpole-vfs.yaml.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 ./scripts/setup.sh
 cargo build --release --locked --bins
-target/release/orchestrator submit configs/cartpole-vfs.yaml "$@"
-for arg in "$@"; do [ "$arg" = "--dry-run" ] && exit 0; done
-recording=$(ls out/jobs/cartpole-vfs/runs/skill/balance/seed-1/recordings/*.mcap | head -1)
-target/release/orchestrator replay "$recording" --out out/jobs/cartpole-vfs/replay
+job=out/jobs/lunarlander-devvfs
+status=0
+target/release/orchestrator submit configs/lunarlander-devvfs.yaml --seeds 1 --only ddqn_t75 "$@" || status=$?
+for arg in "$@"; do [ "$arg" = "--dry-run" ] && exit "$status"; done
+# The report says what a failed or cancelled job is missing.
+[ -f "$job/plan.json" ] && target/release/orchestrator report "$job"
+exit "$status"

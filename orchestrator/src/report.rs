@@ -70,7 +70,6 @@ struct Episode {
     progress_steps: Vec<f64>,
     skill_names: Vec<String>,
     t_option: Option<u32>,
-    recording: Recording,
 }
 
 impl Episode {
@@ -188,7 +187,6 @@ fn episode(path: &Path, run: &RunPlan, domain: Option<Domain>) -> Result<Episode
         progress_steps: rec.steps.iter().filter_map(|s| info(s, "progress")).collect(),
         skill_names: rec.meta.skills.clone(),
         t_option: rec.meta.t_option,
-        recording: rec,
     })
 }
 
@@ -316,6 +314,10 @@ fn row(groups: &[Group], g: &Group, reference: Option<&Reference>, metric: Metri
     ];
     if let Some(n) = reference.and_then(|r| r.note.clone()) {
         notes.push(format!("{}: {n}", cells[0]));
+    }
+    for r in g.runs.iter().filter(|r| r.done.is_some() && r.episodes.is_empty()) {
+        let why = if matches!(r.plan.work, RunWork::Hiro { .. }) { " (HIRO-PPO runs are not evaluated yet)" } else { "" };
+        notes.push(format!("`{}` finished without evaluation recordings{why}", r.plan.id));
     }
     for r in g.runs.iter().filter(|r| r.done.is_none()) {
         let state = r.state.map_or("not started".to_string(), |s| format!("{s:?}").to_lowercase());
@@ -594,9 +596,14 @@ fn skill_line(path: Vec<(f64, f64)>, skills: &[Option<u32>], n: usize, strength:
     Line { points: path, colors, width }
 }
 
+/// A filled polygon of a panel (data coordinates) and its colour.
+type Shape = (Vec<(f64, f64)>, Rgb);
+/// A data range (from, to).
+type Range = (f64, f64);
+
 /// The hard LunarLander's ground and platform in observation units (grey), from the task's
 /// configuration; nothing for other environments.
-fn lander_scene(env_id: &str, env_config: &serde_json::Value) -> Vec<(Vec<(f64, f64)>, Rgb)> {
+fn lander_scene(env_id: &str, env_config: &serde_json::Value) -> Vec<Shape> {
     use devvfs_envs::box2d::lunar_lander_hard::{HardLanderConfig, WORLD_H, WORLD_W};
     if !env_id.starts_with("LunarLanderHard") {
         return Vec::new();
@@ -616,7 +623,7 @@ fn lander_scene(env_id: &str, env_config: &serde_json::Value) -> Vec<(Vec<(f64, 
 
 /// The task's picture ranges for trajectories: x over the viewport, y from below the ground
 /// to the top (observation units).
-fn lander_ranges(shapes: &[(Vec<(f64, f64)>, Rgb)]) -> (Option<(f64, f64)>, Option<(f64, f64)>) {
+fn lander_ranges(shapes: &[Shape]) -> (Option<Range>, Option<Range>) {
     let lo = shapes.iter().flat_map(|(s, _)| s.iter().map(|p| p.1)).fold(f64::INFINITY, f64::min);
     if lo.is_finite() {
         (Some((-1.0, 1.0)), Some((lo, 1.0)))
@@ -846,9 +853,11 @@ fn representative<'a>(g: &'a Group) -> Option<&'a Episode> {
 
 /// The pictures of `e` at its `steps`, each labelled, shrunk for a filmstrip.
 fn film(e: &Episode, steps: &[(u64, String)]) -> Result<Vec<Canvas>, String> {
-    let env = devvfs_envs::registry::make_with(&e.recording.meta.env_id, &e.recording.meta.env_config).map_err(|x| x.to_string())?;
+    // read again here: only the few filmstrip episodes' recordings are held, one at a time
+    let rec: Recording = devvfs_telemetry::record::read_recording(&e.path).map_err(|x| x.to_string())?;
+    let env = devvfs_envs::registry::make_with(&rec.meta.env_id, &rec.meta.env_config).map_err(|x| x.to_string())?;
     let at: Vec<u64> = steps.iter().map(|s| s.0).collect();
-    let frames = devvfs_telemetry::replay::frames_at(&e.recording, env, &at).map_err(|x| x.to_string())?;
+    let frames = devvfs_telemetry::replay::frames_at(&rec, env, &at).map_err(|x| x.to_string())?;
     Ok(frames
         .into_iter()
         .filter_map(|(t, c)| {

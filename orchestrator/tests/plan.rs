@@ -185,3 +185,23 @@ fn dry_run_prints_the_plan_and_a_bad_spec_exits_2_with_every_error() {
     assert!(err.contains("2 errors in the job spec; nothing was started"), "{err}");
     assert!(out.is_empty(), "no plan is printed for a bad spec: {out}");
 }
+
+/// `submit --seeds --only`: a part of the plan, closed over its dependencies, with the whole
+/// plan's fingerprints (so the whole spec later skips what the part finished).
+#[test]
+fn a_part_of_the_plan_keeps_its_dependencies_and_fingerprints() {
+    let p = plan(SPEC);
+    let part = p.select(Some(&[2]), Some(&["vfs".to_string()])).unwrap();
+    let ids: Vec<&str> = part.runs.iter().map(|r| r.id.as_str()).collect();
+    assert_eq!(ids, ["skill/first/seed-2", "skill/second/seed-2", "selector/vfs/ddqn-t10/seed-2", "selector/vfs/ddqn-t20/seed-2", "selector/vfs/ppo-t10/seed-2", "selector/vfs/ppo-t20/seed-2"]);
+    for r in &part.runs {
+        assert_eq!(r.fingerprint, p.get(&r.id).unwrap().fingerprint, "{}", r.id);
+    }
+    // `second` runs after `first`: naming it brings `first` along.
+    let ids: Vec<String> = p.select(None, Some(&["second".to_string(), "flat".to_string()])).unwrap().runs.into_iter().map(|r| r.id).collect();
+    assert_eq!(ids, ["skill/first/seed-1", "skill/second/seed-1", "skill/first/seed-2", "skill/second/seed-2", "baseline/flat/seed-1", "baseline/flat/seed-2"]);
+    assert_eq!(p.select(None, None).unwrap(), p);
+    assert_eq!(p.select(Some(&[7]), None).unwrap_err(), "seed 7 is not among the job's seeds [1, 2]");
+    let e = p.select(None, Some(&["vf".to_string()])).unwrap_err();
+    assert_eq!(e, "no entry named `vf`; did you mean `vfs`? (entries: first, second, vfs, flat, rnd)");
+}

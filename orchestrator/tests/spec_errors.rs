@@ -171,3 +171,55 @@ fn the_thesis_humanoid_curriculum_names_exactly_what_is_not_built() {
     // nothing else is wrong with it: no unknown fields, skills or tasks
     assert!(lines.iter().all(|l| l.contains("does not exist yet") || l.contains("cannot be trained yet")), "{lines:#?}");
 }
+
+/// The LunarLander programme: skills on their own hard tasks feed selectors on the selector
+/// task (same spaces), each entry carries the thesis's numbers, 5 evaluation episodes a run.
+#[test]
+fn the_shipped_lunarlander_programme_is_valid() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/lunarlander-devvfs.yaml");
+    let s = devvfs_orchestrator::spec::load(std::path::Path::new(path)).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!((s.seeds.len(), s.eval_episodes), (5, 5));
+    let names = |v: Vec<&str>| v.join(",");
+    assert_eq!(names(s.skills.iter().map(|x| x.name.as_str()).collect()), "takeoff,center,land,takeoff_long,center_long");
+    assert_eq!(names(s.selectors.iter().map(|x| x.name.as_str()).collect()), "ddqn_t50,ddqn_t75,ddqn_t100,ppo_t50,ppo_t75,ppo_t100");
+    assert_eq!(names(s.baselines.iter().map(|x| x.name.as_str()).collect()), "sparse,goals,distance,rnd");
+    assert_eq!((s.skills[0].env_id.as_str(), s.selectors[0].env_id.as_str()), ("LunarLanderHard-Takeoff-v0", "LunarLanderHard-Selector-v0"));
+    assert_eq!((s.skills[0].steps, s.skills[2].steps, s.baselines[0].steps), (800_000, 400_000, 5_000_000));
+    let r = &s.skills[0].reference[0];
+    assert_eq!((r.table.as_str(), r.row.as_str(), r.steps, r.value), ("5.1", "Takeoff", Some(800_000), Some(1.0)));
+    let t100 = &s.selectors[2].reference;
+    assert!(t100.len() == 2 && t100[1].table == "5.3" && t100[1].total_steps, "{t100:?}");
+    assert_eq!((s.baselines[1].reference[0].value, s.baselines[1].reference[0].sd), (Some(0.4), Some(0.49)));
+    assert_eq!(s.selectors[3].skills, ["takeoff_long", "center_long", "land"]);
+    let plan = devvfs_orchestrator::plan::Plan::from_spec(&s);
+    assert_eq!(plan.runs.len(), 5 * (5 + 6 + 4));
+    assert!(plan.runs.iter().all(|r| r.eval_episodes == 5));
+}
+
+#[test]
+fn selector_skill_spaces_references_evaluation_and_hiro_are_checked() {
+    let cases: Vec<(String, Vec<&str>)> = vec![
+        // a skill on another task: only with the selector's observation and action spaces
+        (
+            replace("tasks:\n", "tasks:\n  swing:\n    env: Pendulum-v1\n").replace("    task: cartpole\n    steps: 2000\n", "    task: swing\n    steps: 2000\n"),
+            vec!["selectors.vfs.skills[0]: skill `balance` trains on Pendulum-v1 but this selector's task is CartPole-v1: their observation spaces differ (Box(3) vs Box(4))"],
+        ),
+        (replace("    steps: 2000\n", "    steps: 2000\n    reference: {table: \"5.1\"}\n"), vec!["bad.yaml:12:16: skills.balance.reference: missing field `row` (the row's name in the thesis's table)"]),
+        (replace("    steps: 2000\n", "    steps: 2000\n    reference: {table: 5.1, row: a}\n"), vec!["skills.balance.reference.table: expected a string (got"]),
+        (replace("    steps: 100\n", "    steps: 100\n    reference: [{table: \"5.2\", row: a, metric: sucess}, {table: \"5.3\", row: b, sd: -1}]\n"), vec![
+            "selectors.vfs.reference[0].metric: expected one of `success`, `progress` (got \"sucess\"); did you mean `success`?",
+            "selectors.vfs.reference[1].sd: expected a finite number >= 0",
+        ]),
+        (replace("seeds: [1, 2]\n", "seeds: [1, 2]\neval_episodes: 5000\n"), vec!["bad.yaml:3:16: eval_episodes: expected an integer in 0..=1000 (got"]),
+        (
+            replace("tasks:\n", "tasks:\n  dist:\n    env: LunarLanderHard-Distance-v0\nbaselines:\n  hiro:\n    kind: hiro\n    task: dist\n    steps: 5000\n"),
+            vec!["baselines.hiro.task: HIRO-PPO needs a continuous (Box) action space, its low level being a Gaussian policy (learner/algos/src/hiro.rs); LunarLanderHard-Distance-v0's is Discrete(4)"],
+        ),
+    ];
+    for (text, want) in cases {
+        let got = errors(&text);
+        for w in &want {
+            assert!(got.iter().any(|g| g.contains(w)), "expected {w:?} among {got:#?}\nin\n{text}");
+        }
+    }
+}

@@ -13,6 +13,37 @@ use crate::mountain_car::{MountainCar, MountainCarConfig};
 use crate::spec::{defaults_of, typed, Build, DefaultPresets, Domain, Engine, EnvSpec, KwargsSchema, Success};
 use crate::{Env, EnvError};
 
+/// An entry's `configure`.
+type Configure = fn(&Map<String, Value>) -> Result<Build, EnvError>;
+
+/// An entry of the thesis's LunarLander domain (chapter 5): Box2D, 0.02 s steps, drawn, learner
+/// presets C.1 (skills) and C.4 (baselines).
+pub const fn lunar_lander_entry(
+    id: &'static str,
+    max_episode_steps: u64,
+    success: Option<Success>,
+    kwargs: KwargsSchema,
+    configure: Configure,
+) -> EnvSpec {
+    let presets = DefaultPresets::new("C.1", "C.4");
+    EnvSpec { id, engine: Engine::Box2d, domain: Some(Domain::LunarLander), max_episode_steps, dt: 0.02, success, renders: true, presets, kwargs, configure }
+}
+
+/// An entry of the BipedalWalker domain (chapter 6): Box2D, 0.02 s steps, drawn, presets D.1 and
+/// D.4. Success: terminating other than by a fall (-100), i.e. at the end of the terrain.
+pub const fn bipedal_walker_entry(id: &'static str, max_episode_steps: u64, kwargs: KwargsSchema, configure: Configure) -> EnvSpec {
+    let success = Some(Success::TerminatesWithoutReward(-100.0));
+    let presets = DefaultPresets::new("D.1", "D.4");
+    EnvSpec { id, engine: Engine::Box2d, domain: Some(Domain::BipedalWalker), max_episode_steps, dt: 0.02, success, renders: true, presets, kwargs, configure }
+}
+
+/// An entry of the Humanoid domain (chapter 7): MuJoCo, 1000 steps of 0.015 s, drawn, presets
+/// E.1 and E.4, no success rule yet (the postures' targets decide it).
+const fn humanoid_entry(id: &'static str, kwargs: KwargsSchema, configure: Configure) -> EnvSpec {
+    let presets = DefaultPresets::new("E.1", "E.4");
+    EnvSpec { id, engine: Engine::Mujoco, domain: Some(Domain::Humanoid), max_episode_steps: 1000, dt: 0.015, success: None, renders: true, presets, kwargs, configure }
+}
+
 const TABLE: &[EnvSpec] = &[
     EnvSpec {
         id: "CartPole-v1",
@@ -38,86 +69,33 @@ const TABLE: &[EnvSpec] = &[
         kwargs: KwargsSchema::NONE,
         configure: |_| Ok(Build::new(|| Pendulum::new(10.0))),
     },
-    EnvSpec {
-        id: "LunarLander-v3",
-        engine: Engine::Box2d,
-        domain: Some(Domain::LunarLander),
-        max_episode_steps: 1000,
-        dt: 0.02,
-        success: Some(Success::FinalRewardAtLeast(100.0)),
-        renders: true,
-        presets: DefaultPresets::new("C.1", "C.4"),
-        kwargs: LUNAR_KWARGS,
-        configure: |k| lunar_lander(false, k),
-    },
-    EnvSpec {
-        id: "LunarLanderContinuous-v3",
-        engine: Engine::Box2d,
-        domain: Some(Domain::LunarLander),
-        max_episode_steps: 1000,
-        dt: 0.02,
-        success: Some(Success::FinalRewardAtLeast(100.0)),
-        renders: true,
-        presets: DefaultPresets::new("C.1", "C.4"),
-        kwargs: LUNAR_KWARGS,
-        configure: |k| lunar_lander(true, k),
-    },
-    EnvSpec {
-        id: "BipedalWalker-v3",
-        engine: Engine::Box2d,
-        domain: Some(Domain::BipedalWalker),
-        max_episode_steps: 1600,
-        dt: 0.02,
-        success: Some(Success::TerminatesWithoutReward(-100.0)),
-        renders: true,
-        presets: DefaultPresets::new("D.1", "D.4"),
-        kwargs: KwargsSchema::NONE,
-        configure: |_| Ok(Build::new(|| BipedalWalker::new(BipedalWalkerConfig { hardcore: false }))),
-    },
-    EnvSpec {
-        id: "BipedalWalkerHardcore-v3",
-        engine: Engine::Box2d,
-        domain: Some(Domain::BipedalWalker),
-        max_episode_steps: 2000,
-        dt: 0.02,
-        success: Some(Success::TerminatesWithoutReward(-100.0)),
-        renders: true,
-        presets: DefaultPresets::new("D.1", "D.4"),
-        kwargs: KwargsSchema::NONE,
-        configure: |_| Ok(Build::new(|| BipedalWalker::new(BipedalWalkerConfig { hardcore: true }))),
-    },
-    EnvSpec {
-        id: "Humanoid-v4",
-        engine: Engine::Mujoco,
-        domain: Some(Domain::Humanoid),
-        max_episode_steps: 1000,
-        dt: 0.015,
-        success: None,
-        renders: true,
-        presets: DefaultPresets::new("E.1", "E.4"),
-        kwargs: KwargsSchema {
+    // Success: coming to rest (+100); crashing or leaving the screen is -100.
+    lunar_lander_entry("LunarLander-v3", 1000, LUNAR_SUCCESS, LUNAR_KWARGS, |k| lunar_lander(false, k)),
+    lunar_lander_entry("LunarLanderContinuous-v3", 1000, LUNAR_SUCCESS, LUNAR_KWARGS, |k| lunar_lander(true, k)),
+    bipedal_walker_entry("BipedalWalker-v3", 1600, KwargsSchema::NONE, |_| {
+        Ok(Build::new(|| BipedalWalker::new(BipedalWalkerConfig { hardcore: false })))
+    }),
+    bipedal_walker_entry("BipedalWalkerHardcore-v3", 2000, KwargsSchema::NONE, |_| {
+        Ok(Build::new(|| BipedalWalker::new(BipedalWalkerConfig { hardcore: true })))
+    }),
+    humanoid_entry(
+        "Humanoid-v4",
+        KwargsSchema {
             defaults: || defaults_of(&HumanoidConfig::v4(), &["version"]),
             reward_weights: &["forward_reward_weight", "ctrl_cost_weight", "healthy_reward"],
             init_noise: Some("reset_noise_scale"),
         },
-        configure: |k| humanoid(HumanoidVersion::V4, k),
-    },
-    EnvSpec {
-        id: "Humanoid-v5",
-        engine: Engine::Mujoco,
-        domain: Some(Domain::Humanoid),
-        max_episode_steps: 1000,
-        dt: 0.015,
-        success: None,
-        renders: true,
-        presets: DefaultPresets::new("E.1", "E.4"),
-        kwargs: KwargsSchema {
+        |k| humanoid(HumanoidVersion::V4, k),
+    ),
+    humanoid_entry(
+        "Humanoid-v5",
+        KwargsSchema {
             defaults: || defaults_of(&HumanoidConfig::v5(), &["version"]),
             reward_weights: &["forward_reward_weight", "ctrl_cost_weight", "contact_cost_weight", "healthy_reward"],
             init_noise: Some("reset_noise_scale"),
         },
-        configure: |k| humanoid(HumanoidVersion::V5, k),
-    },
+        |k| humanoid(HumanoidVersion::V5, k),
+    ),
     EnvSpec {
         id: "MountainCar-v0",
         engine: Engine::Classic,
@@ -154,6 +132,8 @@ const TABLE: &[EnvSpec] = &[
     crate::box2d::bipedal_walker_tasks::BIPEDAL_WALKER_SPECS[7],
     crate::box2d::bipedal_walker_tasks::BIPEDAL_WALKER_SPECS[8],
 ];
+
+const LUNAR_SUCCESS: Option<Success> = Some(Success::FinalRewardAtLeast(100.0));
 
 /// Every environment `make` knows, in the order listings show them.
 pub static ENVS: &[EnvSpec] = TABLE;

@@ -21,7 +21,8 @@
 
 use super::bipedal_walker::{BipedalWalker, WalkerStatus, INIT_X};
 use super::bipedal_walker_course::{CourseConfig, Layout, Terrain};
-use crate::spec::{defaults_of, typed, Build, DefaultPresets, Domain, Engine, EnvSpec, KwargsSchema, Success};
+use crate::registry::bipedal_walker_entry;
+use crate::spec::{defaults_of, typed, Build, EnvSpec, KwargsSchema};
 use crate::task::{bit, flags, task_kwargs, TaskLayer, TaskReward};
 use crate::{EnvError, Step, TimeLimit};
 use serde::{Deserialize, Serialize};
@@ -432,27 +433,11 @@ const fn kwargs<R: TaskReward>() -> KwargsSchema {
     task_kwargs::<TaskConfig<R>, R>()
 }
 
-/// An entry: BipedalWalker's domain, presets D.1 (skills) and D.4 (baselines), 1600 steps.
-/// Success: the bare variants as BipedalWalker-v3 (terminating other than by a fall: reaching
-/// Gymnasium's end of the terrain); the tasks end only on completing their terrain or with
-/// `fall_reward` (-100 by default).
-const fn entry(
-    id: &'static str,
-    kwargs: KwargsSchema,
-    configure: fn(&Map<String, Value>) -> Result<Build, EnvError>,
-) -> EnvSpec {
-    EnvSpec {
-        id,
-        engine: Engine::Box2d,
-        domain: Some(Domain::BipedalWalker),
-        max_episode_steps: TASK_MAX_EPISODE_STEPS,
-        dt: 0.02,
-        success: Some(Success::TerminatesWithoutReward(-100.0)),
-        renders: true,
-        presets: DefaultPresets::new("D.1", "D.4"),
-        kwargs,
-        configure,
-    }
+/// A BipedalWalker-domain entry of 1600 steps. Success: the bare variants as BipedalWalker-v3
+/// (terminating other than by a fall: reaching Gymnasium's end of the terrain); the tasks end
+/// only on completing their terrain or with `fall_reward` (-100 by default).
+const fn entry(id: &'static str, kwargs: KwargsSchema, configure: fn(&Map<String, Value>) -> Result<Build, EnvError>) -> EnvSpec {
+    bipedal_walker_entry(id, TASK_MAX_EPISODE_STEPS, kwargs, configure)
 }
 
 const TERRAIN_KWARGS: KwargsSchema = KwargsSchema { defaults: || defaults_of(&CourseConfig::default(), &[]), ..KwargsSchema::NONE };

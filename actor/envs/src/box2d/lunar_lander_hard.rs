@@ -9,7 +9,8 @@
 //! Lengths are Box2D's world units (the viewport is 20 x 13.33; 30 pixels each).
 
 use super::lunar_lander::{LunarLander, LunarLanderConfig, Platform, Scene, Start, SCALE, VIEWPORT_H, VIEWPORT_W};
-use crate::spec::{defaults_of, typed, Build, DefaultPresets, Domain, Engine, EnvSpec, KwargsSchema};
+use crate::registry::lunar_lander_entry;
+use crate::spec::{defaults_of, typed, Build, EnvSpec, KwargsSchema};
 use crate::{EnvError, TimeLimit};
 use serde::{Deserialize, Serialize};
 
@@ -109,19 +110,14 @@ impl HardLanderConfig {
 
 /// The bare variant's entry: Gymnasium's reward and termination on the new geometry, so no
 /// success rule (coming to rest on the ground at the start already earns Gymnasium's +100).
-pub const HARD_SPEC: EnvSpec = EnvSpec {
-    id: HARD_ID,
-    engine: Engine::Box2d,
-    domain: Some(Domain::LunarLander),
-    max_episode_steps: HARD_MAX_EPISODE_STEPS,
-    dt: 0.02,
-    success: None,
-    renders: true,
-    presets: DefaultPresets::new("C.1", "C.4"),
-    kwargs: KwargsSchema { defaults: || defaults_of(&HardLanderConfig::default(), &[]), ..KwargsSchema::NONE },
-    configure: |k| {
+pub const HARD_SPEC: EnvSpec = lunar_lander_entry(
+    HARD_ID,
+    HARD_MAX_EPISODE_STEPS,
+    None,
+    KwargsSchema { defaults: || defaults_of(&HardLanderConfig::default(), &[]), ..KwargsSchema::NONE },
+    |k| {
         let c: HardLanderConfig = typed(k)?;
         c.scene(c.resting_start())?;
         Ok(Build::new(move || c.build()))
     },
-};
+);

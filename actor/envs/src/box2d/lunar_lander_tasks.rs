@@ -16,7 +16,8 @@
 
 use super::lunar_lander::{LanderStatus, LunarLander, Scene, Start};
 use super::lunar_lander_hard::{HardLanderConfig, WORLD_W};
-use crate::spec::{typed, Build, DefaultPresets, Domain, Engine, EnvSpec, Success};
+use crate::registry::lunar_lander_entry;
+use crate::spec::{typed, Build, EnvSpec, Success};
 use crate::task::{bit, flags, task_kwargs, TaskLayer, TaskReward};
 use crate::{Env, EnvError, Step, TimeLimit};
 use devvfs_core::canvas::Canvas;
@@ -612,18 +613,7 @@ const fn entry<R: TaskReward>(
     success: Option<Success>,
     configure: fn(&Map<String, Value>) -> Result<Build, EnvError>,
 ) -> EnvSpec {
-    EnvSpec {
-        id,
-        engine: Engine::Box2d,
-        domain: Some(Domain::LunarLander),
-        max_episode_steps,
-        dt: 0.02,
-        success,
-        renders: true,
-        presets: DefaultPresets::new("C.1", "C.4"),
-        kwargs: task_kwargs::<TaskConfig<R>, R>(),
-        configure,
-    }
+    lunar_lander_entry(id, max_episode_steps, success, task_kwargs::<TaskConfig<R>, R>(), configure)
 }
 
 /// Every task's success is its `success` info at the episode's last step: takeoff's and
