@@ -38,8 +38,8 @@ use serde::{Deserialize, Serialize};
 
 pub use crate::ddqn_config::{DdqnConfig, DdqnLoss, QInit, QNetworkConfig, TargetSyncUnit};
 use crate::error::{LearnerError, Result};
-use crate::replay::{Batch, ReplayBuffer, ReplayState};
-use devvfs_core::Transition;
+use crate::replay::{ReplayBuffer, ReplayState};
+use devvfs_core::{Transition, TransitionBatch};
 
 fn qnet(hidden: &[usize]) -> QNetworkConfig {
     QNetworkConfig { hidden: hidden.to_vec(), activation: Activation::Relu, init: QInit::Torch }
@@ -166,7 +166,7 @@ pub struct Ddqn {
     target_params: Vec<Vec<f32>>,
     adam: Adam,
     replay: ReplayBuffer,
-    batch: Batch,
+    batch: TransitionBatch,
     state: DdqnState,
 }
 
@@ -258,7 +258,7 @@ impl Ddqn {
             params,
             adam,
             replay,
-            batch: Batch::default(),
+            batch: TransitionBatch::default(),
             state,
         })
     }

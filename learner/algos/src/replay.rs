@@ -3,7 +3,7 @@
 //! tau), sampled uniformly with replacement from a seeded [`Rng`] and checkpointable exactly.
 
 use devvfs_nets::safetensors::{NamedTensor, Values};
-use devvfs_core::Transition;
+use devvfs_core::{Transition, TransitionBatch};
 use devvfs_nets::{Checkpoint, Rng};
 use serde::{Deserialize, Serialize};
 
@@ -12,21 +12,6 @@ use crate::error::{LearnerError, Result};
 /// Largest number of values one of the buffer's arrays may hold (2^30 f32, 4 GiB).
 pub const MAX_VALUES: usize = 1 << 30;
 
-
-/// A sampled minibatch, row-major, reused between samples so sampling allocates nothing.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Batch {
-    pub size: usize,
-    pub obs_dim: usize,
-    /// `size * obs_dim`.
-    pub obs: Vec<f32>,
-    pub actions: Vec<u32>,
-    pub rewards: Vec<f32>,
-    /// `size * obs_dim`.
-    pub next_obs: Vec<f32>,
-    pub terminated: Vec<bool>,
-    pub taus: Vec<u32>,
-}
 
 /// Position and random state of a buffer, for checkpoint metadata (the contents go into
 /// tensors `{prefix}obs`, `actions`, `rewards`, `next_obs`, `terminated`, `tau`).
@@ -156,20 +141,23 @@ impl ReplayBuffer {
         })
     }
 
-    /// Fills `out` with `size` transitions drawn uniformly with replacement (as SB3's
-    /// `ReplayBuffer.sample`), so a buffer smaller than the batch still samples.
-    pub fn sample(&mut self, size: usize, out: &mut Batch) -> Result<()> {
+    /// Fills `out` (reused between samples, so sampling allocates nothing) with `size`
+    /// transitions drawn uniformly with replacement (as SB3's `ReplayBuffer.sample`), so a
+    /// buffer smaller than the batch still samples. `truncated` is all false: the replay keeps
+    /// only what the target needs (truncation bootstraps, as no termination does).
+    pub fn sample(&mut self, size: usize, out: &mut TransitionBatch) -> Result<()> {
         if self.len == 0 {
             return Err(malformed("cannot sample from an empty replay buffer".into()));
         }
         let d = self.obs_dim;
-        out.size = size;
         out.obs_dim = d;
         out.obs.resize(size * d, 0.0);
         out.next_obs.resize(size * d, 0.0);
         out.actions.resize(size, 0);
         out.rewards.resize(size, 0.0);
         out.terminated.resize(size, false);
+        out.truncated.clear();
+        out.truncated.resize(size, false);
         out.taus.resize(size, 1);
         for k in 0..size {
             let i = self.rng.below(self.len);
@@ -266,7 +254,7 @@ mod tests {
         // Slots hold transitions 3, 4, 2.
         let rewards: Vec<f32> = (0..3).map(|i| b.get(i).unwrap().reward).collect();
         assert_eq!(rewards, vec![3.0, 4.0, 2.0]);
-        let mut batch = Batch::default();
+        let mut batch = TransitionBatch::default();
         b.sample(300, &mut batch).unwrap();
         let mut seen = [0usize; 5];
         for k in 0..300 {
@@ -292,7 +280,7 @@ mod tests {
         assert!(b.push(&Transition { obs: &ok, action: 0, reward: 0.0, next_obs: &[f32::INFINITY, 0.0], terminated: false, tau: 1 }).is_err());
         assert!(b.push(&Transition { obs: &ok, action: 0, reward: 0.0, next_obs: &ok, terminated: false, tau: 0 }).is_err());
         assert!(b.is_empty());
-        assert!(b.sample(4, &mut Batch::default()).is_err());
+        assert!(b.sample(4, &mut TransitionBatch::default()).is_err());
         assert!(ReplayBuffer::new(0, 2, Rng::new(0)).unwrap_err().to_string().contains("replay_buffer_size"));
         assert!(ReplayBuffer::new(1 << 29, 4, Rng::new(0)).is_err());
     }
@@ -313,7 +301,7 @@ mod tests {
         let state: ReplayState = serde_json::from_value(back.meta.clone()).unwrap();
         let mut c = ReplayBuffer::from_checkpoint(&back, "replay.", &state).unwrap();
         assert_eq!(c, b);
-        let (mut x, mut y) = (Batch::default(), Batch::default());
+        let (mut x, mut y) = (TransitionBatch::default(), TransitionBatch::default());
         b.sample(16, &mut x).unwrap();
         c.sample(16, &mut y).unwrap();
         assert_eq!(x, y);
