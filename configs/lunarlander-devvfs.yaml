@@ -34,11 +34,15 @@ tasks:
   distance: {env: LunarLanderHard-Distance-v0}
 
 # Table C.1 (MLP [32, 32] tanh, actor 3e-4, critic 1e-3, rollout 1024, ...); budgets of Table 5.1.
+# Takeoff trains from a wider start than the thesis's (`train_config`: lifted up to 5.0, half
+# the starts at rest; from rest alone PPO never leaves the ground) and is evaluated from the
+# thesis's resting start (docs/DECISIONS.md).
 skills:
   takeoff:
     task: takeoff
     preset: C.1
     steps: 800000
+    train_config: {start_lift: 5.0}
     reference: {table: "5.1", row: Takeoff, steps: 800000, value: 1.0}
   center:
     task: center
@@ -56,6 +60,7 @@ skills:
     task: takeoff
     preset: C.1
     steps: 900000
+    train_config: {start_lift: 5.0}
   center_long:
     task: center
     preset: C.1

@@ -190,10 +190,13 @@ impl Launcher for LocalLauncher {
     fn check(&self, run: &RunPlan) -> Result<(), LaunchError> {
         let unsupported = |reason: String| Err(LaunchError::Unsupported { run: run.id.clone(), reason });
         let (env_id, env_config) = match &run.work {
-            RunWork::Ppo { env_id, env_config, .. } | RunWork::Selector { env_id, env_config, .. } | RunWork::Hiro { env_id, env_config, .. } => (env_id, env_config),
+            RunWork::Ppo { env_id, env_config, train_env_config, .. } => (env_id, train_env_config.as_ref().unwrap_or(env_config)),
+            RunWork::Selector { env_id, env_config, .. } | RunWork::Hiro { env_id, env_config, .. } => (env_id, env_config),
         };
-        if !default_kwargs(env_id, env_config) {
-            return unsupported(format!("environment keyword arguments {env_config} are not passed to the training binaries yet (only {env_id}'s defaults)"));
+        // devvfs-train-ppo takes the training kwargs (--env-json); the others take none yet.
+        let takes_kwargs = matches!(run.work, RunWork::Ppo { .. }) && ppo_route(&run.work) == Some(PpoRoute::InProcess);
+        if !takes_kwargs && !default_kwargs(env_id, env_config) {
+            return unsupported(format!("environment keyword arguments {env_config} are not passed to this run's training binaries yet (only {env_id}'s defaults; devvfs-train-ppo takes them)"));
         }
         match &run.work {
             RunWork::Ppo { .. } => {
@@ -227,7 +230,7 @@ impl Launcher for LocalLauncher {
         let id = run.id.as_str();
         let mut h = LocalRun { run: run.id.clone(), procs: Vec::new(), logs: logs.clone(), pending_actors: None, note: String::new(), started: Instant::now() };
         match &run.work {
-            RunWork::Ppo { env_id, ppo, run: rc, .. } => {
+            RunWork::Ppo { env_id, env_config, train_env_config, ppo, run: rc } => {
                 if ppo_route(&run.work) == Some(PpoRoute::Distributed) {
                     let preset = presets::default_named(env_id);
                     let addr = ctx.run_dir.join("learner.addr");
@@ -252,13 +255,18 @@ impl Launcher for LocalLauncher {
                 } else {
                     let steps = run.budget_steps.to_string();
                     let preset = train_ppo_preset(env_id).ok_or_else(|| LaunchError::Unsupported { run: id.into(), reason: format!("{env_id} has no preset") })?;
+                    let kwargs = train_env_config.as_ref().unwrap_or(env_config);
                     // Starts over: the in-process trainer cannot resume (its metrics start
                     // empty).
-                    let args = [
+                    let mut args: Vec<String> = [
                         "--env", env_id, "--preset", preset, "--seed", &run.seed.to_string(), "--steps", &steps, "--out", &out, "--eval-episodes", "0", "--report-every-s", "2",
                         "--ppo-json", &json(id, ppo)?, "--run-json", &json(id, rc)?,
                     ]
-                    .map(String::from);
+                    .map(String::from)
+                    .into();
+                    if !default_kwargs(env_id, kwargs) {
+                        args.extend(["--env-json".into(), json(id, kwargs)?]);
+                    }
                     h.spawn(self.bin(id, "devvfs-train-ppo")?, "train-ppo", &args)?;
                 }
             }

@@ -93,7 +93,16 @@ impl SelectorLearner {
 #[serde(tag = "type", rename_all = "snake_case")]
 pub enum RunWork {
     /// PPO on one environment: a skill, or a flat PPO / RND baseline (`ppo.rnd` set).
-    Ppo { env_id: String, env_config: serde_json::Value, ppo: PpoConfig, run: RunConfig },
+    /// `train_env_config`: the kwargs training uses where they differ from `env_config`
+    /// (which evaluation uses): a skill's `train_config`.
+    Ppo {
+        env_id: String,
+        env_config: serde_json::Value,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        train_env_config: Option<serde_json::Value>,
+        ppo: PpoConfig,
+        run: RunConfig,
+    },
     /// HIRO-PPO baseline.
     Hiro { env_id: String, env_config: serde_json::Value, hiro: HiroConfig, run: RunConfig },
     /// A VFS selector over frozen skills (actor/src/options.rs `OptionEnv`): `run`'s budget and
@@ -269,7 +278,7 @@ impl Plan {
                     resources: s.resources,
                     seed,
                     budget_steps: s.steps,
-                    work: RunWork::Ppo { env_id: s.env_id.clone(), env_config: s.env_config.clone(), ppo: s.ppo.clone(), run },
+                    work: RunWork::Ppo { env_id: s.env_id.clone(), env_config: s.env_config.clone(), train_env_config: s.train_env_config.clone(), ppo: s.ppo.clone(), run },
                     fingerprint: String::new(),
                     eval_episodes: spec.eval_episodes,
                     reference: s.reference.clone(),
@@ -315,7 +324,7 @@ impl Plan {
             for &seed in &spec.seeds {
                 let run = RunConfig { seed, total_timesteps: b.steps, num_envs: b.resources.num_envs(), ..b.run.clone() };
                 let work = match &b.algo {
-                    BaselineAlgo::Ppo(ppo) => RunWork::Ppo { env_id: b.env_id.clone(), env_config: b.env_config.clone(), ppo: ppo.clone(), run },
+                    BaselineAlgo::Ppo(ppo) => RunWork::Ppo { env_id: b.env_id.clone(), env_config: b.env_config.clone(), train_env_config: None, ppo: ppo.clone(), run },
                     BaselineAlgo::Hiro(hiro) => RunWork::Hiro { env_id: b.env_id.clone(), env_config: b.env_config.clone(), hiro: hiro.clone(), run },
                 };
                 runs.push(RunPlan {

@@ -1,7 +1,6 @@
 //! Task success of evaluation episodes (docs/spec.md, "Success"): the thesis's "the agent
 //! achieves the target behavior within the episode horizon", made concrete per Gymnasium task.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use devvfs_envs::spec::Success;
@@ -12,29 +11,11 @@ pub fn criterion(env_id: &str) -> Option<Success> {
     devvfs_envs::registry::spec(env_id).ok()?.success
 }
 
-/// How an evaluation episode ended.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct EpisodeEnd {
-    pub terminated: bool,
-    pub truncated: bool,
-    /// The reward of the last task step, where known.
-    pub last_reward: Option<f64>,
-    /// The last task step's `info()`, where known.
-    pub last_info: Option<BTreeMap<String, f64>>,
-}
+pub use devvfs_envs::spec::EpisodeEnd;
 
-/// Whether `e` succeeded under `rule`; `None` where the episode does not say (a reward- or
-/// info-based rule without the last reward or info, or an episode that neither terminated nor
-/// was truncated).
+/// Whether `e` succeeded under `rule` (see [`Success::judge`]).
 pub fn judge(rule: Success, e: &EpisodeEnd) -> Option<bool> {
-    match rule {
-        Success::ReachesTimeLimit => (e.terminated || e.truncated).then_some(e.truncated && !e.terminated),
-        Success::InfoFlag(key) => e.last_info.as_ref().map(|info| info.get(key) == Some(&1.0)),
-        _ if !e.terminated => e.truncated.then_some(false),
-        Success::Terminates => Some(true),
-        Success::FinalRewardAtLeast(r) => e.last_reward.map(|last| last >= r),
-        Success::TerminatesWithoutReward(r) => e.last_reward.map(|last| last != r),
-    }
+    rule.judge(e)
 }
 
 /// The fraction of `episodes` that succeeded on `env_id` and how many episodes it counts
@@ -95,6 +76,7 @@ pub fn selector_recordings(summary: &serde_json::Value) -> Vec<Option<PathBuf>> 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::collections::BTreeMap;
 
     fn end(terminated: bool, truncated: bool, last_reward: Option<f64>) -> EpisodeEnd {
         EpisodeEnd { terminated, truncated, last_reward, last_info: None }

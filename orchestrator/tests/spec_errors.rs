@@ -160,6 +160,38 @@ skills:
 }
 
 #[test]
+fn a_skills_train_config_changes_training_only_and_is_checked() {
+    let text = "name: t
+seeds: [1]
+tasks:
+  takeoff: {env: LunarLanderHard-Takeoff-v0}
+skills:
+  takeoff:
+    task: takeoff
+    preset: C.1
+    steps: 2048
+    train_config: {start_lift: 5.0}
+";
+    let s = parse_str(text, "t.yaml").unwrap_or_else(|e| panic!("{e}"));
+    let k = &s.skills[0];
+    assert_eq!(k.env_config["start_lift"], 0.0, "evaluation keeps the task's start");
+    assert_eq!(k.train_env_config.as_ref().unwrap()["start_lift"], 5.0);
+    assert_eq!(k.train_env_config.as_ref().unwrap()["rest_fraction"], k.env_config["rest_fraction"], "the rest of the task's kwargs carry over");
+    let plan = devvfs_orchestrator::plan::Plan::from_spec(&s);
+    match &plan.runs[0].work {
+        devvfs_orchestrator::plan::RunWork::Ppo { train_env_config, env_config, .. } => {
+            assert_eq!(train_env_config.as_ref().unwrap()["start_lift"], 5.0);
+            assert_eq!(env_config["start_lift"], 0.0);
+        }
+        w => panic!("{w:?}"),
+    }
+    let got = errors(&text.replace("start_lift: 5.0", "start_lfit: 5.0"));
+    assert!(got.iter().any(|g| g.contains("skills.takeoff.train_config.start_lfit") && g.contains("did you mean `start_lift`")), "{got:#?}");
+    let got = errors(&text.replace("start_lift: 5.0", "rest_fraction: 1.5"));
+    assert!(got.iter().any(|g| g.contains("rest_fraction is 1.5")), "{got:#?}");
+}
+
+#[test]
 fn the_thesis_humanoid_curriculum_names_exactly_what_is_not_built() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/humanoid-devvfs.yaml");
     let e = devvfs_orchestrator::spec::load(std::path::Path::new(path)).unwrap_err();

@@ -37,11 +37,22 @@ pub const fn bipedal_walker_entry(id: &'static str, max_episode_steps: u64, kwar
     EnvSpec { id, engine: Engine::Box2d, domain: Some(Domain::BipedalWalker), max_episode_steps, dt: 0.02, success, renders: true, presets, kwargs, configure }
 }
 
-/// An entry of the Humanoid domain (chapter 7): MuJoCo, 1000 steps of 0.015 s, drawn, presets
-/// E.1 and E.4, no success rule yet (the postures' targets decide it).
-const fn humanoid_entry(id: &'static str, kwargs: KwargsSchema, configure: Configure) -> EnvSpec {
+/// An entry of the Humanoid domain (chapter 7): MuJoCo, steps of 0.015 s, drawn, presets E.1
+/// and E.4.
+pub const fn humanoid_task_entry(
+    id: &'static str,
+    max_episode_steps: u64,
+    success: Option<Success>,
+    kwargs: KwargsSchema,
+    configure: Configure,
+) -> EnvSpec {
     let presets = DefaultPresets::new("E.1", "E.4");
-    EnvSpec { id, engine: Engine::Mujoco, domain: Some(Domain::Humanoid), max_episode_steps: 1000, dt: 0.015, success: None, renders: true, presets, kwargs, configure }
+    EnvSpec { id, engine: Engine::Mujoco, domain: Some(Domain::Humanoid), max_episode_steps, dt: 0.015, success, renders: true, presets, kwargs, configure }
+}
+
+/// Humanoid-v4/v5: 1000 steps, no success rule (the postural tasks have theirs).
+const fn humanoid_entry(id: &'static str, kwargs: KwargsSchema, configure: Configure) -> EnvSpec {
+    humanoid_task_entry(id, 1000, None, kwargs, configure)
 }
 
 const TABLE: &[EnvSpec] = &[
@@ -131,6 +142,14 @@ const TABLE: &[EnvSpec] = &[
     crate::box2d::bipedal_walker_tasks::BIPEDAL_WALKER_SPECS[6],
     crate::box2d::bipedal_walker_tasks::BIPEDAL_WALKER_SPECS[7],
     crate::box2d::bipedal_walker_tasks::BIPEDAL_WALKER_SPECS[8],
+    // The thesis's Humanoid postural-transition tasks (mujoco/humanoid_tasks.rs).
+    crate::mujoco::humanoid_tasks::POSTURAL_TASK_SPECS[0],
+    crate::mujoco::humanoid_tasks::POSTURAL_TASK_SPECS[1],
+    crate::mujoco::humanoid_tasks::POSTURAL_TASK_SPECS[2],
+    crate::mujoco::humanoid_tasks::POSTURAL_TASK_SPECS[3],
+    crate::mujoco::humanoid_tasks::POSTURAL_TASK_SPECS[4],
+    crate::mujoco::humanoid_tasks::POSTURAL_TASK_SPECS[5],
+    crate::mujoco::humanoid_tasks::POSTURAL_TASK_SPECS[6],
 ];
 
 const LUNAR_SUCCESS: Option<Success> = Some(Success::FinalRewardAtLeast(100.0));
@@ -152,6 +171,12 @@ pub const ENV_IDS: [&str; TABLE.len()] = {
 /// The entry of `id`, or an error listing the known ids.
 pub fn spec(id: &str) -> Result<&'static EnvSpec, EnvError> {
     ENVS.iter().find(|s| s.id == id).ok_or_else(|| EnvError::UnknownEnv(id.into(), ENV_IDS.join(", ")))
+}
+
+/// How many of `id`'s observation columns, at the end, are a goal vector (a goal-conditioned
+/// skill's goal branch, Table E.1): the Humanoid postural tasks' 12, else 0.
+pub fn goal_dim(id: &str) -> usize {
+    crate::mujoco::humanoid_tasks::goal_dim(id)
 }
 
 /// `gym.make(id)` with Gymnasium's default arguments.

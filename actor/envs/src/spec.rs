@@ -50,6 +50,45 @@ pub enum Success {
     InfoFlag(&'static str),
 }
 
+/// How an evaluation episode ended: what [`Success::judge`] reads.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct EpisodeEnd {
+    pub terminated: bool,
+    pub truncated: bool,
+    /// The reward of the last task step, where known.
+    pub last_reward: Option<f64>,
+    /// The last task step's `info()`, where known.
+    pub last_info: Option<std::collections::BTreeMap<String, f64>>,
+}
+
+impl EpisodeEnd {
+    /// The end of an episode that `env` just finished with `last` (its last step).
+    pub fn of_step(env: &dyn Env, last: &crate::Step) -> Self {
+        EpisodeEnd {
+            terminated: last.terminated,
+            truncated: last.truncated,
+            last_reward: Some(last.reward),
+            last_info: Some(env.info().into_iter().map(|(k, v)| (k.to_string(), v)).collect()),
+        }
+    }
+}
+
+impl Success {
+    /// Whether `e` succeeded under this rule; `None` where the episode does not say (a reward-
+    /// or info-based rule without the last reward or info, or an episode that neither
+    /// terminated nor was truncated).
+    pub fn judge(self, e: &EpisodeEnd) -> Option<bool> {
+        match self {
+            Success::ReachesTimeLimit => (e.terminated || e.truncated).then_some(e.truncated && !e.terminated),
+            Success::InfoFlag(key) => e.last_info.as_ref().map(|info| info.get(key) == Some(&1.0)),
+            _ if !e.terminated => e.truncated.then_some(false),
+            Success::Terminates => Some(true),
+            Success::FinalRewardAtLeast(r) => e.last_reward.map(|last| last >= r),
+            Success::TerminatesWithoutReward(r) => e.last_reward.map(|last| last != r),
+        }
+    }
+}
+
 /// The learner presets (names in `devvfs_algos::presets`) that a job spec's runs on this task
 /// start from when they name none; `None`: the spec must name one.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -177,11 +177,15 @@ fn the_platform_is_a_body() {
 fn resets_are_deterministic_and_start_where_they_say() {
     let hard = HardLanderConfig::default();
     let rules = TaskRules::default();
-    for task in Task::all() {
+    // Takeoff's training start (lifted, half the starts at rest) beside the defaults.
+    let lifted = Task::Takeoff(TakeoffReward { start_lift: 5.0, ..TakeoffReward::default() });
+    for task in Task::all().into_iter().chain([lifted]) {
         let (mut a, mut b) = (make(&task), make(&task));
         let (mut oa, mut ob) = ([0f32; 8], [0f32; 8]);
         let mut starts = Vec::new();
-        for seed in [0, 1, 2] {
+        let mut resting = 0;
+        let seeds: Vec<u64> = if matches!(task, Task::Takeoff(TakeoffReward { start_lift, .. }) if start_lift > 0.0) { (0..40).collect() } else { vec![0, 1, 2] };
+        for &seed in &seeds {
             a.reset(Some(seed), &mut oa).unwrap();
             b.reset(Some(seed), &mut ob).unwrap();
             assert_eq!(oa, ob, "{}: reset({seed}) twice", task.id());
@@ -201,12 +205,13 @@ fn resets_are_deterministic_and_start_where_they_say() {
                         assert!(s.y > hard.pad_y() + 1.0, "land starts above the pad: {s:?}");
                     }
                 }
-                Task::Takeoff(TakeoffReward { start_lift, .. }) => {
+                Task::Takeoff(TakeoffReward { start_lift, .. }) if start_lift > 0.0 => {
                     // Upright and still above its resting point, at most `start_lift` higher.
                     let rest = hard.ground_y + 0.63;
                     assert!((s.x - hard.start_x).abs() < 1e-3 && !s.game_over, "{s:?}");
                     assert!(s.y >= rest - 0.02 && s.y <= rest + start_lift + 0.02, "{s:?}");
                     assert!(speed < 0.21 && s.angle.abs() < 1e-3, "{}: speed {speed}, angle {}", task.id(), s.angle);
+                    resting += (oa[6] == 1.0 && oa[7] == 1.0) as usize;
                 }
                 _ => {
                     // Resting on the ground left of the platform: both legs down, no speed.
@@ -218,7 +223,11 @@ fn resets_are_deterministic_and_start_where_they_say() {
             }
             starts.push(oa);
         }
-        let noisy = matches!(task, Task::Center(_) | Task::Land(_) | Task::Takeoff(_));
+        if seeds.len() > 3 {
+            // rest_fraction 0.5: about half of the 40 starts rest on the ground.
+            assert!((10..=30).contains(&resting), "{resting} of {} lifted starts rest", seeds.len());
+        }
+        let noisy = matches!(task, Task::Center(_) | Task::Land(_)) || matches!(task, Task::Takeoff(TakeoffReward { start_lift, .. }) if start_lift > 0.0);
         assert_eq!(starts[0] != starts[1], noisy, "{}: seeds {} the start", task.id(), if noisy { "move" } else { "keep" });
     }
 }

@@ -40,7 +40,7 @@ fn main() -> anyhow::Result<()> {
             t0.elapsed().as_secs_f64(), p.update, p.steps, p.mean_return.unwrap_or(f64::NAN), p.stats.approx_kl, p.stats.entropy, p.stats.value_loss, p.stats.explained_variance
         )
     })?;
-    let returns = evaluate(&trainer.ppo.policy(), trainer.collector.obs_norm(), make, 20, 10_000)?;
+    let returns: Vec<f64> = evaluate(&trainer.ppo.policy(), trainer.collector.obs_norm(), make, 20, 10_000)?.iter().map(|e| e.total_reward).collect();
     let mean = returns.iter().sum::<f64>() / returns.len() as f64;
     println!("train {:.1}s; eval mean {mean:.1} over {} episodes: {returns:?}", t0.elapsed().as_secs_f64(), returns.len());
     Ok(())

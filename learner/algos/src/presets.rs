@@ -159,6 +159,16 @@ pub fn pendulum(seed: u64) -> (PpoConfig, RunConfig) {
     (ppo, run)
 }
 
+/// MountainCar-v0 (Zoo: 16 envs, n_steps 16, batch 64, 4 epochs, gamma 0.99, lambda 0.98,
+/// entropy 0, lr 3e-4 constant, `VecNormalize` of observations and rewards, 1e6 steps; SB3
+/// `MlpPolicy` [64, 64] tanh). The flat side of the RND proof (docs/RESULTS.md): the same
+/// with `rnd` set is PPO + RND.
+pub fn mountain_car(seed: u64) -> (PpoConfig, RunConfig) {
+    let ppo = PpoConfig { rollout_length: 16, ppo_epochs: 4, minibatch_size: 64, gamma: 0.99, gae_lambda: 0.98, entropy_coef: 0.0, ..sb3_ppo(3e-4) };
+    let run = RunConfig { num_envs: 16, total_timesteps: 1_000_000, seed, normalize_obs: true, normalize_reward: true, ..RunConfig::default() };
+    (ppo, run)
+}
+
 /// SB3's `MlpPolicy` for PPO: [64, 64] tanh for actor and critic, one Adam rate for both,
 /// value coefficient 0.5, gradient-norm clip 0.5, clip 0.2, state-independent log-std from 0.
 /// SB3's value loss is `mse` (no 1/2) times `vf_coef`; ours is `0.5 * mse` times
@@ -228,9 +238,10 @@ pub fn bipedal_walker_thesis(seed: u64) -> (PpoConfig, RunConfig) {
 }
 
 /// Preset names per environment id, the first being each one's default.
-pub const NAMES: [(&str, &[&str]); 4] = [
+pub const NAMES: [(&str, &[&str]); 5] = [
     ("CartPole-v1", &["zoo"]),
     ("Pendulum-v1", &["zoo"]),
+    ("MountainCar-v0", &["zoo"]),
     ("LunarLander-v3", &["zoo", "thesis"]),
     ("BipedalWalker-v3", &["zoo", "thesis"]),
 ];
@@ -241,6 +252,7 @@ pub fn named(env_id: &str, name: &str, seed: u64) -> Result<(PpoConfig, RunConfi
     Ok(match (env_id, name) {
         ("CartPole-v1", "zoo") => cartpole(seed),
         ("Pendulum-v1", "zoo") => pendulum(seed),
+        ("MountainCar-v0", "zoo") => mountain_car(seed),
         ("LunarLander-v3", "zoo") => lunar_lander(seed),
         ("LunarLander-v3", "thesis") => lunar_lander_thesis(seed),
         ("BipedalWalker-v3", "zoo") => bipedal_walker(seed),
@@ -249,7 +261,7 @@ pub fn named(env_id: &str, name: &str, seed: u64) -> Result<(PpoConfig, RunConfi
             return Err(LearnerError::Config {
                 field: "preset",
                 value: format!("{name:?} for {env_id:?}"),
-                allowed: "zoo for CartPole-v1 and Pendulum-v1; zoo or thesis for LunarLander-v3 and BipedalWalker-v3",
+                allowed: "zoo for CartPole-v1, Pendulum-v1 and MountainCar-v0; zoo or thesis for LunarLander-v3 and BipedalWalker-v3",
             })
         }
     })
@@ -280,9 +292,10 @@ pub fn default_ppo(env_id: &str) -> &'static str {
 
 /// The PPO preset `name` for `env_id` with a run config: a runner preset's own, or for a thesis
 /// table (which gives no run settings) one environment and the table's rollout as budget (the
-/// caller sets the budget), seeded `seed`.
+/// caller sets the budget), seeded `seed`. E.1's goal branch takes the environment's goal
+/// vector (`registry::goal_dim`).
 pub fn ppo_with_run(env_id: &str, name: &str, seed: u64) -> Result<(PpoConfig, RunConfig)> {
-    if let Some(table) = ppo_table(name, 0) {
+    if let Some(table) = ppo_table(name, devvfs_envs::registry::goal_dim(env_id)) {
         return Ok((table, RunConfig { seed, ..RunConfig::default() }));
     }
     named(env_id, name, seed)

@@ -136,15 +136,23 @@ impl Trainer {
     }
 }
 
-/// Mean-action (deterministic) evaluation: returns of `episodes` episodes on fresh
-/// environments seeded `seed, seed + 1, ...`, observations normalised with frozen `obs_norm`.
+/// One evaluation episode: its return, length and how it ended (for the task's success rule).
+#[derive(Clone, Debug)]
+pub struct EvalEpisode {
+    pub total_reward: f64,
+    pub length: u64,
+    pub end: devvfs_envs::spec::EpisodeEnd,
+}
+
+/// Mean-action (deterministic) evaluation: `episodes` episodes on fresh environments seeded
+/// `seed, seed + 1, ...`, observations normalised with frozen `obs_norm`.
 pub fn evaluate(
     policy: &ActorCritic,
     obs_norm: Option<&RunningMeanStd>,
     mut make: impl FnMut() -> std::result::Result<Box<dyn Env>, EnvError>,
     episodes: usize,
     seed: u64,
-) -> Result<Vec<f64>> {
+) -> Result<Vec<EvalEpisode>> {
     let device = devvfs_nets::inference_device();
     let mut rng = Rng::new(seed);
     let mut returns = Vec::with_capacity(episodes);
@@ -154,7 +162,7 @@ pub fn evaluate(
         let space = env.action_space().clone();
         let mut raw = vec![0.0f32; d];
         env.reset(Some(seed + e as u64), &mut raw)?;
-        let mut total = 0.0;
+        let (mut total, mut length) = (0.0, 0u64);
         let mut clipped = Vec::new();
         loop {
             let mut x = raw.clone();
@@ -170,11 +178,13 @@ pub fn evaluate(
                 }
             };
             total += step.reward;
+            length += 1;
             if step.terminated || step.truncated {
+                let end = devvfs_envs::spec::EpisodeEnd::of_step(env.as_ref(), &step);
+                returns.push(EvalEpisode { total_reward: total, length, end });
                 break;
             }
         }
-        returns.push(total);
     }
     Ok(returns)
 }

@@ -21,7 +21,7 @@ fn assert_ppo_solves(id: &str, make: fn() -> Result<Box<dyn Env>, EnvError>, (pp
     let t0 = std::time::Instant::now();
     let mut trainer = Trainer::new(make, ppo, run).unwrap();
     trainer.run(0, |_| {}).unwrap();
-    let returns = evaluate(&trainer.ppo.policy(), trainer.collector.obs_norm(), make, 20, 10_000).unwrap();
+    let returns: Vec<f64> = evaluate(&trainer.ppo.policy(), trainer.collector.obs_norm(), make, 20, 10_000).unwrap().iter().map(|e| e.total_reward).collect();
     let mean = returns.iter().sum::<f64>() / returns.len() as f64;
     eprintln!("{id}: mean return {mean:.1} over {} evaluation episodes after {:.1}s", returns.len(), t0.elapsed().as_secs_f64());
     assert!(mean >= threshold, "mean return {mean} < {threshold}: {returns:?}");

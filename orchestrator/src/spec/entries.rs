@@ -10,7 +10,7 @@ use devvfs_sampling::RunConfig;
 use super::yaml::{Key, Mark, Node, Value};
 use super::*;
 
-const SKILL_KEYS: [&str; 13] = ["task", "description", "after", "algorithm", "preset", "steps", "ppo", "run", "reward_weights", "init_noise", "goal", "resources", "reference"];
+const SKILL_KEYS: [&str; 14] = ["task", "description", "after", "algorithm", "preset", "steps", "ppo", "run", "reward_weights", "init_noise", "train_config", "goal", "resources", "reference"];
 const SELECTOR_KEYS: [&str; 15] =
     ["task", "description", "skills", "algorithm", "algorithms", "t_option", "t_options", "steps", "domain", "ddqn", "ppo", "run", "deterministic_skills", "resources", "reference"];
 const BASELINE_KEYS: [&str; 10] = ["kind", "task", "description", "preset", "steps", "ppo", "hiro", "run", "resources", "reference"];
@@ -165,9 +165,18 @@ impl Ck {
         let ppo = self.ppo_config(&f, &ppo_base, v.mark);
         let run = self.run_config(&f, &run_base, &resources, v.mark);
         let env_config = self.skill_env_config(&f, &task);
+        // Training-only kwargs over the evaluation's (checked like a task's `config`).
+        let train_env_config = match (f.get("train_config"), &env_config) {
+            (Some(n), Some(base)) => Some(self.kwargs(&env_id, Some(n), &f.p("train_config"), base.clone())),
+            _ => None,
+        };
         let reference = self.references(f.get("reference"), &f.p("reference"));
         (ok).then_some(())?;
-        Some(SkillEntry { name: k.name.clone(), task: task.name.clone(), env_id, env_config: env_config?, after, steps: steps?, resources, ppo: ppo?, run: run?, goal, reference: reference? })
+        let train_env_config = match train_env_config {
+            Some(c) => Some(c?),
+            None => None,
+        };
+        Some(SkillEntry { name: k.name.clone(), task: task.name.clone(), env_id, env_config: env_config?, train_env_config, after, steps: steps?, resources, ppo: ppo?, run: run?, goal, reference: reference? })
     }
 
     /// The task's kwargs with the skill's `reward_weights` and `init_noise` applied.

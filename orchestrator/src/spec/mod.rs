@@ -141,8 +141,13 @@ pub struct SkillEntry {
     pub name: String,
     pub task: String,
     pub env_id: String,
-    /// The task's kwargs with the skill's reward weights and initial-state noise applied.
+    /// The task's kwargs with the skill's reward weights and initial-state noise applied
+    /// (what evaluation uses).
     pub env_config: serde_json::Value,
+    /// `env_config` with the skill's `train_config` applied, where it has one: the kwargs
+    /// training uses (a wider start distribution than the task's, for instance).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub train_env_config: Option<serde_json::Value>,
     /// Skills (same seed) that must finish before this one.
     pub after: Vec<String>,
     pub steps: u64,

@@ -227,8 +227,9 @@ impl Scene {
                 if !(x.is_finite() && 0.0 < x - noise_x && x + noise_x < W) {
                     return bad("the airborne start's x (x +- noise_x must be inside the viewport, 0..20)", x);
                 }
-                if !(y.is_finite() && 0.0 < y - noise_y && y + noise_y < H) {
-                    return bad("the airborne start's y (y +- noise_y must be inside the viewport, 0..13.33)", y);
+                // Below the surface is allowed: such a draw starts at rest (see `Start::Airborne`).
+                if !(y.is_finite() && y + noise_y < H) {
+                    return bad("the airborne start's y (y + noise_y must be below the viewport's top, 13.33)", y);
                 }
                 Ok(())
             }
@@ -268,7 +269,8 @@ pub enum Start {
     /// for a few steps before the reset's own step; no random draw.
     Resting { x: f64 },
     /// In the air, upright, the legs in their landed pose, zero velocity, the hull's origin drawn
-    /// uniformly from `x ± noise_x` then `y ± noise_y` (two draws, where Gymnasium draws its force).
+    /// uniformly from `x ± noise_x` then `y ± noise_y` (two draws, where Gymnasium draws its force);
+    /// a height below resting on the surface there is raised to it (the draw starts at rest).
     Airborne { x: f64, y: f64, noise_x: f64, noise_y: f64 },
 }
 
@@ -577,7 +579,7 @@ impl LunarLander {
             (None, Start::Resting { x }) => (x, self.resting_y(x, &smooth_y)),
             (None, Start::Airborne { x, y, noise_x, noise_y }) => {
                 let x = x + self.rng.uniform(-noise_x, noise_x);
-                (x, y + self.rng.uniform(-noise_y, noise_y))
+                (x, (y + self.rng.uniform(-noise_y, noise_y)).max(self.resting_y(x, &smooth_y)))
             }
             _ => (VIEWPORT_W / SCALE / 2.0, VIEWPORT_H / SCALE),
         };

@@ -81,14 +81,25 @@ pub struct TakeoffReward {
     pub goal_reward: f64,
     /// Whether reaching the goal ends the episode (see [`END_ON_GOAL`]).
     pub end_on_goal: bool,
-    /// The start's height above resting, drawn uniformly from [0, `start_lift`] (zero velocity,
-    /// upright; 0: the resting start itself). See [`TAKEOFF_START_LIFT`].
+    /// Training's wider start: the height above resting drawn from [0, `start_lift`] (zero
+    /// velocity, upright), except that a `rest_fraction` share of the starts rest on the ground;
+    /// 0 (the default): the thesis's resting start itself. See [`TAKEOFF_START_LIFT`].
     pub start_lift: f64,
+    /// The share of starts at rest when `start_lift` > 0 (in [0, 1)).
+    pub rest_fraction: f64,
 }
 
 impl Default for TakeoffReward {
     fn default() -> Self {
-        TakeoffReward { proximity_weight: 1.0, vx_penalty: 0.5, approach_weight: APPROACH_WEIGHT, goal_reward: GOAL_REWARD, end_on_goal: END_ON_GOAL, start_lift: TAKEOFF_START_LIFT }
+        TakeoffReward {
+            proximity_weight: 1.0,
+            vx_penalty: 0.5,
+            approach_weight: APPROACH_WEIGHT,
+            goal_reward: GOAL_REWARD,
+            end_on_goal: END_ON_GOAL,
+            start_lift: 0.0,
+            rest_fraction: TAKEOFF_REST_FRACTION,
+        }
     }
 }
 
@@ -238,7 +249,15 @@ impl Task {
 
     fn check(&self) -> Result<(), EnvError> {
         let values: Vec<(&str, f64)> = match self {
-            Task::Takeoff(r) => vec![("proximity_weight", r.proximity_weight), ("vx_penalty", r.vx_penalty)],
+            Task::Takeoff(r) => {
+                if !(r.start_lift >= 0.0 && r.start_lift.is_finite()) {
+                    return Err(EnvError::Config(format!("start_lift is {}; it must be finite and >= 0", r.start_lift)));
+                }
+                if !(0.0..1.0).contains(&r.rest_fraction) {
+                    return Err(EnvError::Config(format!("rest_fraction is {}; it must lie in [0, 1)", r.rest_fraction)));
+                }
+                vec![("proximity_weight", r.proximity_weight), ("vx_penalty", r.vx_penalty)]
+            }
             Task::Center(r) => vec![
                 ("proximity_weight", r.proximity_weight),
                 ("vy_penalty", r.vy_penalty),
@@ -310,8 +329,12 @@ pub struct LunarLanderTask {
 /// once for moving toward the goal, as Gymnasium's own LunarLander shaping does.
 pub const APPROACH_WEIGHT: f64 = 10.0;
 
-/// Default of takeoff's and center's `goal_reward`.
-pub const GOAL_REWARD: f64 = 100.0;
+/// Default of takeoff's and center's `goal_reward`: 300, more than hovering near the goal can
+/// collect from the proximity term for the rest of the horizon (below `proximity_weight` x 200
+/// steps). At 100, takeoff (seed 1, lifted starts, 0.8M steps) learned to hover 1.09 from its
+/// goal, just outside the 1.0 radius, collecting about 0.48 a step, in 20 of 20 episodes; at
+/// 300 it reached the goal in 20 of 20.
+pub const GOAL_REWARD: f64 = 300.0;
 
 /// Default of takeoff's and center's `end_on_goal`: true. The thesis ends them only on crash or
 /// leaving the bounds (L366-368) and counts success as reaching the target (L397). Run that way
@@ -326,15 +349,19 @@ pub const END_ON_GOAL: bool = true;
 /// Height of the resting lander's hull origin above the ground (measured: 0.63 world units).
 const REST_HEIGHT: f64 = 0.63;
 
-/// Default of takeoff's `start_lift`: 2.0 world units. From the resting start alone PPO never
-/// leaves the ground: a quarter of the steps on the main engine (a uniform policy) does not
-/// lift the lander at all, so every policy near the uniform one earns the resting return and
-/// the gradient is flat; half the steps hop it and the side drift costs more than the height
-/// gains; only three quarters or more climb (measured with fixed-mix policies: resting 31.4,
-/// 25% main 26.2, 50% -69.9, 75% 60.1, 100% 157.4). Starting anywhere from resting up to 2 units
-/// above it (falling from rest), the main engine's effect on the reward shows at once, and the
-/// policy learned there climbs from the ground too.
-pub const TAKEOFF_START_LIFT: f64 = 2.0;
+/// Default of takeoff's `rest_fraction`: 0.5. Takeoff trains from a wider start than the
+/// thesis's (configs/lunarlander-devvfs.yaml: `train_config: {start_lift: 5.0}`) and is
+/// evaluated from the thesis's resting start. From the resting start alone PPO never leaves the
+/// ground: a quarter of the steps on the main engine (a uniform policy) does not lift the lander
+/// at all, so every policy near the uniform one earns the resting return and the gradient is
+/// flat; half the steps hop it and the side drift costs more than the height gains; only three
+/// quarters or more climb (measured with fixed-mix policies: resting 31.4, 25% main 26.2, 50%
+/// -69.9, 75% 60.1, 100% 157.4). Lifted up to 2.0 above rest it still rested (0/20); lifted
+/// anywhere up to 5.0 (the goal's height) it learned to climb in the air, but a policy that
+/// never sees its legs on the ground need not fire from there (seed 2: 20/20 from lifted
+/// starts, 0/20 from rest). Half the starts at rest show it the resting state with the climb
+/// already learned around it.
+pub const TAKEOFF_REST_FRACTION: f64 = 0.5;
 
 /// Default of land's `success_reward`: 500. At 200 (what hovering over the pad for the whole
 /// 200-step horizon collects from the proximity term) PPO with Table C.1 learned to hover and
@@ -404,12 +431,17 @@ impl LunarLanderTask {
             )));
         }
         let start = match task {
-            Task::Takeoff(r) if r.start_lift > 0.0 => Start::Airborne {
-                x: lander.start_x,
-                y: lander.ground_y + REST_HEIGHT + r.start_lift / 2.0,
-                noise_x: 0.0,
-                noise_y: r.start_lift / 2.0,
-            },
+            Task::Takeoff(r) if r.start_lift > 0.0 => {
+                // Uniform over [rest - below, rest + start_lift], the part below rest raised to
+                // it (Start::Airborne): `rest_fraction` of the starts rest.
+                let below = r.start_lift * r.rest_fraction / (1.0 - r.rest_fraction);
+                Start::Airborne {
+                    x: lander.start_x,
+                    y: lander.ground_y + REST_HEIGHT + (r.start_lift - below) / 2.0,
+                    noise_x: 0.0,
+                    noise_y: (r.start_lift + below) / 2.0,
+                }
+            }
             Task::Center(r) => {
                 Start::Airborne { x: lander.start_x, y: rules.cruise_y, noise_x: r.start_noise, noise_y: r.start_noise }
             }

@@ -63,6 +63,12 @@ struct Cli {
     /// The environment's keyword arguments (gym.make kwargs; the task's reward weights, start noise, geometry), as a JSON object checked by its EnvSpec, e.g. '{"vx_penalty": 0.1}'
     #[arg(long = "env-json", value_name = "JSON")]
     env_json: Option<String>,
+    /// The evaluation environment's keyword arguments, if they differ from training's (e.g. a skill trained from a wider start distribution, evaluated from the thesis's start: '{"start_lift": 0}')
+    #[arg(long = "eval-env-json", value_name = "JSON")]
+    eval_env_json: Option<String>,
+    /// Continue from DIR/checkpoint where it exists (its learner, normaliser and collector state, exactly where it stopped; the metrics from there on), else start fresh: a long run stopped at any time picks up with the same command plus --resume. --steps may extend the budget.
+    #[arg(long)]
+    resume: bool,
 }
 
 /// Why a run failed.
@@ -100,6 +106,8 @@ struct Args {
     ppo_json: Option<String>,
     run_json: Option<String>,
     env_json: Option<String>,
+    eval_env_json: Option<String>,
+    resume: bool,
 }
 
 impl From<Cli> for Args {
@@ -117,6 +125,8 @@ impl From<Cli> for Args {
             ppo_json: c.overrides.ppo_json,
             run_json: c.overrides.run.run_json,
             env_json: c.env_json,
+            eval_env_json: c.eval_env_json,
+            resume: c.resume,
         }
     }
 }
@@ -155,13 +165,20 @@ fn run(args: Args, argv: &[String]) -> Result<(), TrainError> {
 
     std::fs::create_dir_all(&args.out).map_err(io_err(&args.out))?;
     let env_id = args.env.clone();
-    let kwargs: serde_json::Value = match &args.env_json {
-        Some(j) => serde_json::from_str(j).map_err(|source| TrainError::Json { flag: "env-json", source })?,
-        None => serde_json::Value::Object(Default::default()),
+    let parse_kwargs = |json: &Option<String>, flag: &'static str| -> Result<serde_json::Value, TrainError> {
+        match json {
+            Some(j) => serde_json::from_str(j).map_err(|source| TrainError::Json { flag, source }),
+            None => Ok(serde_json::Value::Object(Default::default())),
+        }
     };
+    let kwargs = parse_kwargs(&args.env_json, "env-json")?;
+    let eval_kwargs = if args.eval_env_json.is_some() { parse_kwargs(&args.eval_env_json, "eval-env-json")? } else { kwargs.clone() };
     let make = move || -> Result<Box<dyn Env>, EnvError> { registry::make_with(&env_id, &kwargs) };
+    let eval_env_id = args.env.clone();
+    let make_eval = move || -> Result<Box<dyn Env>, EnvError> { registry::make_with(&eval_env_id, &eval_kwargs) };
     // Fail early, with the environment's own error, if it cannot be built.
     drop(make()?);
+    drop(make_eval()?);
 
     println!("devvfs-train-ppo: {} preset {preset} seed {} for {} steps ({updates} updates of {per_update}: {} envs x {})", args.env, args.seed, run.total_timesteps, run.num_envs, ppo.rollout_length);
     println!("ppo: {}", serde_json::to_string(&ppo).map_err(|source| TrainError::Json { flag: "ppo-json", source })?);
@@ -170,9 +187,17 @@ fn run(args: Args, argv: &[String]) -> Result<(), TrainError> {
     let ck_dir = args.out.join("checkpoint");
 
     let t0 = Instant::now();
-    let mut trainer = Trainer::new(make.clone(), ppo.clone(), run.clone())?;
+    let mut trainer = if args.resume && ck_dir.join("meta.json").is_file() {
+        let ck = devvfs_nets::Checkpoint::load(&ck_dir)?;
+        let mut t = Trainer::resume(make.clone(), &ck)?;
+        t.run.total_timesteps = run.total_timesteps;
+        println!("resumed from {} at step {} (update {})", ck_dir.display(), t.collector.steps(), t.ppo.state().updates);
+        t
+    } else {
+        Trainer::new(make.clone(), ppo.clone(), run.clone())?
+    };
     trainer.record_metrics(&args.out)?;
-    let (mut last_print, mut last_print_steps, mut last_ck) = (0.0f64, 0u64, 0.0f64);
+    let (mut last_print, mut last_print_steps, mut last_ck) = (0.0f64, trainer.collector.steps(), 0.0f64);
     while trainer.collector.steps() + per_update <= run.total_timesteps {
         let p = trainer.step()?;
         let wall = t0.elapsed().as_secs_f64();
@@ -206,12 +231,19 @@ fn run(args: Args, argv: &[String]) -> Result<(), TrainError> {
     println!("checkpoint: {}", ck_dir.display());
 
     let t1 = Instant::now();
-    let returns = if args.eval_episodes > 0 { evaluate(&trainer.ppo.policy(), trainer.collector.obs_norm(), make, args.eval_episodes, args.eval_seed)? } else { vec![] };
+    let episodes = if args.eval_episodes > 0 { evaluate(&trainer.ppo.policy(), trainer.collector.obs_norm(), make_eval, args.eval_episodes, args.eval_seed)? } else { vec![] };
+    let returns: Vec<f64> = episodes.iter().map(|e| e.total_reward).collect();
     let (m, s) = mean_std(&returns);
     let eval_s = t1.elapsed().as_secs_f64();
+    // The task's own success rule (its EnvSpec's), where it has one.
+    let successes: Option<Vec<bool>> = registry::spec(&args.env)
+        .ok()
+        .and_then(|spec| spec.success)
+        .map(|rule| episodes.iter().map(|e| rule.judge(&e.end) == Some(true)).collect());
     if !returns.is_empty() {
+        let success = successes.as_ref().map_or(String::new(), |ok| format!("; success {}/{}", ok.iter().filter(|&&s| s).count(), ok.len()));
         println!(
-            "evaluation: {} deterministic episodes (seeds {}..{}): mean return {m:.1} +- {s:.1} (min {:.1}, max {:.1}) in {eval_s:.1}s",
+            "evaluation: {} deterministic episodes (seeds {}..{}): mean return {m:.1} +- {s:.1} (min {:.1}, max {:.1}){success} in {eval_s:.1}s",
             returns.len(),
             args.eval_seed,
             args.eval_seed + returns.len() as u64 - 1,
@@ -232,6 +264,9 @@ fn run(args: Args, argv: &[String]) -> Result<(), TrainError> {
         "eval_episodes": returns.len(),
         "eval_seed": args.eval_seed,
         "eval_returns": returns,
+        "eval_lengths": episodes.iter().map(|e| e.length).collect::<Vec<_>>(),
+        "eval_success": successes,
+        "eval_env_json": args.eval_env_json,
         "eval_mean": if returns.is_empty() { None } else { Some(m) },
         "eval_std": if returns.is_empty() { None } else { Some(s) },
         "eval_wall_s": eval_s,
