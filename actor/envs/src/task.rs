@@ -31,6 +31,11 @@ pub trait TaskLayer: Send {
     fn task_render(&self) -> Option<Canvas> {
         self.inner_env().render()
     }
+    /// Called at the start of every `reset`, before the environment underneath resets (a task
+    /// whose start distribution changes with the episodes it has run changes it here).
+    fn before_reset(&mut self) -> Result<(), EnvError> {
+        Ok(())
+    }
     /// The progress as the [`TaskLayer::TAIL`] values appended to the state.
     fn progress_values(&self) -> Vec<f64>;
     /// The progress those values describe, or what is wrong with them.
@@ -51,6 +56,7 @@ impl<T: TaskLayer> Env for T {
     }
 
     fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<(), EnvError> {
+        self.before_reset()?;
         self.inner_env_mut().reset(seed, obs)?;
         *self.progress_mut() = T::Progress::default();
         Ok(())

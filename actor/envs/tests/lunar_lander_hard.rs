@@ -178,7 +178,7 @@ fn resets_are_deterministic_and_start_where_they_say() {
     let hard = HardLanderConfig::default();
     let rules = TaskRules::default();
     // Takeoff's training start (lifted, half the starts at rest) beside the defaults.
-    let lifted = Task::Takeoff(TakeoffReward { start_lift: 5.0, ..TakeoffReward::default() });
+    let lifted = Task::Takeoff(TakeoffReward { start_lift: 5.0, rest_after_steps: 0, ..TakeoffReward::default() });
     for task in Task::all().into_iter().chain([lifted]) {
         let (mut a, mut b) = (make(&task), make(&task));
         let (mut oa, mut ob) = ([0f32; 8], [0f32; 8]);
@@ -511,4 +511,37 @@ fn registered_as_env_specs() {
     let top = HardLanderConfig::default().ground_y + 2.0;
     let expected = ((TaskRules::default().cruise_y - (top + 0.6)) / (WORLD_H / 2.0)) as f32;
     assert!((obs[1] - expected).abs() < 0.01, "the observation's y is relative to the 2-unit platform's top");
+}
+
+#[test]
+fn takeoffs_resting_starts_begin_after_the_delay() {
+    let task = Task::Takeoff(TakeoffReward { start_lift: 5.0, rest_after_steps: 100, ..TakeoffReward::default() });
+    let mut env = make(&task);
+    let mut obs = [0f32; 8];
+    let (mut steps, mut before, mut after, mut resting_after) = (0u64, 0, 0, 0);
+    for seed in 0..200 {
+        let start_steps = steps;
+        env.reset(Some(seed), &mut obs).unwrap();
+        let resting = obs[6] == 1.0 && obs[7] == 1.0;
+        if start_steps < 100 {
+            assert!(!resting, "lifted starts only in the first 100 steps (reset {seed} after {start_steps})");
+            before += 1;
+        } else {
+            after += 1;
+            resting_after += resting as usize;
+        }
+        for _ in 0..10 {
+            steps += 1;
+            let s = env.step(Action::Discrete(0), &mut obs).unwrap();
+            if s.terminated || s.truncated {
+                break;
+            }
+        }
+    }
+    assert!(before >= 10 && after >= 150, "{before} {after}");
+    assert!(resting_after * 4 >= after && resting_after * 4 <= 3 * after, "{resting_after} of {after} starts rest after the delay (rest_fraction 0.5)");
+    // A fresh environment starts over (the delay counts this environment's steps).
+    let mut fresh = make(&task);
+    fresh.reset(Some(40), &mut obs).unwrap();
+    assert!(!(obs[6] == 1.0 && obs[7] == 1.0));
 }

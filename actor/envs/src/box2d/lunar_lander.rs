@@ -451,6 +451,14 @@ impl LunarLander {
         &self.scene
     }
 
+    /// Starts the next resets from `start` instead (the geometry stays); checked like a scene's.
+    pub fn set_start(&mut self, start: Start) -> Result<(), EnvError> {
+        let scene = Scene { start, ..self.scene };
+        scene.validate()?;
+        self.scene = scene;
+        Ok(())
+    }
+
     /// The lander's position, velocity and contacts; `None` before the first reset.
     pub fn lander_status(&self) -> Option<LanderStatus> {
         let sim = self.sim.as_ref()?;

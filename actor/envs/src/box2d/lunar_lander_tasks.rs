@@ -87,6 +87,9 @@ pub struct TakeoffReward {
     pub start_lift: f64,
     /// The share of starts at rest when `start_lift` > 0 (in [0, 1)).
     pub rest_fraction: f64,
+    /// Resting starts begin at the first reset after this many steps of the environment
+    /// (lifted starts only before). See [`TAKEOFF_REST_AFTER_STEPS`].
+    pub rest_after_steps: u64,
 }
 
 impl Default for TakeoffReward {
@@ -99,6 +102,7 @@ impl Default for TakeoffReward {
             end_on_goal: END_ON_GOAL,
             start_lift: 0.0,
             rest_fraction: TAKEOFF_REST_FRACTION,
+            rest_after_steps: TAKEOFF_REST_AFTER_STEPS,
         }
     }
 }
@@ -320,6 +324,10 @@ pub struct LunarLanderTask {
     landing_point: (f64, f64),
     pad_x: f64,
     progress: Progress,
+    /// Steps taken so far, and the start the resets after takeoff's `rest_after_steps` switch
+    /// to (`None` once switched, or where the start never changes).
+    steps: u64,
+    later_start: Option<(u64, Start)>,
 }
 
 /// Default of the skills' `approach_weight`: 10 per unit of distance closed. With the
@@ -363,11 +371,32 @@ const REST_HEIGHT: f64 = 0.63;
 /// already learned around it.
 pub const TAKEOFF_REST_FRACTION: f64 = 0.5;
 
+/// Default of takeoff's `rest_after_steps`: 300,000. With resting starts from the first
+/// episode, whether PPO learns to fire from the ground depended on the seed (0.8M steps, 20
+/// evaluation episodes from rest: seeds 1, 3, 4, 5 20/20, seed 2 0/20; with 0.8 of the starts
+/// at rest seeds 3 and 4 failed instead; without the proximity term seed 1): early on, exploring
+/// from the ground earns less than resting (a uniform policy: 26.2 against 31.4), the policy
+/// settles on resting there before it can climb, and a near-deterministic policy never fires
+/// the few consecutive main-engine steps that lift the lander. Lifted starts only, the climb is
+/// learned within about 2000 episodes (seed 2: return 329 after 2081 episodes, 0.1M steps);
+/// after that, from the ground the policy fires as it does just above it. Measured as two
+/// phases (0.3M steps without resting starts, then resumed with half of them: 20/20 in each of
+/// seeds 1-5); resting starts after 3000 episodes (0.13M steps) instead gave seed 2 9/20
+/// (docs/RESULTS.md).
+pub const TAKEOFF_REST_AFTER_STEPS: u64 = 300_000;
+
 /// Default of land's `success_reward`: 500. At 200 (what hovering over the pad for the whole
 /// 200-step horizon collects from the proximity term) PPO with Table C.1 learned to hover and
 /// landed safely in 1 of 20 evaluation episodes after 0.8M steps (seed 1): landing ended the
 /// episode for no more than hovering paid. 500 makes the landing worth more than any hover.
 pub const LAND_SUCCESS_REWARD: f64 = 500.0;
+
+/// Takeoff's lifted start: heights uniform over [rest - below, rest + `lift`], the part below
+/// rest raised to it (see `Start::Airborne`), so that `rest_fraction` of the starts rest.
+fn takeoff_start(lander: &HardLanderConfig, lift: f64, rest_fraction: f64) -> Start {
+    let below = lift * rest_fraction / (1.0 - rest_fraction);
+    Start::Airborne { x: lander.start_x, y: lander.ground_y + REST_HEIGHT + (lift - below) / 2.0, noise_x: 0.0, noise_y: (lift + below) / 2.0 }
+}
 
 /// The potential-shaping term `weight * d/dt(-distance to p) * dt`: summed over an
 /// episode it is `weight` times the distance closed (no reward for standing still, so it
@@ -390,6 +419,12 @@ impl LunarLanderTask {
         let scene = Self::check(lander, &rules, &task)?;
         let env = LunarLander::with_scene(lander.gymnasium(), scene, task.id())?;
         let origin = env.scene().observation_origin();
+        let later_start = match &task {
+            Task::Takeoff(r) if r.start_lift > 0.0 && r.rest_fraction > 0.0 && r.rest_after_steps > 0 => {
+                Some((r.rest_after_steps, takeoff_start(lander, r.start_lift, r.rest_fraction)))
+            }
+            _ => None,
+        };
         Ok(LunarLanderTask {
             goals: [(lander.start_x, rules.cruise_y), (lander.platform_x, rules.cruise_y)],
             landing_point: (lander.platform_x, origin.1),
@@ -398,6 +433,8 @@ impl LunarLanderTask {
             rules,
             env,
             progress: Progress::default(),
+            steps: 0,
+            later_start,
         })
     }
 
@@ -432,15 +469,7 @@ impl LunarLanderTask {
         }
         let start = match task {
             Task::Takeoff(r) if r.start_lift > 0.0 => {
-                // Uniform over [rest - below, rest + start_lift], the part below rest raised to
-                // it (Start::Airborne): `rest_fraction` of the starts rest.
-                let below = r.start_lift * r.rest_fraction / (1.0 - r.rest_fraction);
-                Start::Airborne {
-                    x: lander.start_x,
-                    y: lander.ground_y + REST_HEIGHT + (r.start_lift - below) / 2.0,
-                    noise_x: 0.0,
-                    noise_y: (r.start_lift + below) / 2.0,
-                }
+                takeoff_start(lander, r.start_lift, if r.rest_after_steps > 0 { 0.0 } else { r.rest_fraction })
             }
             Task::Center(r) => {
                 Start::Airborne { x: lander.start_x, y: rules.cruise_y, noise_x: r.start_noise, noise_y: r.start_noise }
@@ -547,6 +576,16 @@ impl TaskLayer for LunarLanderTask {
         &mut self.env
     }
 
+    fn before_reset(&mut self) -> Result<(), EnvError> {
+        if let Some((after, start)) = self.later_start {
+            if self.steps >= after {
+                self.env.set_start(start)?;
+                self.later_start = None;
+            }
+        }
+        Ok(())
+    }
+
     fn progress_mut(&mut self) -> &mut Progress {
         &mut self.progress
     }
@@ -554,6 +593,7 @@ impl TaskLayer for LunarLanderTask {
     /// Gymnasium's reward and termination (`_gymnasium`) are computed and left unused.
     fn judge_step(&mut self, _gymnasium: &Step, _obs: &[f32]) -> Result<(f64, bool), EnvError> {
         let status = self.env.lander_status().ok_or(EnvError::NotReset)?;
+        self.steps += 1;
         Ok(self.judge(&status))
     }
 
