@@ -1,100 +1,131 @@
-# The thesis's Humanoid curriculum (chapter 7) in the job-spec schema (docs/spec.md).
-# It does NOT validate yet, on purpose: the postural start states (crawl, kneel, lunge, stand),
-# the posture/walk/sparse-height rewards and goal-conditioned skill training are not built in
-# actor/src/envs; `orchestrator submit configs/humanoid-devvfs.yaml --dry-run` names each
-# missing piece (file:line:column) and starts nothing. Everything else here resolves.
+# The thesis's Humanoid developmental skills (chapter 7.1-7.2, Table E.1) in the job-spec schema
+# (docs/spec.md): the prone family (prone-to-crawl whole, and split into prone-to-pushup and
+# pushup-to-crawl, 8M steps each, Table 7.1) and the chain crawl-to-kneel, kneel-to-lunge,
+# lunge-to-stand, stand-to-walk (10M each, Table 7.2), 3 seeds, 5 deterministic evaluation
+# episodes per run. Tasks: actor/envs/src/mujoco/humanoid_tasks.rs (their observation ends in the
+# target posture's goal vector, so E.1's goal branch needs no `goal:`); decisions:
+# docs/DECISIONS.md "Humanoid postural tasks" and "Humanoid skills through the orchestrator".
+# Each skill after the first of a chain runs `after` its predecessor and starts from its
+# predecessor's calibrated hand-off (`handoff_from`: devvfs-calibrate runs the predecessor's
+# checkpoint for T_option = 150 steps and the measured band becomes this skill's training
+# start-noise `ranges`, saved in the run folder as handoff.json).
+#   orchestrator submit configs/humanoid-devvfs.yaml --dry-run      # the plan
+#   orchestrator submit configs/humanoid-devvfs.yaml                # days on 2 cores
+#   orchestrator report out/jobs/humanoid-devvfs                    # Tables 7.1-7.2 beside the thesis's
+# configs/humanoid-devvfs-small.yaml is the same at a budget that finishes within an hour.
 name: humanoid-devvfs
-description: developmental skills (crawl-to-kneel .. stand-to-walk), DDQN/PPO selectors, baselines
+description: Humanoid developmental skills (Tables 7.1-7.2, E.1)
 output: out/jobs
 seeds: [1, 2, 3]            # Table 7.2: three skill seeds
+eval_episodes: 5            # 7.1.4: five evaluation episodes per seed
 
 resources:
   actors: 1
   envs_per_actor: 1
   cores: 1
+launcher:
+  kind: local
+  max_cores: 2
 
 tasks:
-  # Skill k starts in posture k (Figure 7.1) and is rewarded for reaching posture k+1:
-  # r = -5 L_height - L_joint - c_vel L_qvel - 0.1 L_ctrl (section 7.1.2).
-  crawl_to_kneel:
-    env: Humanoid-v5
-    initial_state: crawl
-    reward: posture_kneel
-  kneel_to_lunge:
-    env: Humanoid-v5
-    initial_state: kneel
-    reward: posture_lunge
-  lunge_to_stand:
-    env: Humanoid-v5
-    initial_state: lunge
-    reward: posture_stand
-  stand_to_walk:            # no velocity penalty; healthy reward 5 and v_x + v_y bonus
-    env: Humanoid-v5
-    initial_state: stand
-    reward: walk
-  # The selector's task: start crawling, reward only when the torso is at z >= 1.2 m.
-  get_up:
-    env: Humanoid-v5
-    initial_state: crawl
-    reward: sparse_height
-  get_up_goals:             # the intermediate-goals baseline's reward
-    env: Humanoid-v5
-    initial_state: crawl
-    reward: intermediate_goals
-  get_up_distance:          # the distance baseline uses the environment's own reward
-    env: Humanoid-v5
-    initial_state: crawl
+  prone_to_crawl: {env: Humanoid-ProneToCrawl-v0}
+  prone_to_pushup: {env: Humanoid-ProneToPushup-v0}
+  pushup_to_crawl: {env: Humanoid-PushupToCrawl-v0}
+  crawl_to_kneel: {env: Humanoid-CrawlToKneel-v0}
+  kneel_to_lunge: {env: Humanoid-KneelToLunge-v0}
+  lunge_to_stand: {env: Humanoid-LungeToStand-v0}
+  stand_to_walk: {env: Humanoid-StandToWalk-v0}
 
-skills:                     # Table E.1 (preset E.1: [256] base, [32] goal branch), 10M steps (Table 7.2)
+# Table E.1 (the tasks' default preset): base MLP [256] + goal MLP [32], tanh, actor 1e-4,
+# critic 1e-3, rollout 1024, 5 epochs. Observation and reward normalisation on (docs/DECISIONS.md).
+# Each entry's `reference`s are the thesis's terminal joint error (over the 12 relevant values:
+# torso height and the 11 abdomen and leg hinges) and terminal joint velocity (L1 of the 17
+# hinge velocities), mean +- sd.
+skills:
+  prone_to_crawl:
+    task: prone_to_crawl
+    steps: 8000000
+    run: {normalize_obs: true, normalize_reward: true}
+    reference:
+      - {table: "7.1", row: Prone to crawl, steps: 8000000, metric: joint_error, value: 1.46, sd: 0.57}
+      - {table: "7.1", row: Prone to crawl, steps: 8000000, metric: joint_velocity, value: 50.58, sd: 12.44}
+  prone_to_pushup:
+    task: prone_to_pushup
+    steps: 8000000
+    run: {normalize_obs: true, normalize_reward: true}
+    reference:
+      - {table: "7.1", row: Prone to pushup, steps: 8000000, metric: joint_error, value: 0.37, sd: 0.05}
+      - {table: "7.1", row: Prone to pushup, steps: 8000000, metric: joint_velocity, value: 2.84, sd: 0.9}
+  pushup_to_crawl:
+    task: pushup_to_crawl
+    steps: 8000000
+    run: {normalize_obs: true, normalize_reward: true}
+    after: [prone_to_pushup]
+    handoff_from: prone_to_pushup
+    reference:
+      - {table: "7.1", row: Pushup to crawl, steps: 8000000, metric: joint_error, value: 0.51, sd: 0.03}
+      - {table: "7.1", row: Pushup to crawl, steps: 8000000, metric: joint_velocity, value: 30.61, sd: 6.79}
   crawl_to_kneel:
     task: crawl_to_kneel
-    goal: [0.0]             # the target joint configuration (q*) goes here
     steps: 10000000
+    run: {normalize_obs: true, normalize_reward: true}
+    reference:
+      - {table: "7.2", row: Crawl to kneel, steps: 10000000, metric: joint_error, value: 0.43, sd: 0.09}
+      - {table: "7.2", row: Crawl to kneel, steps: 10000000, metric: joint_velocity, value: 0.99, sd: 2.13}
   kneel_to_lunge:
     task: kneel_to_lunge
-    goal: [0.0]
     steps: 10000000
+    run: {normalize_obs: true, normalize_reward: true}
+    after: [crawl_to_kneel]
+    handoff_from: crawl_to_kneel
+    reference:
+      - {table: "7.2", row: Kneel to lunge, steps: 10000000, metric: joint_error, value: 0.24, sd: 0.03}
+      - {table: "7.2", row: Kneel to lunge, steps: 10000000, metric: joint_velocity, value: 4.99, sd: 8.3}
   lunge_to_stand:
     task: lunge_to_stand
-    goal: [0.0]
     steps: 10000000
+    run: {normalize_obs: true, normalize_reward: true}
+    after: [kneel_to_lunge]
+    handoff_from: kneel_to_lunge
+    reference:
+      - {table: "7.2", row: Lunge to stand, steps: 10000000, metric: joint_error, value: 0.39, sd: 0.09}
+      - {table: "7.2", row: Lunge to stand, steps: 10000000, metric: joint_velocity, value: 38.05, sd: 14.5}
   stand_to_walk:
     task: stand_to_walk
-    goal: [0.0]
     steps: 10000000
+    run: {normalize_obs: true, normalize_reward: true}
+    after: [lunge_to_stand]
+    handoff_from: lunge_to_stand
+    reference:
+      - {table: "7.2", row: Stand to walk, steps: 10000000, metric: joint_error, value: 0.42, sd: 0.03}
+      - {table: "7.2", row: Stand to walk, steps: 10000000, metric: joint_velocity, value: 26.78, sd: 4.41}
 
-selectors:                  # Table 7.4, T_option = 150
-  vfs_ddqn:
-    task: get_up
-    skills: [crawl_to_kneel, kneel_to_lunge, lunge_to_stand, stand_to_walk]
-    algorithm: ddqn         # Table E.3
-    t_option: 150
-    steps: 1250000
-  vfs_ppo:
-    task: get_up
-    skills: [crawl_to_kneel, kneel_to_lunge, lunge_to_stand, stand_to_walk]
-    algorithm: ppo          # Table E.2
-    t_option: 150
-    steps: 2500000
-
-baselines:                  # section 7.1.4; Tables E.4 (PPO), E.5 (RND), E.6 (HIRO-PPO)
-  sparse:
-    kind: ppo
-    task: get_up
-    steps: 10000000
-  intermediate_goals:
-    kind: ppo
-    task: get_up_goals
-    steps: 10000000
-  distance:
-    kind: ppo
-    task: get_up_distance
-    steps: 10000000
-  rnd:
-    kind: rnd
-    task: get_up
-    steps: 10000000
-  hiro:
-    kind: hiro
-    task: get_up_distance
-    steps: 10000000
+# Issue 13 (not built yet, so kept as comments): the get-up selector task (start crawling, reward
+# only when the torso is at z >= 1.2 m), the VFS selectors over the chain skills (Table 7.4,
+# T_option = 150) and the baselines of section 7.1.4 (Tables E.4 PPO, E.5 RND, E.6 HIRO-PPO).
+#
+# tasks:
+#   get_up: {env: Humanoid-v5, initial_state: crawl, reward: sparse_height}
+#   get_up_goals: {env: Humanoid-v5, initial_state: crawl, reward: intermediate_goals}
+#   get_up_distance: {env: Humanoid-v5, initial_state: crawl}
+#
+# selectors:
+#   vfs_ddqn:
+#     task: get_up
+#     skills: [crawl_to_kneel, kneel_to_lunge, lunge_to_stand, stand_to_walk]
+#     algorithm: ddqn         # Table E.3
+#     t_option: 150
+#     steps: 1250000
+#   vfs_ppo:
+#     task: get_up
+#     skills: [crawl_to_kneel, kneel_to_lunge, lunge_to_stand, stand_to_walk]
+#     algorithm: ppo          # Table E.2
+#     t_option: 150
+#     steps: 2500000
+#
+# baselines:
+#   sparse: {kind: ppo, task: get_up, steps: 10000000}
+#   intermediate_goals: {kind: ppo, task: get_up_goals, steps: 10000000}
+#   distance: {kind: ppo, task: get_up_distance, steps: 10000000}
+#   rnd: {kind: rnd, task: get_up, steps: 10000000}
+#   hiro: {kind: hiro, task: get_up_distance, steps: 10000000}

@@ -147,12 +147,12 @@ baselines:
     preset: C.4
     steps: 3000000
     reference: {table: "5.3", row: Flat PPO + Random Network Distillation, steps: 3000000, value: 0.48, sd: 0.45}
-  # HIRO-PPO on the distance reward (Table C.6, 5M; thesis 0.44 +- 0.49) is not in the job:
-  # the hard LunarLander's 4 actions are discrete and devvfs's HIRO-PPO low level is a Gaussian
-  # policy (learner/algos/src/hiro.rs), so the spec refuses it. Once a categorical low level
-  # exists:
-  # hiro:
-  #   kind: hiro
-  #   task: distance
-  #   steps: 5000000
-  #   reference: {table: "5.3", row: HIRO-PPO, steps: 5000000, value: 0.44, sd: 0.49}
+  # HIRO-PPO on the distance reward (Table C.6; the hard LunarLander's 4 discrete actions get a
+  # categorical low level, learner/algos/src/hiro.rs). A crash does not end the low level's
+  # return (docs/DECISIONS.md): with it terminal the low level learns to crash.
+  hiro:
+    kind: hiro
+    task: distance
+    steps: 5000000
+    hiro: {low_terminal_on_termination: false}
+    reference: {table: "5.3", row: HIRO-PPO, steps: 5000000, value: 0.44, sd: 0.49}

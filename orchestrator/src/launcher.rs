@@ -13,6 +13,10 @@
 //!   a runner preset (the learner builds on one; e.g. the hard LunarLander tasks, whose
 //!   default is a thesis table): in-process `devvfs-train-ppo` with `resources.actors *
 //!   envs_per_actor` environments; it cannot resume, so an interrupted run starts over.
+//! - A skill with a hand-off (`handoff_from`) first runs `devvfs-calibrate` on its
+//!   predecessor's final checkpoint (to its end, seconds), saves `handoff.json` in its run
+//!   folder and trains with those start-noise `ranges`; where the calibration fails it trains
+//!   from its task's own start noise and its note says why.
 //! - Selectors: in-process `devvfs-train-selector` over the final checkpoints of the skill runs
 //!   it depends on; it starts over when interrupted.
 //! - HIRO-PPO baselines: in-process `devvfs-train-hiro`; it starts over when interrupted.
@@ -30,7 +34,7 @@ use std::time::{Duration, Instant};
 
 use devvfs_algos::presets;
 
-use crate::plan::{RunPlan, RunWork, SelectorLearner};
+use crate::plan::{Handoff, RunPlan, RunWork, SelectorLearner};
 
 /// Why a run cannot be launched or watched.
 #[derive(Debug, thiserror::Error)]
@@ -138,6 +142,11 @@ pub fn final_checkpoint(dir: &Path) -> Option<PathBuf> {
     best.map(|(_, p)| p).or_else(|| Some(dir.join("checkpoint")).filter(|p| p.join("meta.json").exists()))
 }
 
+/// The hand-off calibration's binary (learner/process/src/bin/calibrate.rs).
+const CALIBRATE_BIN: &str = "devvfs-calibrate";
+/// The calibrated kwargs file in a skill's run folder (and `handoff.calibration.json` beside it).
+pub const HANDOFF_FILE: &str = "handoff.json";
+
 /// Local processes (the default launcher).
 #[derive(Clone, Debug)]
 pub struct LocalLauncher {
@@ -166,6 +175,38 @@ impl LocalLauncher {
             Ok(p)
         } else {
             Err(LaunchError::MissingBinary { run: run.into(), path: p })
+        }
+    }
+
+    /// Calibrates `h`'s hand-off into `run`'s folder ([`HANDOFF_FILE`]) and returns `kwargs`
+    /// with its `ranges`, and a note; a calibration that fails leaves `kwargs` as they are
+    /// (the note and `logs/calibrate.err` say why).
+    fn calibrated_kwargs(&self, run: &RunPlan, h: &Handoff, ctx: &RunContext, kwargs: &serde_json::Value) -> Result<(serde_json::Value, String), LaunchError> {
+        let id = run.id.as_str();
+        let dir = ctx.dep_dirs.get(&h.run_id).cloned().unwrap_or_default();
+        let ck = final_checkpoint(&dir).ok_or_else(|| LaunchError::NoCheckpoint { run: id.into(), dep: h.run_id.clone(), dir: dir.clone() })?;
+        let out = ctx.run_dir.join(HANDOFF_FILE);
+        let _ = std::fs::remove_file(&out);
+        let log = |ext: &str| {
+            let p = ctx.run_dir.join("logs").join(format!("calibrate.{ext}"));
+            std::fs::File::create(&p).map_err(|source| LaunchError::Io { path: p, source })
+        };
+        let args = [
+            "--checkpoint".into(), ck.display().to_string(), "--env".into(), h.env_id.clone(), "--env-json".into(), json(id, &h.env_config)?,
+            "--next".into(), run.work.env_id().to_string(), "--out".into(), out.display().to_string(), "--seed".into(), run.seed.to_string(),
+        ];
+        let mut cmd = Command::new(self.bin(id, CALIBRATE_BIN)?);
+        cmd.args(args).stdin(Stdio::null()).stdout(log("out")?).stderr(log("err")?);
+        tie_to_parent(&mut cmd);
+        let status = cmd.status().map_err(|source| LaunchError::Spawn { run: id.into(), what: CALIBRATE_BIN.into(), source })?;
+        let ranges = std::fs::read(&out).ok().and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok()).and_then(|v| v.get("ranges").cloned());
+        match ranges.filter(|_| status.success()) {
+            Some(r) => {
+                let mut k = kwargs.clone();
+                k["ranges"] = r;
+                Ok((k, format!("start noise calibrated from {}'s hand-off ({HANDOFF_FILE})", h.run_id)))
+            }
+            None => Ok((kwargs.clone(), format!("hand-off calibration from {} failed ({status}; logs/calibrate.err): the task's own start noise", h.run_id))),
         }
     }
 }
@@ -208,6 +249,9 @@ impl Launcher for LocalLauncher {
                 }
                 let name = if ppo_route(&run.work) == Some(PpoRoute::Distributed) { "learner" } else { "devvfs-train-ppo" };
                 self.bin(&run.id, name)?;
+                if matches!(run.work, RunWork::Ppo { handoff: Some(_), .. }) {
+                    self.bin(&run.id, CALIBRATE_BIN)?;
+                }
                 if name == "learner" {
                     self.bin(&run.id, "actor")?;
                 }
@@ -230,7 +274,7 @@ impl Launcher for LocalLauncher {
         let id = run.id.as_str();
         let mut h = LocalRun { run: run.id.clone(), procs: Vec::new(), logs: logs.clone(), pending_actors: None, note: String::new(), started: Instant::now() };
         match &run.work {
-            RunWork::Ppo { env_id, env_config, train_env_config, ppo, run: rc } => {
+            RunWork::Ppo { env_id, env_config, train_env_config, ppo, run: rc, handoff } => {
                 if ppo_route(&run.work) == Some(PpoRoute::Distributed) {
                     let preset = presets::default_named(env_id);
                     let addr = ctx.run_dir.join("learner.addr");
@@ -255,7 +299,12 @@ impl Launcher for LocalLauncher {
                 } else {
                     let steps = run.budget_steps.to_string();
                     let preset = train_ppo_preset(env_id).ok_or_else(|| LaunchError::Unsupported { run: id.into(), reason: format!("{env_id} has no preset") })?;
-                    let kwargs = train_env_config.as_ref().unwrap_or(env_config);
+                    let mut kwargs = train_env_config.as_ref().unwrap_or(env_config).clone();
+                    if let Some(from) = handoff {
+                        let (calibrated, note) = self.calibrated_kwargs(run, from, ctx, &kwargs)?;
+                        kwargs = calibrated;
+                        h.note = note;
+                    }
                     // Starts over: the in-process trainer cannot resume (its metrics start
                     // empty).
                     let mut args: Vec<String> = [
@@ -264,8 +313,8 @@ impl Launcher for LocalLauncher {
                     ]
                     .map(String::from)
                     .into();
-                    if !default_kwargs(env_id, kwargs) {
-                        args.extend(["--env-json".into(), json(id, kwargs)?]);
+                    if !default_kwargs(env_id, &kwargs) {
+                        args.extend(["--env-json".into(), json(id, &kwargs)?]);
                     }
                     h.spawn(self.bin(id, "devvfs-train-ppo")?, "train-ppo", &args)?;
                 }

@@ -102,6 +102,10 @@ pub enum RunWork {
         train_env_config: Option<serde_json::Value>,
         ppo: PpoConfig,
         run: RunConfig,
+        /// The predecessor whose hand-off is calibrated into the training start noise first
+        /// (a skill's `handoff_from`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        handoff: Option<Handoff>,
     },
     /// HIRO-PPO baseline.
     Hiro { env_id: String, env_config: serde_json::Value, hiro: HiroConfig, run: RunConfig },
@@ -116,6 +120,16 @@ pub enum RunWork {
         run: RunConfig,
         options: OptionConfig,
     },
+}
+
+/// A skill run's predecessor, to calibrate the hand-off from (`devvfs-calibrate`): its run (a
+/// dependency, same seed) and the task it ran on, whose start distribution the calibration
+/// starts from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Handoff {
+    pub run_id: String,
+    pub env_id: String,
+    pub env_config: serde_json::Value,
 }
 
 impl RunWork {
@@ -278,7 +292,14 @@ impl Plan {
                     resources: s.resources,
                     seed,
                     budget_steps: s.steps,
-                    work: RunWork::Ppo { env_id: s.env_id.clone(), env_config: s.env_config.clone(), train_env_config: s.train_env_config.clone(), ppo: s.ppo.clone(), run },
+                    work: RunWork::Ppo {
+                        env_id: s.env_id.clone(),
+                        env_config: s.env_config.clone(),
+                        train_env_config: s.train_env_config.clone(),
+                        ppo: s.ppo.clone(),
+                        run,
+                        handoff: s.handoff_from.as_deref().and_then(|h| spec.skill(h)).map(|h| Handoff { run_id: skill_run_id(&h.name, seed), env_id: h.env_id.clone(), env_config: h.env_config.clone() }),
+                    },
                     fingerprint: String::new(),
                     eval_episodes: spec.eval_episodes,
                     reference: s.reference.clone(),
@@ -324,7 +345,7 @@ impl Plan {
             for &seed in &spec.seeds {
                 let run = RunConfig { seed, total_timesteps: b.steps, num_envs: b.resources.num_envs(), ..b.run.clone() };
                 let work = match &b.algo {
-                    BaselineAlgo::Ppo(ppo) => RunWork::Ppo { env_id: b.env_id.clone(), env_config: b.env_config.clone(), train_env_config: None, ppo: ppo.clone(), run },
+                    BaselineAlgo::Ppo(ppo) => RunWork::Ppo { env_id: b.env_id.clone(), env_config: b.env_config.clone(), train_env_config: None, ppo: ppo.clone(), run, handoff: None },
                     BaselineAlgo::Hiro(hiro) => RunWork::Hiro { env_id: b.env_id.clone(), env_config: b.env_config.clone(), hiro: hiro.clone(), run },
                 };
                 runs.push(RunPlan {

@@ -59,6 +59,9 @@ struct Episode {
     success: Option<bool>,
     /// The last step's `progress` info (BipedalWalker course tasks: final x / course length).
     progress: Option<f64>,
+    /// The last step's `joint_error` and `joint_velocity_l1` info (Humanoid postural tasks).
+    joint_error: Option<f64>,
+    joint_velocity: Option<f64>,
     truncated: bool,
     /// The lander's (x, y) from the observation (LunarLander), from the start on.
     xy: Vec<(f64, f64)>,
@@ -77,6 +80,8 @@ impl Episode {
         match metric {
             Metric::Success => self.success.map(|s| if s { 1.0 } else { 0.0 }),
             Metric::Progress => self.progress,
+            Metric::JointError => self.joint_error,
+            Metric::JointVelocity => self.joint_velocity,
         }
     }
 
@@ -180,6 +185,8 @@ fn episode(path: &Path, run: &RunPlan, domain: Option<Domain>) -> Result<Episode
         episode_return: rec.summary.episode_return,
         success,
         progress: rec.steps.last().and_then(|s| info(s, "progress")),
+        joint_error: rec.steps.last().and_then(|s| info(s, "joint_error")),
+        joint_velocity: rec.steps.last().and_then(|s| info(s, "joint_velocity_l1")),
         truncated: rec.summary.truncated && !rec.summary.terminated,
         xy,
         skills: rec.steps.iter().map(|s| s.skill).collect(),
@@ -253,7 +260,24 @@ fn table_title(id: &str) -> &'static str {
         "6.1" => "BipedalWalker skills",
         "6.2" => "BipedalWalker selectors",
         "6.3" => "BipedalWalker: our approach against the baselines (mean sequence progress)",
+        "7.1" => "Humanoid prone-family skills",
+        "7.2" => "Humanoid chain skills",
         _ => "",
+    }
+}
+
+/// What Table 7.3 (stand-to-walk's gait) would need and the recordings lack.
+const GAIT_MISSING: &str = "### Table 7.3: stand-to-walk gait\n\nNot computed: the evaluation recordings carry no foot contacts. \
+    The task's info has none, and Humanoid-v4's observation holds the feet's contact forces (`cfrc_ext`) as zeros, as Gymnasium's v4 does. \
+    Contact fraction, contact duration and strides per foot need a per-step contact flag for each foot in the info (e.g. `left_foot_contact`, `right_foot_contact` from MuJoCo's contact list).";
+
+/// A metric in words, for table headings.
+fn metric_title(m: Metric) -> &'static str {
+    match m {
+        Metric::Success => "success rate",
+        Metric::Progress => "mean sequence progress",
+        Metric::JointError => "terminal joint error: distance to the target over torso height and the 11 leg and abdomen hinges",
+        Metric::JointVelocity => "terminal joint velocity: L1 of the 17 hinge velocities",
     }
 }
 
@@ -331,6 +355,8 @@ fn table(out: &mut String, groups: &[Group], title: &str, rows: &[(&Group, Optio
     let what = match metric {
         Metric::Success => "success rate",
         Metric::Progress => "mean sequence progress",
+        Metric::JointError => "terminal joint error",
+        Metric::JointVelocity => "terminal joint velocity (L1)",
     };
     let _ = writeln!(out, "### {title}\n");
     let _ = writeln!(out, "| row | our runs | seeds done | steps (ours) | steps (thesis) | ours: {what}, mean ± sd (n) | sd of seed means (ddof 0 / 1) | thesis | mean return | mean length |");
@@ -380,16 +406,22 @@ pub fn write_report(job: &Path, out_dir: &Path) -> Result<ReportSummary, ReportE
     }
     // Tables: one per thesis table the references name (in table order), then the rest by kind.
     let _ = writeln!(md, "## Tables\n");
-    let mut tables: BTreeMap<String, Vec<(&Group, Option<&Reference>)>> = BTreeMap::new();
+    // A table whose references measure two things (Tables 7.1-7.2: joint error and velocity)
+    // is shown once per metric.
+    let mut tables: BTreeMap<(String, Metric), Vec<(&Group, Option<&Reference>)>> = BTreeMap::new();
     for g in &groups {
         for r in &g.first().reference {
-            tables.entry(r.table.clone()).or_default().push((g, Some(r)));
+            tables.entry((r.table.clone(), r.metric)).or_default().push((g, Some(r)));
         }
     }
-    for (id, rows) in &tables {
-        let metric = rows.iter().find_map(|(_, r)| r.map(|r| r.metric)).unwrap_or_default();
+    for ((id, metric), rows) in &tables {
         let t = table_title(id);
-        table(&mut md, &groups, &format!("Table {id}{}{t}", if t.is_empty() { "" } else { ": " }), rows, metric);
+        let several = tables.keys().filter(|(other, _)| other == id).count() > 1;
+        let part = if several { format!(" ({})", metric_title(*metric)) } else { String::new() };
+        table(&mut md, &groups, &format!("Table {id}{}{t}{part}", if t.is_empty() { "" } else { ": " }), rows, *metric);
+    }
+    if groups.iter().any(|g| g.first().work.env_id() == devvfs_envs::mujoco::humanoid_tasks::PosturalSkill::StandToWalk.id()) {
+        let _ = writeln!(md, "{GAIT_MISSING}\n");
     }
     for (kind, name) in [(RunKind::Skill, "Skills"), (RunKind::Selector, "Selectors"), (RunKind::Baseline, "Baselines")] {
         let rows: Vec<(&Group, Option<&Reference>)> = groups.iter().filter(|g| g.kind() == kind && g.first().reference.is_empty()).map(|g| (g, None)).collect();

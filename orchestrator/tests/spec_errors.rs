@@ -191,17 +191,68 @@ skills:
     assert!(got.iter().any(|g| g.contains("rest_fraction is 1.5")), "{got:#?}");
 }
 
+/// The thesis's Humanoid skills (Tables 7.1-7.2, E.1) validate at both budgets: E.1's goal
+/// branch takes the postural tasks' own goal vector, runs normalise, each chain skill starts
+/// from its predecessor's calibrated hand-off.
 #[test]
-fn the_thesis_humanoid_curriculum_names_exactly_what_is_not_built() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../configs/humanoid-devvfs.yaml");
-    let e = devvfs_orchestrator::spec::load(std::path::Path::new(path)).unwrap_err();
-    let lines: Vec<String> = e.0.iter().map(|e| e.to_string()).collect();
-    for missing in ["initial_state `crawl`", "initial_state `kneel`", "initial_state `lunge`", "initial_state `stand`", "reward `posture_kneel`", "reward `walk`", "reward `sparse_height`", "reward `intermediate_goals`"] {
-        assert!(lines.iter().any(|l| l.contains(missing) && l.contains("does not exist yet")), "{missing}: {lines:#?}");
+fn the_thesis_humanoid_curriculum_validates_at_both_budgets() {
+    for (file, chain, prone) in [("humanoid-devvfs.yaml", 10_000_000, 8_000_000), ("humanoid-devvfs-small.yaml", 200_000, 160_000)] {
+        let path = format!("{}/../configs/{file}", env!("CARGO_MANIFEST_DIR"));
+        let s = devvfs_orchestrator::spec::load(std::path::Path::new(&path)).unwrap_or_else(|e| panic!("{file}: {e}"));
+        let names: Vec<&str> = s.skills.iter().map(|x| x.name.as_str()).collect();
+        assert_eq!(names, ["prone_to_crawl", "prone_to_pushup", "pushup_to_crawl", "crawl_to_kneel", "kneel_to_lunge", "lunge_to_stand", "stand_to_walk"]);
+        assert_eq!((s.seeds.len(), s.eval_episodes), (3, 5));
+        for k in &s.skills {
+            assert_eq!(k.ppo.network.goal.as_ref().map(|g| (g.dim, g.hidden.clone())), Some((12, vec![32])), "{}: Table E.1", k.name);
+            assert!(k.run.normalize_obs && k.run.normalize_reward && k.goal.is_none(), "{}", k.name);
+            assert_eq!(k.steps, if k.name.starts_with("p") { prone } else { chain }, "{}", k.name);
+            assert_eq!(k.reference.len(), 2, "{}: joint error and velocity", k.name);
+        }
+        for (skill, from) in [("pushup_to_crawl", "prone_to_pushup"), ("kneel_to_lunge", "crawl_to_kneel"), ("lunge_to_stand", "kneel_to_lunge"), ("stand_to_walk", "lunge_to_stand")] {
+            let k = s.skill(skill).unwrap();
+            assert_eq!((k.after.as_slice(), k.handoff_from.as_deref()), (&[from.to_string()][..], Some(from)));
+        }
+        let r = &s.skill("crawl_to_kneel").unwrap().reference;
+        assert_eq!((r[0].table.as_str(), r[0].metric, r[0].value, r[1].metric, r[1].value), ("7.2", devvfs_orchestrator::spec::Metric::JointError, Some(0.43), devvfs_orchestrator::spec::Metric::JointVelocity, Some(0.99)));
+        let plan = devvfs_orchestrator::plan::Plan::from_spec(&s);
+        assert_eq!(plan.runs.len(), 21);
     }
-    assert_eq!(lines.iter().filter(|l| l.contains(".goal: goal-conditioned skills cannot be trained yet")).count(), 4, "{lines:#?}");
-    // nothing else is wrong with it: no unknown fields, skills or tasks
-    assert!(lines.iter().all(|l| l.contains("does not exist yet") || l.contains("cannot be trained yet")), "{lines:#?}");
+}
+
+#[test]
+fn goals_and_hand_offs_are_checked() {
+    let text = "name: h
+seeds: [1]
+tasks:
+  crawl: {env: Humanoid-CrawlToKneel-v0}
+  kneel: {env: Humanoid-KneelToLunge-v0}
+  walk: {env: Humanoid-v5}
+skills:
+  a:
+    task: crawl
+    steps: 2048
+  b:
+    task: kneel
+    steps: 2048
+    after: [a]
+    handoff_from: a
+";
+    let s = parse_str(text, "h.yaml").unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.skills[1].handoff_from.as_deref(), Some("a"));
+    match &devvfs_orchestrator::plan::Plan::from_spec(&s).runs[1].work {
+        devvfs_orchestrator::plan::RunWork::Ppo { handoff: Some(h), .. } => assert_eq!((h.run_id.as_str(), h.env_id.as_str()), ("skill/a/seed-1", "Humanoid-CrawlToKneel-v0")),
+        w => panic!("{w:?}"),
+    }
+    let got = errors(&text.replace("    after: [a]\n", ""));
+    assert!(got.iter().any(|g| g.contains("skills.b.handoff_from: `a` must also be in this skill's `after`")), "{got:#?}");
+    let got = errors(&text.replace("task: crawl\n", "task: walk\n    preset: E.4\n"));
+    assert!(got.iter().any(|g| g.contains("`a`'s task is Humanoid-v5, not a Humanoid postural task")), "{got:#?}");
+    let got = errors(&text.replace("steps: 2048\n    after", "steps: 2048\n    goal: [0.0]\n    after"));
+    assert!(got.iter().any(|g| g.contains("skills.b.goal: Humanoid-KneelToLunge-v0's observation already ends in its 12-value goal vector")), "{got:#?}");
+    let got = errors(&text.replace("task: crawl\n", "task: walk\n    preset: E.1\n").replace("    after: [a]\n    handoff_from: a\n", ""));
+    assert!(got.iter().any(|g| g.contains("skills.a.preset: preset E.1 is the goal-conditioned Humanoid skill: Humanoid-v5's observation has no goal vector")), "{got:#?}");
+    let got = errors(&replace("    steps: 2000\n", "    steps: 2000\n    goal: [1.0]\n"));
+    assert!(got.iter().any(|g| g.contains("skills.balance.goal: CartPole-v1's observation has no goal vector")), "{got:#?}");
 }
 
 /// The LunarLander programme: skills on their own hard tasks feed selectors on the selector
@@ -214,7 +265,7 @@ fn the_shipped_lunarlander_programme_is_valid() {
     let names = |v: Vec<&str>| v.join(",");
     assert_eq!(names(s.skills.iter().map(|x| x.name.as_str()).collect()), "takeoff,center,land,takeoff_long,center_long");
     assert_eq!(names(s.selectors.iter().map(|x| x.name.as_str()).collect()), "ddqn_t50,ddqn_t75,ddqn_t100,ppo_t50,ppo_t75,ppo_t100");
-    assert_eq!(names(s.baselines.iter().map(|x| x.name.as_str()).collect()), "sparse,goals,distance,rnd");
+    assert_eq!(names(s.baselines.iter().map(|x| x.name.as_str()).collect()), "sparse,goals,distance,rnd,hiro");
     assert_eq!((s.skills[0].env_id.as_str(), s.selectors[0].env_id.as_str()), ("LunarLanderHard-Takeoff-v0", "LunarLanderHard-Selector-v0"));
     assert_eq!((s.skills[0].steps, s.skills[2].steps, s.baselines[0].steps), (800_000, 400_000, 5_000_000));
     let r = &s.skills[0].reference[0];
@@ -222,9 +273,11 @@ fn the_shipped_lunarlander_programme_is_valid() {
     let t100 = &s.selectors[2].reference;
     assert!(t100.len() == 2 && t100[1].table == "5.3" && t100[1].total_steps, "{t100:?}");
     assert_eq!((s.baselines[1].reference[0].value, s.baselines[1].reference[0].sd), (Some(0.4), Some(0.49)));
+    assert_eq!((s.baselines[4].env_id.as_str(), s.baselines[4].steps, s.baselines[4].reference[0].value), ("LunarLanderHard-Distance-v0", 5_000_000, Some(0.44)));
+    assert!(matches!(&s.baselines[4].algo, devvfs_orchestrator::spec::BaselineAlgo::Hiro(h) if !h.low_terminal_on_termination));
     assert_eq!(s.selectors[3].skills, ["takeoff_long", "center_long", "land"]);
     let plan = devvfs_orchestrator::plan::Plan::from_spec(&s);
-    assert_eq!(plan.runs.len(), 5 * (5 + 6 + 4));
+    assert_eq!(plan.runs.len(), 5 * (5 + 6 + 5));
     assert!(plan.runs.iter().all(|r| r.eval_episodes == 5));
 }
 
@@ -239,14 +292,10 @@ fn selector_skill_spaces_references_evaluation_and_hiro_are_checked() {
         (replace("    steps: 2000\n", "    steps: 2000\n    reference: {table: \"5.1\"}\n"), vec!["bad.yaml:12:16: skills.balance.reference: missing field `row` (the row's name in the thesis's table)"]),
         (replace("    steps: 2000\n", "    steps: 2000\n    reference: {table: 5.1, row: a}\n"), vec!["skills.balance.reference.table: expected a string (got"]),
         (replace("    steps: 100\n", "    steps: 100\n    reference: [{table: \"5.2\", row: a, metric: sucess}, {table: \"5.3\", row: b, sd: -1}]\n"), vec![
-            "selectors.vfs.reference[0].metric: expected one of `success`, `progress` (got \"sucess\"); did you mean `success`?",
+            "selectors.vfs.reference[0].metric: expected one of `success`, `progress`, `joint_error`, `joint_velocity` (got \"sucess\"); did you mean `success`?",
             "selectors.vfs.reference[1].sd: expected a finite number >= 0",
         ]),
         (replace("seeds: [1, 2]\n", "seeds: [1, 2]\neval_episodes: 5000\n"), vec!["bad.yaml:3:16: eval_episodes: expected an integer in 0..=1000 (got"]),
-        (
-            replace("tasks:\n", "tasks:\n  dist:\n    env: LunarLanderHard-Distance-v0\nbaselines:\n  hiro:\n    kind: hiro\n    task: dist\n    steps: 5000\n"),
-            vec!["baselines.hiro.task: HIRO-PPO needs a continuous (Box) action space, its low level being a Gaussian policy (learner/algos/src/hiro.rs); LunarLanderHard-Distance-v0's is Discrete(4)"],
-        ),
     ];
     for (text, want) in cases {
         let got = errors(&text);
@@ -254,4 +303,7 @@ fn selector_skill_spaces_references_evaluation_and_hiro_are_checked() {
             assert!(got.iter().any(|g| g.contains(w)), "expected {w:?} among {got:#?}\nin\n{text}");
         }
     }
+    // HIRO-PPO on a Discrete action space: its low level is categorical there.
+    let hiro = replace("tasks:\n", "tasks:\n  dist:\n    env: LunarLanderHard-Distance-v0\n") + "baselines:\n  hiro:\n    kind: hiro\n    task: dist\n    steps: 5000\n";
+    parse_str(&hiro, "hiro.yaml").expect("a HIRO-PPO baseline on the hard LunarLander's 4 actions is accepted");
 }

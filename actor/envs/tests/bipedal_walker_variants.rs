@@ -194,7 +194,7 @@ fn the_overhang_is_a_body_the_walker_runs_into_and_the_lidar_sees() {
 
 #[test]
 fn surfaces_are_where_configured() {
-    let custom = CourseConfig { stair_count: 4, stair_rise: 0.3, stair_run: 1.5, stairs_down: false, ..CourseConfig::default() };
+    let custom = CourseConfig { stair_count: 4, stair_rise: 0.4, stair_run: 1.5, stairs_down: false, ..CourseConfig::default() };
     for course in [CourseConfig::default(), custom] {
         for terrain in Terrain::ALL {
             let mut env = course.build(terrain, terrain.id()).unwrap();
@@ -491,7 +491,7 @@ fn check_picture(id: &str, p: &Picture) {
     let (overhang, stairs) = (p.count(OVERHANG_FILL), p.count(STAIRS_FILL));
     eprintln!("{id}: {overhang} overhang pixels, {stairs} stairs pixels");
     assert_eq!(overhang > 1000, has_overhang, "{id}: {overhang} overhang pixels");
-    assert_eq!(stairs > 500, has_stairs, "{id}: {stairs} stairs pixels");
+    assert_eq!(stairs > 300, has_stairs, "{id}: {stairs} stairs pixels");
     assert_eq!(overhang == 0, !has_overhang, "{id}");
     assert_eq!(stairs == 0, !has_stairs, "{id}");
 }

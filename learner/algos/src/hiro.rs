@@ -7,6 +7,8 @@
 //! r_lo = -||s[:d] + g - s'[:d]||. The high level sees obs, acts a goal (a Gaussian sample,
 //! clipped to the goal bounds) and gets the sum of environment rewards over its segment. Both
 //! levels are [`Ppo`]s, updated once per rollout of `rollout_length` steps per environment.
+//! The high level is always Gaussian over goals; the low level follows the environment's
+//! action space: Gaussian on a Box (sample clipped to the bounds), categorical on a Discrete.
 //!
 //! Segments end after C steps, when an episode ends, or at the end of a rollout (so every
 //! high-level transition is on-policy; the last segment of a rollout may be shorter than C).
@@ -44,6 +46,11 @@ pub struct HiroConfig {
     /// "Rollout length": environment steps per environment between updates of both levels
     /// (the levels' own `rollout_length` fields are not used).
     pub rollout_length: usize,
+    /// Whether an episode's termination (a crash, a landing) ends the low level's return. Its
+    /// rewards -||h|| are never positive, so a low level that may end them learns to end the
+    /// episode; off, the low level bootstraps through terminations from V_lo(s', h), as
+    /// through segment ends. The high level always sees terminations as terminal.
+    pub low_terminal_on_termination: bool,
     /// The low level's PPO; `network.goal` must be set with `dim = goal_dim`.
     pub low: PpoConfig,
     /// The high level's PPO (a plain MLP over the observation).
@@ -78,6 +85,7 @@ impl HiroConfig {
             goal_low: vec![-0.5; 2],
             goal_high: vec![0.5; 2],
             rollout_length: 2048,
+            low_terminal_on_termination: true,
             low: level(PpoConfig::lunar_lander_baseline(), &[32, 32], 1e-4, Some(goal)),
             high: level(PpoConfig::lunar_lander_baseline(), &[16, 16], 1e-4, None),
         }
@@ -94,6 +102,7 @@ impl HiroConfig {
             goal_low: vec![-0.5],
             goal_high: vec![0.5],
             rollout_length: 2048,
+            low_terminal_on_termination: true,
             low: level(PpoConfig::humanoid_baseline(), &[256, 256], 1e-3, Some(goal)),
             high: level(PpoConfig::humanoid_baseline(), &[256, 256], 1e-2, None),
         }
@@ -381,10 +390,12 @@ impl HiroPpo {
             last_values: Vec::new(),
             policy_version: self.low.state().policy_version,
         };
-        if !matches!(self.env.action_space(), Space::Box { .. }) {
-            return Err(LearnerError::Config { field: "action_space", value: "Discrete".into(), allowed: "a Box (the low level is a Gaussian policy)" });
-        }
-        let mut lo_actions = Vec::with_capacity(total * self.env.action_space().flat_dim());
+        // A Box action space: a Gaussian low level (its sample clipped to the bounds); a
+        // Discrete one: a categorical low level over the actions.
+        let mut lo_actions = match self.env.action_space() {
+            Space::Discrete { .. } => Actions::Discrete(Vec::with_capacity(total)),
+            Space::Box { .. } => Actions::Continuous(Vec::with_capacity(total * self.env.action_space().flat_dim())),
+        };
         let mut goals = vec![0.0f32; n * gd];
         let mut open: Vec<Option<Segment>> = vec![None; n];
         let mut done_segments: Vec<Vec<Segment>> = vec![Vec::new(); n];
@@ -422,16 +433,22 @@ impl HiroPpo {
                 x.extend_from_slice(&goals[i * gd..(i + 1) * gd]);
             }
             let out = lo_policy.act(&x, &mut self.rng, false, true, &self.device)?;
-            let Actions::Continuous(a) = &out.actions else {
-                return Err(LearnerError::Rollout("the low level must act continuous actions".into()));
-            };
             lo.obs.extend_from_slice(&x);
             lo.log_probs.extend_from_slice(&out.log_probs);
             lo.values.extend_from_slice(&out.values);
-            lo_actions.extend_from_slice(a);
-            clip_to(self.env.action_space(), a, &mut clipped);
             let before = self.raw_obs.clone();
-            self.env.step(BatchActions::Continuous(&clipped))?;
+            match (&out.actions, &mut lo_actions) {
+                (Actions::Discrete(a), Actions::Discrete(all)) => {
+                    all.extend_from_slice(a);
+                    self.env.step(BatchActions::Discrete(a))?;
+                }
+                (Actions::Continuous(a), Actions::Continuous(all)) => {
+                    all.extend_from_slice(a);
+                    clip_to(self.env.action_space(), a, &mut clipped);
+                    self.env.step(BatchActions::Continuous(&clipped))?;
+                }
+                _ => return Err(LearnerError::Rollout("the low level's action kind does not match the environment's action space".into())),
+            }
             self.steps += n as u64;
             let (rew, term, trunc) = (self.env.rewards().to_vec(), self.env.terminated().to_vec(), self.env.truncated().to_vec());
             let last = t + 1 == t_len;
@@ -455,10 +472,13 @@ impl HiroPpo {
                 seg.reward += rew[i];
                 seg.len += 1;
                 let seg_end = done || seg.len >= c || last;
-                lo.terminated.push(term[i]);
+                // With `low_terminal_on_termination` off, an episode's termination is only the
+                // low level's truncation (goal pursuit has no terminal state).
+                let lo_term = term[i] && self.config.low_terminal_on_termination;
+                lo.terminated.push(lo_term);
                 // A segment's end is the low level's truncation (the last step of the rollout
                 // bootstraps through `last_values` instead).
-                let lo_trunc = !term[i] && (trunc[i] || (seg_end && !last));
+                let lo_trunc = !lo_term && (done || (seg_end && !last));
                 lo.truncated.push(lo_trunc);
                 if lo_trunc {
                     let mut inp = self.normalized(next_raw);
@@ -507,7 +527,7 @@ impl HiroPpo {
             x.extend_from_slice(&goals[i * gd..(i + 1) * gd]);
         }
         lo.last_values = lo_policy.values(&x, &self.device)?;
-        lo.actions = Actions::Continuous(lo_actions);
+        lo.actions = lo_actions;
         // The high level's batch: each environment's segments in order, one stream.
         let segs: Vec<Segment> = done_segments.into_iter().flatten().collect();
         let m = segs.len();
@@ -603,6 +623,73 @@ impl HiroPpo {
     }
 }
 
+/// Steps one environment with a one-row batch of actions: a Discrete index as is, a
+/// continuous action clipped to `space` (through the `clipped` scratch buffer).
+fn step_one(env: &mut dyn Env, actions: &Actions, space: &Space, clipped: &mut Vec<f32>, obs: &mut [f32]) -> Result<devvfs_envs::Step> {
+    Ok(match actions {
+        Actions::Discrete(a) => {
+            let k = a.first().copied().ok_or_else(|| LearnerError::Rollout("the low level returned no action".into()))?;
+            env.step(devvfs_envs::Action::Discrete(k), obs)?
+        }
+        Actions::Continuous(a) => {
+            clip_to(space, a, clipped);
+            env.step(devvfs_envs::Action::Continuous(clipped), obs)?
+        }
+    })
+}
+
+impl HiroPpo {
+    /// Deterministic evaluation of both levels: `episodes` episodes on fresh environments
+    /// seeded `seed, seed + 1, ...`; the high level proposes its mean goal (clipped to the
+    /// bounds) every C steps, h carries it between proposals, the low level acts its mean
+    /// (Box) or most likely (Discrete) action; observations normalised with the frozen
+    /// statistics.
+    pub fn evaluate(&self, mut make: impl FnMut() -> std::result::Result<Box<dyn Env>, EnvError>, episodes: usize, seed: u64) -> Result<Vec<crate::runner::EvalEpisode>> {
+        let (high, low) = (self.high.policy(), self.low.policy());
+        let mut rng = Rng::new(seed);
+        let gd = self.config.goal_dim;
+        let mut out = Vec::with_capacity(episodes);
+        let (mut clipped, mut goal) = (Vec::new(), Vec::new());
+        for e in 0..episodes {
+            let mut env = make()?;
+            let d = env.observation_space().flat_dim();
+            if d != self.env.obs_dim() {
+                return Err(LearnerError::Config { field: "observation_space", value: format!("{d} values"), allowed: "as wide as the training environment's observations" });
+            }
+            let space = env.action_space().clone();
+            let mut raw = vec![0.0f32; d];
+            env.reset(Some(seed + e as u64), &mut raw)?;
+            let (mut total, mut length) = (0.0, 0u64);
+            loop {
+                let x = self.normalized(&raw);
+                if length % self.config.reproposal_period as u64 == 0 {
+                    let g = high.act(&x, &mut rng, true, false, &self.device)?;
+                    let Actions::Continuous(a) = &g.actions else {
+                        return Err(LearnerError::Rollout("the high level must act goals (a Box action)".into()));
+                    };
+                    clip_to(&self.goal_space, a, &mut goal);
+                }
+                let mut input = x;
+                input.extend_from_slice(&goal);
+                let act = low.act(&input, &mut rng, true, false, &self.device)?;
+                let before = raw.clone();
+                let step = step_one(env.as_mut(), &act.actions, &space, &mut clipped, &mut raw)?;
+                for j in 0..gd {
+                    goal[j] = before[j] + goal[j] - raw[j];
+                }
+                total += step.reward;
+                length += 1;
+                if step.terminated || step.truncated {
+                    let end = devvfs_envs::spec::EpisodeEnd::of_step(env.as_ref(), &step);
+                    out.push(crate::runner::EvalEpisode { total_reward: total, length, end });
+                    break;
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
 /// How well a low level reaches goals: per episode (fresh environment seeded `seed + e`), a
 /// goal drawn uniformly from the bounds is pursued deterministically for up to `steps` steps
 /// with h carrying it; returns the final distances ||s_0[:d] + g - s_end[:d]||.
@@ -638,12 +725,8 @@ pub fn goal_reaching_distances(
             }
             x.extend_from_slice(&goal);
             let act = low.act(&x, &mut rng, true, false, &device)?;
-            let Actions::Continuous(a) = &act.actions else {
-                return Err(LearnerError::Rollout("the low level must act continuous actions".into()));
-            };
-            clip_to(&space, a, &mut clipped);
             let before = raw.clone();
-            let st = env.step(devvfs_envs::Action::Continuous(&clipped), &mut raw)?;
+            let st = step_one(env.as_mut(), &act.actions, &space, &mut clipped, &mut raw)?;
             for j in 0..gd {
                 goal[j] = before[j] + goal[j] - raw[j];
             }

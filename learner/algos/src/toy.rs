@@ -1,5 +1,6 @@
 //! Small deterministic toy environments for the learner's own proofs (HIRO-PPO's goal
-//! reaching, RND's novelty): a kinematic 2-D point mass with Gymnasium semantics; and for the
+//! reaching, RND's novelty): a kinematic 2-D point mass with Gymnasium semantics and HIRO-PPO's
+//! config for it; and for the
 //! VFS selectors' skill ordering, a 1-D corridor with a waypoint, a goal and a pit.
 
 use devvfs_envs::rng::NumpyRng;
@@ -103,6 +104,27 @@ impl Env for PointMass {
         self.rng = NumpyRng::from_state(state.rng);
         self.write_obs(obs);
         Ok(())
+    }
+}
+
+/// HIRO-PPO's config for the point mass (tests/hiro.rs, tests/hiro_discrete.rs): Table C.6's
+/// shape (low [32, 32], high [16, 16], tanh, entropy 1e-4 low) scaled to the toy: C = 10 steps
+/// (a goal within ±0.5 per axis takes at most 5 steps at speed 0.1), a rollout of 256 steps
+/// per environment, discounts for a 10-step horizon.
+pub fn point_mass_hiro_config() -> crate::HiroConfig {
+    use crate::{NetworkConfig, PpoConfig};
+    use devvfs_nets::{Activation, GoalConfig};
+    let net = |hidden: &[usize], goal| NetworkConfig { hidden: hidden.to_vec(), critic_hidden: None, activation: Activation::Tanh, goal, log_std_init: 0.0 };
+    let base = PpoConfig { actor_learning_rate: 1e-3, critic_learning_rate: 1e-3, ppo_epochs: 5, minibatch_size: 64, gae_lambda: 0.95, ..PpoConfig::default() };
+    crate::HiroConfig {
+        reproposal_period: 10,
+        goal_dim: 2,
+        goal_low: vec![-0.5; 2],
+        goal_high: vec![0.5; 2],
+        rollout_length: 256,
+        low_terminal_on_termination: true,
+        low: PpoConfig { network: net(&[32, 32], Some(GoalConfig { dim: 2, hidden: vec![32] })), gamma: 0.9, entropy_coef: 1e-4, ..base.clone() },
+        high: PpoConfig { network: net(&[16, 16], None), gamma: 0.99, entropy_coef: 1e-2, minibatch_size: 32, ..base },
     }
 }
 

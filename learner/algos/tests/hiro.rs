@@ -3,10 +3,10 @@
 //! level's); a run resumes exactly from a checkpoint.
 
 use devvfs_envs::{Env, EnvError};
-use devvfs_algos::toy::PointMass;
-use devvfs_algos::{goal_reaching_distances, HiroConfig, HiroPpo, NetworkConfig, PpoConfig};
+use devvfs_algos::toy::{point_mass_hiro_config as toy_config, PointMass};
+use devvfs_algos::{goal_reaching_distances, HiroConfig, HiroPpo};
 use devvfs_sampling::RunConfig;
-use devvfs_nets::{Activation, Checkpoint, GoalConfig};
+use devvfs_nets::Checkpoint;
 
 fn point_mass() -> Result<Box<dyn Env>, EnvError> {
     Ok(Box::new(PointMass::make()))
@@ -14,23 +14,6 @@ fn point_mass() -> Result<Box<dyn Env>, EnvError> {
 
 fn mean(xs: &[f64]) -> f64 {
     xs.iter().sum::<f64>() / xs.len() as f64
-}
-
-/// Table C.6's shape (low [32, 32], high [16, 16], tanh, entropy 1e-4 low) scaled to the toy:
-/// C = 10 steps (a goal within ±0.5 per axis takes at most 5 steps at speed 0.1), a rollout
-/// of 256 steps x 4 environments, discounts for a 10-step horizon.
-fn toy_config() -> HiroConfig {
-    let net = |hidden: &[usize], goal| NetworkConfig { hidden: hidden.to_vec(), critic_hidden: None, activation: Activation::Tanh, goal, log_std_init: 0.0 };
-    let base = PpoConfig { actor_learning_rate: 1e-3, critic_learning_rate: 1e-3, ppo_epochs: 5, minibatch_size: 64, gae_lambda: 0.95, ..PpoConfig::default() };
-    HiroConfig {
-        reproposal_period: 10,
-        goal_dim: 2,
-        goal_low: vec![-0.5; 2],
-        goal_high: vec![0.5; 2],
-        rollout_length: 256,
-        low: PpoConfig { network: net(&[32, 32], Some(GoalConfig { dim: 2, hidden: vec![32] })), gamma: 0.9, entropy_coef: 1e-4, ..base.clone() },
-        high: PpoConfig { network: net(&[16, 16], None), gamma: 0.99, entropy_coef: 1e-2, minibatch_size: 32, ..base },
-    }
 }
 
 #[test]

@@ -20,6 +20,7 @@ use devvfs_nets::{param_infos, Checkpoint, NetsError};
 use devvfs_transport::{HubConfig, HubInit, LearnerHub, PolicySnapshot};
 use serde::{Deserialize, Serialize};
 
+pub mod calibrate;
 pub mod cli;
 pub mod ddqn;
 

@@ -10,7 +10,8 @@ use devvfs_sampling::RunConfig;
 use super::yaml::{Key, Mark, Node, Value};
 use super::*;
 
-const SKILL_KEYS: [&str; 14] = ["task", "description", "after", "algorithm", "preset", "steps", "ppo", "run", "reward_weights", "init_noise", "train_config", "goal", "resources", "reference"];
+const SKILL_KEYS: [&str; 15] =
+    ["task", "description", "after", "handoff_from", "algorithm", "preset", "steps", "ppo", "run", "reward_weights", "init_noise", "train_config", "goal", "resources", "reference"];
 const SELECTOR_KEYS: [&str; 15] =
     ["task", "description", "skills", "algorithm", "algorithms", "t_option", "t_options", "steps", "domain", "ddqn", "ppo", "run", "deterministic_skills", "resources", "reference"];
 const BASELINE_KEYS: [&str; 10] = ["kind", "task", "description", "preset", "steps", "ppo", "hiro", "run", "resources", "reference"];
@@ -123,7 +124,29 @@ impl Ck {
         Some(run)
     }
 
-    pub(super) fn skill(&mut self, k: &Key, v: &Node, tasks: &Option<BTreeMap<String, TaskSpec>>, top: &PartialResources) -> Option<SkillEntry> {
+    /// A skill's `handoff_from`: a skill it runs `after`, both on Humanoid postural tasks
+    /// (`Some(None)` never; `None` after reporting).
+    fn handoff_from(&mut self, n: &Node, path: &str, after: &[String], tasks: &Option<BTreeMap<String, TaskSpec>>, skills: Option<&Node>, own: Option<&TaskSpec>) -> Option<Option<String>> {
+        let name = self.string(n, path)?;
+        if !after.contains(&name) {
+            self.err(n.mark, path, format!("`{name}` must also be in this skill's `after` (its checkpoint is calibrated before this skill starts)"));
+            return None;
+        }
+        let postural = |env: &str| devvfs_envs::mujoco::humanoid_tasks::PosturalSkill::from_id(env).is_some();
+        let theirs = skills.and_then(|s| s.get(&name)).and_then(|s| s.get("task")).and_then(|t| match &t.value {
+            Value::Str(s) => tasks.as_ref().and_then(|ts| ts.get(s)),
+            _ => None,
+        });
+        for (whose, t) in [("this skill's", own), (&*format!("`{name}`'s"), theirs)] {
+            if let Some(t) = t.filter(|t| !t.env_id.is_empty() && !postural(&t.env_id)) {
+                self.err(n.mark, path, format!("hand-off calibration measures Humanoid postures: {whose} task is {}, not a Humanoid postural task", t.env_id));
+                return None;
+            }
+        }
+        Some(Some(name))
+    }
+
+    pub(super) fn skill(&mut self, k: &Key, v: &Node, tasks: &Option<BTreeMap<String, TaskSpec>>, top: &PartialResources, skills_node: Option<&Node>) -> Option<SkillEntry> {
         let path = join("skills", &k.name);
         let f = self.map(v, &path, &SKILL_KEYS)?;
         let task = self.task_ref(&f, tasks);
@@ -131,32 +154,36 @@ impl Ck {
             self.choice(a, &f.p("algorithm"), &["ppo"]);
         }
         let mut ok = true;
-        let goal = match f.get("goal") {
-            None => None,
-            Some(g) => {
-                let vals = self.seq(g, &f.p("goal"), "a list of numbers").map(|items| {
-                    items.iter().enumerate().filter_map(|(i, x)| self.number(x, &format!("{}[{i}]", f.p("goal")), "a finite number", |_| true)).map(|x| x as f32).collect::<Vec<_>>()
-                });
-                self.err(
-                    g.mark,
-                    &f.p("goal"),
-                    "goal-conditioned skills cannot be trained yet: no environment in actor/src/envs appends a goal vector to its observation (the option layer can use such skills once they exist)",
-                );
-                ok = false;
-                vals
-            }
-        };
         let after: Vec<String> = match f.get("after") {
             Some(n) => self.names_list(n, &f.p("after")).unwrap_or_default().into_iter().map(|(s, _)| s).collect(),
             None => Vec::new(),
         };
+        let handoff_from = match f.get("handoff_from") {
+            Some(n) => self.handoff_from(n, &f.p("handoff_from"), &after, tasks, skills_node, task.as_ref()),
+            None => Some(None),
+        };
         let own_res = self.resources(f.get("resources"), &f.p("resources"));
         let task = task?;
         let env_id = task.env_id.clone();
-        let goal_dim = goal.as_ref().map_or(0, Vec::len);
-        let (preset_name, ppo_base, run_base) = self.preset(&f, &env_id, default_presets(&env_id).skill, goal_dim)?;
-        if preset_name == "E.1" && goal.is_none() {
-            self.err(f.get("preset").map_or(v.mark, |n| n.mark), &f.p("preset"), "preset E.1 is the goal-conditioned Humanoid skill: it needs the skill's `goal` (or choose E.4)");
+        // A goal-conditioned skill trains on an environment whose observation already ends in
+        // its goal vector (the Humanoid postural tasks); a `goal:` cannot add one elsewhere.
+        let env_goal_dim = registry::goal_dim(&env_id);
+        if let Some(g) = f.get("goal") {
+            let why = if env_goal_dim > 0 {
+                format!("{env_id}'s observation already ends in its {env_goal_dim}-value goal vector; remove `goal`")
+            } else {
+                format!("{env_id}'s observation has no goal vector and a skill's `goal` cannot add one; goal-conditioned skills train on the Humanoid postural tasks (e.g. Humanoid-CrawlToKneel-v0), whose observation ends in theirs")
+            };
+            self.err(g.mark, &f.p("goal"), why);
+            ok = false;
+        }
+        let (preset_name, ppo_base, run_base) = self.preset(&f, &env_id, default_presets(&env_id).skill, env_goal_dim)?;
+        if preset_name == "E.1" && env_goal_dim == 0 {
+            self.err(
+                f.get("preset").map_or(v.mark, |n| n.mark),
+                &f.p("preset"),
+                format!("preset E.1 is the goal-conditioned Humanoid skill: {env_id}'s observation has no goal vector (train it on a Humanoid postural task, or choose E.4)"),
+            );
             ok = false;
         }
         let steps = self.steps(&f, run_base.as_ref().map(|r| r.total_timesteps), &format!(" (preset {preset_name} gives no step budget)"));
@@ -176,7 +203,7 @@ impl Ck {
             Some(c) => Some(c?),
             None => None,
         };
-        Some(SkillEntry { name: k.name.clone(), task: task.name.clone(), env_id, env_config: env_config?, train_env_config, after, steps: steps?, resources, ppo: ppo?, run: run?, goal, reference: reference? })
+        Some(SkillEntry { name: k.name.clone(), task: task.name.clone(), env_id, env_config: env_config?, train_env_config, after, handoff_from: handoff_from?, steps: steps?, resources, ppo: ppo?, run: run?, goal: None, reference: reference? })
     }
 
     /// The task's kwargs with the skill's `reward_weights` and `init_noise` applied.
@@ -485,15 +512,6 @@ impl Ck {
                     None
                 }
             });
-            if let Ok(env) = make_env(&env_id, &task.env_config) {
-                if !matches!(env.action_space(), devvfs_core::Space::Box { .. }) {
-                    self.err(
-                        f.get("task").map_or(v.mark, |n| n.mark),
-                        &f.p("task"),
-                        format!("HIRO-PPO needs a continuous (Box) action space, its low level being a Gaussian policy (learner/algos/src/hiro.rs); {env_id}'s is {}", describe(env.action_space())),
-                    );
-                }
-            }
             let steps = self.steps(&f, None, " (HIRO-PPO has no preset step budget)");
             (hiro.map(BaselineAlgo::Hiro), RunConfig::default(), steps)
         } else {

@@ -36,8 +36,9 @@ mod tests {
     fn a_registered_environment_is_all_the_spec_needs() {
         let text = "name: m\nseeds: [0]\ntasks:\n  hill:\n    env: MountainCar-v0\n    config: {goal_velocity: 0.01}\nskills:\n  climb:\n    task: hill\n    steps: 1000\n";
         let e = super::super::parse_str(text, "m.yaml").unwrap_err().to_string();
-        assert!(e.contains("m.yaml:9:5: skills.climb: missing field `preset` (MountainCar-v0 has no default preset; one of `C.1`"), "{e}");
+        assert!(e.contains("m.yaml:9:5: skills.climb: missing field `preset` (MountainCar-v0 has no default preset; one of `zoo`, `C.1`"), "{e}");
         let s = super::super::parse_str(&text.replace("steps: 1000", "steps: 1000\n    preset: C.4"), "m.yaml").unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.skills[0].run.num_envs, 1, "a thesis table: one environment");
         assert_eq!(s.tasks["hill"].env_config, serde_json::json!({ "goal_velocity": 0.01 }));
         let bad = super::super::parse_str(&text.replace("0.01", "fast"), "m.yaml").unwrap_err().to_string();
         assert!(bad.contains("m.yaml:6:29: tasks.hill.config.goal_velocity: expected f64 (got string \"fast\")"), "{bad}");

@@ -80,21 +80,29 @@ pub struct LauncherSpec {
     pub max_cores: u32,
 }
 
-/// What a thesis number measures: the success rate of the evaluation episodes, or the mean
-/// sequence progress (the final x over the course's length, BipedalWalker's Table 6.3).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+/// What a thesis number measures: the success rate of the evaluation episodes, the mean
+/// sequence progress (the final x over the course's length, BipedalWalker's Table 6.3), or a
+/// Humanoid skill's terminal joint error or joint velocity (the last step's `joint_error` and
+/// `joint_velocity_l1` info, Tables 7.1-7.2).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Metric {
     #[default]
     Success,
     Progress,
+    JointError,
+    JointVelocity,
 }
 
 impl Metric {
+    pub const ALL: [Metric; 4] = [Metric::Success, Metric::Progress, Metric::JointError, Metric::JointVelocity];
+
     pub fn as_str(self) -> &'static str {
         match self {
             Metric::Success => "success",
             Metric::Progress => "progress",
+            Metric::JointError => "joint_error",
+            Metric::JointVelocity => "joint_velocity",
         }
     }
 }
@@ -150,6 +158,10 @@ pub struct SkillEntry {
     pub train_env_config: Option<serde_json::Value>,
     /// Skills (same seed) that must finish before this one.
     pub after: Vec<String>,
+    /// The skill (one of `after`) whose hand-off is calibrated into this skill's training
+    /// start-noise `ranges` before it starts (Humanoid postural tasks; docs/spec.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub handoff_from: Option<String>,
     pub steps: u64,
     pub resources: Resources,
     pub ppo: PpoConfig,
@@ -627,7 +639,8 @@ impl Ck {
         let value = f.get("value").map_or(Some(None), |v| self.number(v, &f.p("value"), "a finite number", |_| true).map(Some));
         let sd = f.get("sd").map_or(Some(None), |v| self.number(v, &f.p("sd"), "a finite number >= 0", |x| x >= 0.0).map(Some));
         let metric = f.get("metric").map_or(Some(Metric::Success), |v| {
-            self.choice(v, &f.p("metric"), &["success", "progress"]).map(|m| if m == "progress" { Metric::Progress } else { Metric::Success })
+            let names = Metric::ALL.map(Metric::as_str);
+            self.choice(v, &f.p("metric"), &names).and_then(|m| Metric::ALL.into_iter().find(|x| x.as_str() == m))
         });
         let total_steps = f.get("total_steps").map_or(Some(false), |v| self.boolean(v, &f.p("total_steps")));
         Some(Reference { table: table??, row: row??, steps: steps?, value: value?, sd: sd?, metric: metric?, total_steps: total_steps?, note: note? })
@@ -669,7 +682,7 @@ impl Ck {
         if let Some(n) = skills_node {
             if let Some(sf) = self.named_entries(n, "skills") {
                 for (k, v) in sf {
-                    if let Some(s) = self.skill(k, v, &tasks, &top_res) {
+                    if let Some(s) = self.skill(k, v, &tasks, &top_res, skills_node) {
                         core_checks.push((format!("skills.{}", s.name), s.resources.cores, v.mark));
                         skills.push(s);
                     }

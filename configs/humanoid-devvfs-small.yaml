@@ -1,0 +1,93 @@
+# configs/humanoid-devvfs.yaml at a budget that finishes within an hour on 2 cores: the same
+# skills, seeds, evaluation, normalisation and hand-off calibrations, at 200k steps per chain skill
+# and 160k per prone-family skill (the thesis's 10M : 8M). Measured here: 850-950 env steps/s per
+# run (Table E.1, normalised, one environment, 2 cores busy), so 3 x (4 x 200k + 3 x 160k) = 3.84M
+# steps on 2 runs at a time take about 36 minutes, plus evaluation and calibration (seconds each).
+# The skills will not reach the thesis's errors at this budget; the job shows the whole pipeline.
+#   orchestrator submit configs/humanoid-devvfs-small.yaml && orchestrator report out/jobs/humanoid-devvfs-small
+name: humanoid-devvfs-small
+description: Humanoid developmental skills (Tables 7.1-7.2, E.1) at a small budget
+output: out/jobs
+seeds: [1, 2, 3]            # Table 7.2: three skill seeds
+eval_episodes: 5            # 7.1.4: five evaluation episodes per seed
+
+resources:
+  actors: 1
+  envs_per_actor: 1
+  cores: 1
+launcher:
+  kind: local
+  max_cores: 2
+
+tasks:
+  prone_to_crawl: {env: Humanoid-ProneToCrawl-v0}
+  prone_to_pushup: {env: Humanoid-ProneToPushup-v0}
+  pushup_to_crawl: {env: Humanoid-PushupToCrawl-v0}
+  crawl_to_kneel: {env: Humanoid-CrawlToKneel-v0}
+  kneel_to_lunge: {env: Humanoid-KneelToLunge-v0}
+  lunge_to_stand: {env: Humanoid-LungeToStand-v0}
+  stand_to_walk: {env: Humanoid-StandToWalk-v0}
+
+# Table E.1 (the tasks' default preset): base MLP [256] + goal MLP [32], tanh, actor 1e-4,
+# critic 1e-3, rollout 1024, 5 epochs. Observation and reward normalisation on (docs/DECISIONS.md).
+# Each entry's `reference`s are the thesis's terminal joint error (over the 12 relevant values:
+# torso height and the 11 abdomen and leg hinges) and terminal joint velocity (L1 of the 17
+# hinge velocities), mean +- sd.
+skills:
+  prone_to_crawl:
+    task: prone_to_crawl
+    steps: 160000
+    run: {normalize_obs: true, normalize_reward: true}
+    reference:
+      - {table: "7.1", row: Prone to crawl, steps: 8000000, metric: joint_error, value: 1.46, sd: 0.57}
+      - {table: "7.1", row: Prone to crawl, steps: 8000000, metric: joint_velocity, value: 50.58, sd: 12.44}
+  prone_to_pushup:
+    task: prone_to_pushup
+    steps: 160000
+    run: {normalize_obs: true, normalize_reward: true}
+    reference:
+      - {table: "7.1", row: Prone to pushup, steps: 8000000, metric: joint_error, value: 0.37, sd: 0.05}
+      - {table: "7.1", row: Prone to pushup, steps: 8000000, metric: joint_velocity, value: 2.84, sd: 0.9}
+  pushup_to_crawl:
+    task: pushup_to_crawl
+    steps: 160000
+    run: {normalize_obs: true, normalize_reward: true}
+    after: [prone_to_pushup]
+    handoff_from: prone_to_pushup
+    reference:
+      - {table: "7.1", row: Pushup to crawl, steps: 8000000, metric: joint_error, value: 0.51, sd: 0.03}
+      - {table: "7.1", row: Pushup to crawl, steps: 8000000, metric: joint_velocity, value: 30.61, sd: 6.79}
+  crawl_to_kneel:
+    task: crawl_to_kneel
+    steps: 200000
+    run: {normalize_obs: true, normalize_reward: true}
+    reference:
+      - {table: "7.2", row: Crawl to kneel, steps: 10000000, metric: joint_error, value: 0.43, sd: 0.09}
+      - {table: "7.2", row: Crawl to kneel, steps: 10000000, metric: joint_velocity, value: 0.99, sd: 2.13}
+  kneel_to_lunge:
+    task: kneel_to_lunge
+    steps: 200000
+    run: {normalize_obs: true, normalize_reward: true}
+    after: [crawl_to_kneel]
+    handoff_from: crawl_to_kneel
+    reference:
+      - {table: "7.2", row: Kneel to lunge, steps: 10000000, metric: joint_error, value: 0.24, sd: 0.03}
+      - {table: "7.2", row: Kneel to lunge, steps: 10000000, metric: joint_velocity, value: 4.99, sd: 8.3}
+  lunge_to_stand:
+    task: lunge_to_stand
+    steps: 200000
+    run: {normalize_obs: true, normalize_reward: true}
+    after: [kneel_to_lunge]
+    handoff_from: kneel_to_lunge
+    reference:
+      - {table: "7.2", row: Lunge to stand, steps: 10000000, metric: joint_error, value: 0.39, sd: 0.09}
+      - {table: "7.2", row: Lunge to stand, steps: 10000000, metric: joint_velocity, value: 38.05, sd: 14.5}
+  stand_to_walk:
+    task: stand_to_walk
+    steps: 200000
+    run: {normalize_obs: true, normalize_reward: true}
+    after: [lunge_to_stand]
+    handoff_from: lunge_to_stand
+    reference:
+      - {table: "7.2", row: Stand to walk, steps: 10000000, metric: joint_error, value: 0.42, sd: 0.03}
+      - {table: "7.2", row: Stand to walk, steps: 10000000, metric: joint_velocity, value: 26.78, sd: 4.41}

@@ -1,0 +1,64 @@
+//! Two Humanoid postural skills through `orchestrator submit` and the real binaries: the second
+//! runs after the first's hand-off calibration (`handoff_from`: devvfs-calibrate, its
+//! `handoff.json` saved in the run folder and used as the training start noise), and
+//! `orchestrator report` shows Table 7.2's joint error and velocity beside the thesis's.
+
+mod common;
+
+use common::*;
+
+// The crawl task never ends on a fall (min_torso_height 0), so an untrained skill still hands
+// over at T_option and the calibration has states to measure.
+const SPEC: &str = "name: humanoid-handoff
+output: OUTPUT
+seeds: [1]
+eval_episodes: 1
+launcher: {kind: local, max_cores: 1}
+tasks:
+  crawl_to_kneel: {env: Humanoid-CrawlToKneel-v0, config: {min_torso_height: 0}}
+  kneel_to_lunge: {env: Humanoid-KneelToLunge-v0}
+skills:
+  crawl_to_kneel:
+    task: crawl_to_kneel
+    steps: 1024
+    run: {normalize_obs: true, normalize_reward: true}
+    reference:
+      - {table: \"7.2\", row: Crawl to kneel, steps: 10000000, metric: joint_error, value: 0.43, sd: 0.09}
+      - {table: \"7.2\", row: Crawl to kneel, steps: 10000000, metric: joint_velocity, value: 0.99, sd: 2.13}
+  kneel_to_lunge:
+    task: kneel_to_lunge
+    steps: 1024
+    after: [crawl_to_kneel]
+    handoff_from: crawl_to_kneel
+    reference: {table: \"7.2\", row: Kneel to lunge, steps: 10000000, metric: joint_error, value: 0.24, sd: 0.03}
+";
+
+#[test]
+fn a_calibrated_hand_off_feeds_the_next_skill_and_the_report_shows_the_skill_metrics() {
+    let dir = test_dir("orch-humanoid");
+    let out = dir.join("jobs");
+    let s = spec(&dir, "humanoid", SPEC, &out);
+    let mut orch = Proc::spawn("orchestrator", "submit", &["submit", s.to_str().unwrap(), "--foreground"], &dir);
+    let st = orch.wait_exit(300 * S).expect("the Humanoid job finishes");
+    assert!(st.success(), "submit: {st:?}\n{}", logs(&dir, "submit"));
+    let job = out.join("humanoid-handoff");
+    let status = read_json(&job.join("status.json")).unwrap();
+    assert!(status["runs"].as_array().unwrap().iter().all(|r| r["state"] == "done"), "{status}");
+    let next = job.join("runs/skill/kneel_to_lunge/seed-1");
+    let handoff = read_json(&next.join("handoff.json")).unwrap();
+    let ranges = handoff["ranges"].as_object().unwrap();
+    assert_eq!(ranges.len(), 10 + 2 * 11, "height, orientation, root velocities, 11 hinges and their velocities: {handoff}");
+    for (name, r) in ranges {
+        let (lo, hi) = (r[0].as_f64().unwrap(), r[1].as_f64().unwrap());
+        assert!(lo <= 0.0 && 0.0 <= hi, "{name}: the band contains the posture");
+    }
+    assert!(next.join("handoff.calibration.json").is_file());
+    let report = dir.join("report");
+    let summary = devvfs_orchestrator::report::write_report(&job, &report).unwrap();
+    let md = std::fs::read_to_string(&summary.markdown).unwrap();
+    assert!(md.contains("### Table 7.2: Humanoid chain skills (terminal joint error"), "{md}");
+    assert!(md.contains("### Table 7.2: Humanoid chain skills (terminal joint velocity"), "{md}");
+    let row = md.lines().find(|l| l.starts_with("| Kneel to lunge |")).unwrap_or_else(|| panic!("{md}"));
+    assert!(row.contains("(n=1)") && row.contains("0.24 ± 0.03"), "{row}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
