@@ -1,6 +1,7 @@
 //! Random Network Distillation (thesis appendix A; Burda et al. 2018): a fixed random target
 //! net and a trained predictor over normalised observations; the intrinsic reward is the
-//! prediction error, scaled by a running std of non-episodic intrinsic returns.
+//! prediction error, scaled by a running std of non-episodic intrinsic returns that
+//! remembers the last [`RndConfig::return_norm_memory`] rollouts.
 //!
 //! RND is a part of [`crate::Ppo`], switched on by [`crate::PpoConfig::rnd`]: the critic
 //! gets a second (intrinsic) value head, the collector delivers an [`IntrinsicStream`] next
@@ -47,6 +48,14 @@ pub struct RndConfig {
     pub intrinsic_gamma: f64,
     /// Normalised observations are clipped to [-obs_clip, obs_clip] (Burda et al.: 5).
     pub obs_clip: f64,
+    /// How many recent rollouts the running std of intrinsic returns remembers: before a
+    /// rollout's returns are merged, the statistics' count is capped at this many rollouts'
+    /// worth, so older rollouts fade geometrically (weight `m / (m + 1)` per rollout).
+    /// Burda et al. say only "a running estimate"; CleanRL keeps all history (0 here). All
+    /// history lets the untrained predictor's errors of the first updates (1000x the later
+    /// ones on MountainCar) set the scale for good and shrink every later bonus to nothing;
+    /// see docs/DECISIONS.md "RND intrinsic reward scale".
+    pub return_norm_memory: f64,
 }
 
 impl Default for RndConfig {
@@ -70,6 +79,7 @@ impl RndConfig {
             extrinsic_coef: 1.0,
             intrinsic_gamma: 0.99,
             obs_clip: 5.0,
+            return_norm_memory: 10.0,
         }
     }
     /// Table D.5: BipedalWalker (embedding, target and predictor 256; intrinsic 10).
@@ -115,6 +125,9 @@ impl RndConfig {
         }
         if !(self.obs_clip.is_finite() && self.obs_clip > 0.0) {
             return Err(bad("rnd.obs_clip", self.obs_clip, "a finite number > 0"));
+        }
+        if !(self.return_norm_memory.is_finite() && self.return_norm_memory >= 0.0) {
+            return Err(bad("rnd.return_norm_memory", self.return_norm_memory, "a finite number >= 0 (0: all history)"));
         }
         Ok(())
     }
@@ -262,7 +275,13 @@ impl Rnd {
     /// The intrinsic rewards of a time-major batch of next observations from `num_envs`
     /// environments: merges them into the observation statistics, takes the prediction
     /// errors, runs each environment's discounted intrinsic return on (never reset), merges
-    /// those returns into their statistics and divides the errors by their std.
+    /// those returns into their statistics (forgetting beyond `return_norm_memory`
+    /// rollouts) and divides the errors by their std.
+    ///
+    /// The observations are merged before they are normalised, so the first rollout (of the
+    /// untrained, near-uniform policy) is normalised by its own statistics: it plays the part
+    /// of CleanRL's `num_iterations_obs_norm_init` random-policy steps, and no reward is ever
+    /// computed under the empty statistics (mean 0, variance 1).
     pub fn intrinsic_rewards(&mut self, next_obs: &[f32], num_envs: usize) -> Result<IntrinsicRewards> {
         let rows = self.check_rows("RND next observations", next_obs)?;
         if num_envs == 0 || !rows.is_multiple_of(num_envs) {
@@ -283,6 +302,9 @@ impl Rnd {
             let i = k % num_envs;
             self.state.int_returns[i] = self.state.int_returns[i] * self.config.intrinsic_gamma + e as f64;
             returns.push(self.state.int_returns[i] as f32);
+        }
+        if self.config.return_norm_memory > 0.0 {
+            self.return_norm.count = self.return_norm.count.min(self.config.return_norm_memory * rows as f64);
         }
         self.return_norm.update(&returns)?;
         let std = (self.return_norm.var[0] + self.return_norm.eps).sqrt();
@@ -363,6 +385,8 @@ mod tests {
         assert!(e.contains("`rnd.predictor_update_fraction`") && e.contains("0 < value <= 1"), "{e}");
         let e = RndConfig { intrinsic_gamma: 1.0, ..Default::default() }.validate().unwrap_err().to_string();
         assert!(e.contains("rnd.intrinsic_gamma"), "{e}");
+        let e = RndConfig { return_norm_memory: -1.0, ..Default::default() }.validate().unwrap_err().to_string();
+        assert!(e.contains("rnd.return_norm_memory"), "{e}");
         let c: RndConfig = serde_json::from_str(r#"{"intrinsic_coef": 5}"#).unwrap();
         assert_eq!((c.intrinsic_coef, c.embedding_dim), (5.0, 256));
         assert!(serde_json::from_str::<RndConfig>(r#"{"intrinsic_coeff": 5}"#).is_err());
