@@ -36,18 +36,22 @@ tasks:
 # Table C.1 (MLP [32, 32] tanh, actor 3e-4, critic 1e-3, rollout 1024, ...); budgets of Table 5.1.
 # Takeoff trains from a wider start than the thesis's (`train_config`: lifted up to 5.0, half
 # the starts at rest; from rest alone PPO never leaves the ground) and is evaluated from the
-# thesis's resting start (docs/DECISIONS.md).
+# thesis's resting start (docs/DECISIONS.md). Takeoff and center train without ending on their
+# goal (the thesis's design, L366-368), so they hover there for the rest of an option instead
+# of running past it: only so do the skills chain (a scripted takeoff-center-land plan lands
+# 7/10 at T_option 75, 0/10 with skills that end on the goal; docs/RESULTS.md).
 skills:
   takeoff:
     task: takeoff
     preset: C.1
     steps: 800000
-    train_config: {start_lift: 5.0}
+    train_config: {start_lift: 5.0, end_on_goal: false, goal_reward: 50.0}
     reference: {table: "5.1", row: Takeoff, steps: 800000, value: 1.0}
   center:
     task: center
     preset: C.1
     steps: 800000
+    train_config: {end_on_goal: false}
     reference: {table: "5.1", row: Center, steps: 800000, value: 1.0}
   land:
     task: land
@@ -60,11 +64,12 @@ skills:
     task: takeoff
     preset: C.1
     steps: 900000
-    train_config: {start_lift: 5.0}
+    train_config: {start_lift: 5.0, end_on_goal: false, goal_reward: 50.0}
   center_long:
     task: center
     preset: C.1
     steps: 900000
+    train_config: {end_on_goal: false}
 
 # DDQN: Table C.3; PPO: Table C.2 (the domain's defaults, from the task's env id). A selector's
 # `steps` counts decisions (options): Table 5.2's environment steps over T_option, an upper

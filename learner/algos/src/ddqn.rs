@@ -61,7 +61,9 @@ impl DdqnConfig {
             epsilon_start: 1.0,
             epsilon_end: 0.0,
             epsilon_decay_fraction: 0.5,
-            target_sync_period: 1000,
+            // Table C.3 lists none; D.3 / E.3's 1000 syncs 3 times in the 3,334 decisions of
+            // Table 5.2's T=75 budget, and the selector had not learned (docs/DECISIONS.md).
+            target_sync_period: 100,
             target_sync_unit: TargetSyncUnit::Transitions,
             target_update_tau: 1.0,
             loss: DdqnLoss::Huber,
@@ -74,11 +76,11 @@ impl DdqnConfig {
     }
     /// Table D.3: BipedalWalker DDQN selector.
     pub fn bipedal_walker_selector() -> Self {
-        DdqnConfig { batch_size: 128, epsilon_decay_fraction: 0.75, ..Self::lunar_lander_selector() }
+        DdqnConfig { batch_size: 128, epsilon_decay_fraction: 0.75, target_sync_period: 1000, ..Self::lunar_lander_selector() }
     }
     /// Table E.3: Humanoid DDQN selector.
     pub fn humanoid_selector() -> Self {
-        DdqnConfig { batch_size: 128, updates_per_option: 1, epsilon_decay_fraction: 0.75, ..Self::lunar_lander_selector() }
+        DdqnConfig { batch_size: 128, updates_per_option: 1, epsilon_decay_fraction: 0.75, target_sync_period: 1000, ..Self::lunar_lander_selector() }
     }
 }
 

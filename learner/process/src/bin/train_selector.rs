@@ -13,6 +13,9 @@
 //!   `--eval-seed-step`): the episode per task step with the active skill and Z(s)
 //!   (devvfs-telemetry's `SelectorRecording`). There is no `--resume`: an interrupted selector
 //!   run starts over.
+//! - With `--plan A,B,C` nothing trains: the scripted selector (decision k runs the plan's k-th
+//!   skill, the last one for the rest of the episode) is evaluated the same way, to check that
+//!   the skills chain at all (the ceiling a learned selector can reach with that plan).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -67,6 +70,9 @@ struct Cli {
     /// How far apart the evaluation episodes' seeds are
     #[arg(long, value_name = "N", default_value_t = 1)]
     eval_seed_step: u64,
+    /// Train nothing: evaluate the scripted plan NAME,NAME,... (decision k runs the k-th skill named, the last one for the rest of the episode) on the --eval-episodes episodes, recorded and summarised as a trained selector is
+    #[arg(long, value_name = "NAMES", value_delimiter = ',')]
+    plan: Vec<String>,
     /// Seconds between progress lines (and one after the last update)
     #[arg(long = "report-every-s", value_name = "SECONDS", default_value_t = 2.0, value_parser = positive_seconds)]
     report_every_s: f64,
@@ -94,14 +100,25 @@ struct Args {
     eval_episodes: usize,
     eval_seed: u64,
     eval_seed_step: u64,
+    /// The scripted plan as skill indices (empty: train).
+    plan: Vec<u32>,
     report_every_s: f64,
 }
 
-/// At least one skill.
+/// At least one skill; every --plan entry names one.
 fn check(c: Cli) -> anyhow::Result<Args> {
     if c.selector.skills.is_empty() {
         anyhow::bail!("missing --skill NAME=DIR (at least one skill)");
     }
+    let names: Vec<&str> = c.selector.skills.iter().map(|k| k.name.as_str()).collect();
+    let plan = c
+        .plan
+        .iter()
+        .map(|p| match names.iter().position(|n| n == p) {
+            Some(k) => Ok(k as u32),
+            None => Err(anyhow::anyhow!("--plan names {p:?}, which is not a --skill (the skills: {})", names.join(", "))),
+        })
+        .collect::<anyhow::Result<Vec<u32>>>()?;
     Ok(Args {
         env: c.env.env,
         skills: c.selector.skills.into_iter().map(|k| (k.name, k.dir)).collect(),
@@ -117,6 +134,7 @@ fn check(c: Cli) -> anyhow::Result<Args> {
         eval_episodes: c.eval_episodes.min(10_000),
         eval_seed: c.eval_seed,
         eval_seed_step: c.eval_seed_step,
+        plan,
         report_every_s: c.report_every_s,
     })
 }
@@ -140,28 +158,30 @@ fn save(out: &Path, updates: u64, ck: devvfs_nets::Checkpoint) -> anyhow::Result
 
 /// The greedy evaluation: `--eval-episodes` episodes seeded `--eval-seed` + k `--eval-seed-step`,
 /// each recorded to `OUT/recordings/eval-seed-S.mcap` (returned, in order) through the option
-/// layer's own loop.
+/// layer's own loop. `choose` sees Z(s) and the decision's index within its episode.
 fn evaluate(
     a: &Args,
     skills: &[Skill],
     options: &OptionConfig,
-    policy_dir: &Path,
-    mut choose: impl FnMut(&[f32]) -> devvfs_algos::Result<u32>,
+    policy_dir: Option<&Path>,
+    mut choose: impl FnMut(&[f32], usize) -> devvfs_algos::Result<u32>,
 ) -> anyhow::Result<(Vec<SelectorEpisode>, Vec<PathBuf>)> {
     let mut episodes = Vec::with_capacity(a.eval_episodes);
     let mut recordings = Vec::with_capacity(a.eval_episodes);
     for k in 0..a.eval_episodes as u64 {
         let seed = a.eval_seed + k * a.eval_seed_step;
         let path = a.out.join("recordings").join(format!("eval-seed-{seed}.mcap"));
-        let mut meta = RecordingMeta::new(registry::make(&a.env)?.as_ref(), Some(seed), Some(policy_dir));
+        let mut meta = RecordingMeta::new(registry::make(&a.env)?.as_ref(), Some(seed), policy_dir);
         meta.deterministic = options.deterministic;
         let rec = SelectorRecording::create(&path, meta, skills, options.t_option)?;
         let recorded = || -> Result<OptionEnv, EnvError> {
             let inner = rec.wrap(registry::make(&a.env)?, skills).map_err(|e| EnvError::State(e.to_string()))?;
             Ok(OptionEnv::new(inner, skills.to_vec(), options.clone())?)
         };
+        let mut decision = 0;
         let chosen = |z: &[f32]| {
-            let k = choose(z)?;
+            let k = choose(z, decision)?;
+            decision += 1;
             rec.choose(k);
             Ok(k)
         };
@@ -198,7 +218,13 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
     let episodes: Vec<SelectorEpisode>;
     let recordings: Vec<PathBuf>;
     let updates;
-    if a.ppo {
+    if !a.plan.is_empty() {
+        updates = 0;
+        run.total_timesteps = 0;
+        let plan = a.plan.clone();
+        println!("scripted plan: {} (no training)", a.plan.iter().map(|&k| a.skills[k as usize].0.as_str()).collect::<Vec<_>>().join(", "));
+        (episodes, recordings) = evaluate(&a, &skills, &options, None, |_, d| Ok(plan[d.min(plan.len() - 1)]))?;
+    } else if a.ppo {
         let cfg: PpoConfig = with_overrides(a.domain.ppo(), a.config_json.as_deref(), "--config-json")?;
         let mut sel = PpoSelector::new(make, cfg, run.clone())?;
         sel.record_metrics(&a.out)?;
@@ -215,7 +241,10 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
         let dir = save(&a.out, updates, sel.checkpoint()?)?;
         println!("checkpoint: {}", dir.display());
         let policy = sel.ppo.policy();
-        (episodes, recordings) = evaluate(&a, &skills, &options, &dir, ppo_mode(&policy, sel.collector.obs_norm()))?;
+        (episodes, recordings) = {
+            let mut mode = ppo_mode(&policy, sel.collector.obs_norm());
+            evaluate(&a, &skills, &options, Some(&dir), |z, _| mode(z))?
+        };
     } else {
         let cfg: DdqnConfig = with_overrides(a.domain.ddqn(), a.config_json.as_deref(), "--config-json")?;
         let mut sel = DdqnSelector::new(make, cfg, run.clone())?;
@@ -233,7 +262,10 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
         let dir = save(&a.out, updates, sel.checkpoint(false)?)?;
         println!("checkpoint: {}", dir.display());
         let q = sel.ddqn.policy();
-        (episodes, recordings) = evaluate(&a, &skills, &options, &dir, greedy_q(&q))?;
+        (episodes, recordings) = {
+            let mut greedy = greedy_q(&q);
+            evaluate(&a, &skills, &options, Some(&dir), |z, _| greedy(z))?
+        };
     }
     let returns: Vec<f64> = episodes.iter().map(|e| e.task_return).collect();
     let mean = (!returns.is_empty()).then(|| returns.iter().sum::<f64>() / returns.len() as f64);
@@ -241,7 +273,8 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
     let summary = serde_json::json!({
         "command": argv,
         "env": a.env,
-        "algorithm": if a.ppo { "ppo" } else { "ddqn" },
+        "algorithm": if !a.plan.is_empty() { "plan" } else if a.ppo { "ppo" } else { "ddqn" },
+        "plan": a.plan.iter().map(|&k| a.skills[k as usize].0.clone()).collect::<Vec<_>>(),
         "t_option": options.t_option,
         "skills": a.skills.iter().map(|(n, d)| serde_json::json!({"name": n, "checkpoint": d})).collect::<Vec<_>>(),
         "seed": a.seed,
