@@ -38,8 +38,10 @@ tasks:
 # the starts at rest; from rest alone PPO never leaves the ground) and is evaluated from the
 # thesis's resting start (docs/DECISIONS.md). Takeoff and center train without ending on their
 # goal (the thesis's design, L366-368), so they hover there for the rest of an option instead
-# of running past it: only so do the skills chain (a scripted takeoff-center-land plan lands
-# 7/10 at T_option 75, 0/10 with skills that end on the goal; docs/RESULTS.md).
+# of running past it (takeoff with goal_reward 50: at 300 it rushed past its goal into the
+# ceiling), and land trains from moving starts like those center hands over: only so do the
+# skills chain (`devvfs-train-selector --plan takeoff,center,land`; docs/RESULTS.md). Every
+# skill is evaluated from the task's own start (`train_config` is training-only).
 skills:
   takeoff:
     task: takeoff
@@ -57,6 +59,7 @@ skills:
     task: land
     preset: C.1
     steps: 400000
+    train_config: {start_noise: 1.0, start_vx_noise: 2.0, start_vy_noise: 1.0}
     reference: {table: "5.1", row: Land, steps: 400000, value: 1.0}
   # PPO at T_option = 50 "required extended skill training (0.2M additional steps for takeoff
   # and center)" (Table 5.2's footnote, L414): read as 0.1M more for each, 0.2M in all.

@@ -134,7 +134,7 @@ fn the_platform_is_a_body() {
     let top = hard.pad_y();
     // Dropped onto it, feet 0.1 above its top: lands on its legs and comes to rest there
     // (Gymnasium's rule ends the bare variant with +100 when the lander sleeps).
-    let (s, reward, steps) = drop_from(Start::Airborne { x: hard.platform_x, y: top + 0.72, noise_x: 0.0, noise_y: 0.0 }, |_| {});
+    let (s, reward, steps) = drop_from(Start::Airborne { x: hard.platform_x, y: top + 0.72, noise_x: 0.0, noise_y: 0.0, noise_vx: 0.0, noise_vy: 0.0 }, |_| {});
     eprintln!("dropped on the platform: at rest after {steps} steps at y {} (top {top})", s.y);
     assert!(!s.game_over && !s.awake && reward == 100.0, "{s:?} {reward}");
     assert!(s.leg_contact == [true, true] && s.y > top + 0.5 && (s.x - hard.platform_x).abs() < 0.1, "{s:?}");
@@ -142,7 +142,7 @@ fn the_platform_is_a_body() {
     // Flown into its left side at 5 units/s, at mid height: the hull hits the wall (a crash),
     // and stays left of it.
     let x1 = hard.platform_x - hard.platform_width / 2.0;
-    let side = Start::Airborne { x: x1 - 2.0, y: hard.ground_y + 2.0, noise_x: 0.0, noise_y: 0.0 };
+    let side = Start::Airborne { x: x1 - 2.0, y: hard.ground_y + 2.0, noise_x: 0.0, noise_y: 0.0, noise_vx: 0.0, noise_vy: 0.0 };
     let (s, reward, steps) = drop_from(side, |d| {
         for body in 0..3 {
             d[11 + 6 * body + 3] = 5.0; // vx of the hull and both legs
@@ -394,6 +394,28 @@ fn crashing_and_leaving_cost_the_crash_reward() {
 }
 
 #[test]
+fn land_can_start_moving_and_still_starts_as_before_without_velocity_noise() {
+    let hard = HardLanderConfig::default();
+    let moving = Task::Land(LandReward { start_vx_noise: 2.0, start_vy_noise: 1.0, ..LandReward::default() });
+    let (mut still, mut moved) = (make(&Task::Land(LandReward::default())), make(&moving));
+    let (mut a, mut b) = ([0f32; 8], [0f32; 8]);
+    let mut fastest: f64 = 0.0;
+    for seed in 0..20 {
+        still.reset(Some(seed), &mut a).unwrap();
+        moved.reset(Some(seed), &mut b).unwrap();
+        // The position draws come first, so the same seed starts at the same place (moved by
+        // the reset's one step, 1/50 s, at most 0.05 units: 0.005 in observation units).
+        assert!((a[0] - b[0]).abs() < 0.006 && (a[1] - b[1]).abs() < 0.006, "seed {seed}: {a:?} {b:?}");
+        let s = moved.inner().lander().lander_status().unwrap();
+        // Within the boxes (one reset step of gravity aside: 0.2 units/s).
+        assert!(s.vx.abs() <= 2.0 + 1e-6 && s.vy.abs() <= 1.0 + 0.21, "seed {seed}: {s:?}");
+        assert!(!s.game_over && s.y > hard.pad_y() + 1.0, "{s:?}");
+        fastest = fastest.max(s.vx.abs());
+    }
+    assert!(fastest > 1.0, "20 starts drawn from +-2 reach at most {fastest}");
+}
+
+#[test]
 fn bad_kwargs_are_typed_errors() {
     let hard = HardLanderConfig::default();
     let rules = TaskRules::default;
@@ -408,6 +430,8 @@ fn bad_kwargs_are_typed_errors() {
         (hard.clone(), TaskRules { ceiling: f64::INFINITY, ..rules() }, Task::all()[0].clone()),
         (hard.clone(), rules(), Task::Center(CenterReward { start_noise: 4.0, ..Default::default() })),
         (hard.clone(), rules(), Task::Land(LandReward { start_noise: -0.1, ..Default::default() })),
+        (hard.clone(), rules(), Task::Land(LandReward { start_vx_noise: -1.0, ..Default::default() })),
+        (hard.clone(), rules(), Task::Land(LandReward { start_vy_noise: f64::NAN, ..Default::default() })),
         (hard.clone(), rules(), Task::Sparse(SparseReward { success_reward: f64::NAN })),
     ];
     for (lander, rules, task) in cases {

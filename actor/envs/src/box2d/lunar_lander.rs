@@ -218,8 +218,13 @@ impl Scene {
                     bad("the resting start's x (must be inside the viewport, 0..20)", x)
                 }
             }
-            Start::Airborne { x, y, noise_x, noise_y } => {
-                for (what, v) in [("the airborne start's noise_x", noise_x), ("the airborne start's noise_y", noise_y)] {
+            Start::Airborne { x, y, noise_x, noise_y, noise_vx, noise_vy } => {
+                for (what, v) in [
+                    ("the airborne start's noise_x", noise_x),
+                    ("the airborne start's noise_y", noise_y),
+                    ("the airborne start's noise_vx", noise_vx),
+                    ("the airborne start's noise_vy", noise_vy),
+                ] {
                     if !(v.is_finite() && v >= 0.0) {
                         return bad(&format!("{what} (must be finite and >= 0)"), v);
                     }
@@ -268,10 +273,12 @@ pub enum Start {
     /// landed pose (at their joint limits) on the surface, at zero velocity, then left to settle
     /// for a few steps before the reset's own step; no random draw.
     Resting { x: f64 },
-    /// In the air, upright, the legs in their landed pose, zero velocity, the hull's origin drawn
-    /// uniformly from `x ± noise_x` then `y ± noise_y` (two draws, where Gymnasium draws its force);
-    /// a height below resting on the surface there is raised to it (the draw starts at rest).
-    Airborne { x: f64, y: f64, noise_x: f64, noise_y: f64 },
+    /// In the air, upright, the legs in their landed pose, the hull's origin drawn uniformly from
+    /// `x ± noise_x` then `y ± noise_y` (two draws, where Gymnasium draws its force); a height
+    /// below resting on the surface there is raised to it (the draw starts at rest). The
+    /// velocity (world units per second, hull and legs alike) is zero, or where `noise_vx` or
+    /// `noise_vy` is above 0 drawn from `± noise_vx` then `± noise_vy` (two more draws).
+    Airborne { x: f64, y: f64, noise_x: f64, noise_y: f64, noise_vx: f64, noise_vy: f64 },
 }
 
 /// The lander as a task sees it after a step: Box2D's values (world units, centre-of-mass velocity).
@@ -583,11 +590,17 @@ impl LunarLander {
 
         // Gymnasium's start, or the scene's (drawn here, where Gymnasium draws nothing).
         let landed_legs = bodies.is_none() && self.scene.start != Start::Gymnasium;
+        let mut initial_velocity = None;
         let (initial_x, initial_y) = match (bodies, self.scene.start) {
             (None, Start::Resting { x }) => (x, self.resting_y(x, &smooth_y)),
-            (None, Start::Airborne { x, y, noise_x, noise_y }) => {
+            (None, Start::Airborne { x, y, noise_x, noise_y, noise_vx, noise_vy }) => {
                 let x = x + self.rng.uniform(-noise_x, noise_x);
-                (x, (y + self.rng.uniform(-noise_y, noise_y)).max(self.resting_y(x, &smooth_y)))
+                let y = (y + self.rng.uniform(-noise_y, noise_y)).max(self.resting_y(x, &smooth_y));
+                if noise_vx > 0.0 || noise_vy > 0.0 {
+                    let vx = self.rng.uniform(-noise_vx, noise_vx);
+                    initial_velocity = Some(v2(vx, self.rng.uniform(-noise_vy, noise_vy)));
+                }
+                (x, y)
             }
             _ => (VIEWPORT_W / SCALE / 2.0, VIEWPORT_H / SCALE),
         };
@@ -675,6 +688,11 @@ impl LunarLander {
 
         // Velocities after the fixtures: Box2D shifts a body's linear velocity when a fixture moves
         // its centre of mass while it spins.
+        if let Some(v) = initial_velocity {
+            for handle in [lander, legs[0], legs[1]] {
+                world.body_mut(handle).set_linear_velocity(&v);
+            }
+        }
         if let Some(b) = bodies {
             for (handle, s) in [lander, legs[0], legs[1]].into_iter().zip(b.iter()) {
                 let mut body = world.body_mut(handle);

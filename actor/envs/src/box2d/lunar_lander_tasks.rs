@@ -130,7 +130,8 @@ impl Default for CenterReward {
     }
 }
 
-/// Land's start (above the pad at the cruise height, ± `start_noise` in x and y) and reward:
+/// Land's start (above the pad at the cruise height, ± `start_noise` in x and y, velocity
+/// ± `start_vx_noise`, ± `start_vy_noise`: zero by default) and reward:
 /// `proximity_weight / (1 + d)` each step, d the distance to the pad's landing point (the
 /// observation's origin), `legs_bonus` on each step both legs touch, and `success_reward` on
 /// the safe landing, which ends the episode.
@@ -143,11 +144,24 @@ pub struct LandReward {
     pub legs_bonus: f64,
     pub success_reward: f64,
     pub start_noise: f64,
+    /// The start's horizontal and vertical velocity noise (world units per second): the
+    /// programme trains land from moving starts like those center hands over
+    /// (configs/lunarlander-devvfs.yaml `train_config`; docs/DECISIONS.md).
+    pub start_vx_noise: f64,
+    pub start_vy_noise: f64,
 }
 
 impl Default for LandReward {
     fn default() -> Self {
-        LandReward { proximity_weight: 1.0, approach_weight: APPROACH_WEIGHT, legs_bonus: 1.0, success_reward: LAND_SUCCESS_REWARD, start_noise: 0.5 }
+        LandReward {
+            proximity_weight: 1.0,
+            approach_weight: APPROACH_WEIGHT,
+            legs_bonus: 1.0,
+            success_reward: LAND_SUCCESS_REWARD,
+            start_noise: 0.5,
+            start_vx_noise: 0.0,
+            start_vy_noise: 0.0,
+        }
     }
 }
 
@@ -272,6 +286,8 @@ impl Task {
                 ("legs_bonus", r.legs_bonus),
                 ("success_reward", r.success_reward),
                 ("start_noise", r.start_noise),
+                ("start_vx_noise", r.start_vx_noise),
+                ("start_vy_noise", r.start_vy_noise),
             ],
             Task::Selector(r) | Task::Sparse(r) => vec![("success_reward", r.success_reward)],
             Task::IntermediateGoals(r) => vec![("success_reward", r.success_reward), ("goal_reward", r.goal_reward)],
@@ -283,8 +299,8 @@ impl Task {
             if !v.is_finite() {
                 return Err(EnvError::Config(format!("{name} is {v}; it must be finite")));
             }
-            if name == "start_noise" && v < 0.0 {
-                return Err(EnvError::Config(format!("start_noise is {v}; it must be >= 0")));
+            if name.starts_with("start_") && v < 0.0 {
+                return Err(EnvError::Config(format!("{name} is {v}; it must be >= 0")));
             }
         }
         Ok(())
@@ -395,7 +411,7 @@ pub const LAND_SUCCESS_REWARD: f64 = 500.0;
 /// rest raised to it (see `Start::Airborne`), so that `rest_fraction` of the starts rest.
 fn takeoff_start(lander: &HardLanderConfig, lift: f64, rest_fraction: f64) -> Start {
     let below = lift * rest_fraction / (1.0 - rest_fraction);
-    Start::Airborne { x: lander.start_x, y: lander.ground_y + REST_HEIGHT + (lift - below) / 2.0, noise_x: 0.0, noise_y: (lift + below) / 2.0 }
+    Start::Airborne { x: lander.start_x, y: lander.ground_y + REST_HEIGHT + (lift - below) / 2.0, noise_x: 0.0, noise_y: (lift + below) / 2.0, noise_vx: 0.0, noise_vy: 0.0 }
 }
 
 /// The potential-shaping term `weight * d/dt(-distance to p) * dt`: summed over an
@@ -472,10 +488,17 @@ impl LunarLanderTask {
                 takeoff_start(lander, r.start_lift, if r.rest_after_steps > 0 { 0.0 } else { r.rest_fraction })
             }
             Task::Center(r) => {
-                Start::Airborne { x: lander.start_x, y: rules.cruise_y, noise_x: r.start_noise, noise_y: r.start_noise }
+                Start::Airborne { x: lander.start_x, y: rules.cruise_y, noise_x: r.start_noise, noise_y: r.start_noise, noise_vx: 0.0, noise_vy: 0.0 }
             }
             Task::Land(r) => {
-                Start::Airborne { x: lander.platform_x, y: rules.cruise_y, noise_x: r.start_noise, noise_y: r.start_noise }
+                Start::Airborne {
+                    x: lander.platform_x,
+                    y: rules.cruise_y,
+                    noise_x: r.start_noise,
+                    noise_y: r.start_noise,
+                    noise_vx: r.start_vx_noise,
+                    noise_vy: r.start_vy_noise,
+                }
             }
             _ => lander.resting_start(),
         };
