@@ -63,7 +63,7 @@ impl DdqnConfig {
             epsilon_decay_fraction: 0.5,
             // Table C.3 lists none; D.3 / E.3's 1000 syncs 3 times in the 3,334 decisions of
             // Table 5.2's T=75 budget, and the selector had not learned (docs/DECISIONS.md).
-            target_sync_period: 100,
+            target_sync_period: 25,
             target_sync_unit: TargetSyncUnit::Transitions,
             target_update_tau: 1.0,
             loss: DdqnLoss::Huber,

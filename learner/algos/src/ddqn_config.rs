@@ -93,7 +93,7 @@ pub struct DdqnConfig {
     /// Fraction of the run's transition budget over which epsilon decays linearly.
     pub epsilon_decay_fraction: f64,
     /// Transitions (or gradient steps, see `target_sync_unit`) between syncs of the target
-    /// network to the online one (Tables D.3 / E.3: 1000; Table C.3 lists none: 100, see
+    /// network to the online one (Tables D.3 / E.3: 1000; Table C.3 lists none: 25, see
     /// docs/DECISIONS.md).
     pub target_sync_period: u64,
     /// What `target_sync_period` counts (default transitions, as SB3 and the tables).
