@@ -369,6 +369,19 @@ fn record_eval(run: &RunPlan, checkpoint: &Path, run_dir: &Path, episode: u32) -
     }
 }
 
+/// The plan.json of a submission: `plan`'s runs, then those of the folder's earlier plan.json
+/// that `plan` does not have (a `--seeds`/`--only` submission keeps what earlier ones planned,
+/// so `orchestrator report` still sees their runs). Both lists are in dependency order and an
+/// earlier run depends only on runs of its own plan, so the union is too.
+pub fn with_earlier_runs(plan: &Plan, earlier: Option<&Plan>) -> Plan {
+    let mut merged = plan.clone();
+    if let Some(e) = earlier.filter(|e| e.job_name == plan.job_name) {
+        let have: HashSet<&str> = plan.runs.iter().map(|r| r.id.as_str()).collect();
+        merged.runs.extend(e.runs.iter().filter(|r| !have.contains(r.id.as_str())).cloned());
+    }
+    merged
+}
+
 /// Prepares the folder (spec, plan, lock), then runs every run of `plan` that is not done,
 /// dependencies first, as cores allow, until all ended or `cancel` is set. `on_change` sees
 /// the status after every change. Returns the final status.
@@ -378,7 +391,9 @@ pub fn run_job(plan: &Plan, spec_text: &str, launcher: &dyn Launcher, opts: &Job
     std::fs::create_dir_all(&folder.root).map_err(io_err(&folder.root))?;
     let _lock = lock(&folder.root)?;
     write_atomic(&folder.root.join("spec.yaml"), spec_text.as_bytes())?;
-    write_json(&folder.root.join("plan.json"), plan)?;
+    let plan_path = folder.root.join("plan.json");
+    let earlier: Option<Plan> = std::fs::read(&plan_path).ok().and_then(|b| serde_json::from_slice(&b).ok());
+    write_json(&plan_path, &with_earlier_runs(plan, earlier.as_ref()))?;
     let t0 = Instant::now();
     let mut status = JobStatus {
         name: plan.job_name.clone(),

@@ -205,3 +205,31 @@ fn a_part_of_the_plan_keeps_its_dependencies_and_fingerprints() {
     let e = p.select(None, Some(&["vf".to_string()])).unwrap_err();
     assert_eq!(e, "no entry named `vf`; did you mean `vfs`? (entries: first, second, vfs, flat, rnd)");
 }
+
+/// A `--seeds`/`--only` submission's plan.json keeps the runs an earlier submission planned
+/// (after its own, in dependency order), so `orchestrator report` still sees them.
+#[test]
+fn a_part_submitted_after_another_keeps_the_earlier_runs_in_plan_json() {
+    let p = plan(SPEC);
+    let selectors = p.select(Some(&[2]), Some(&["vfs".to_string()])).unwrap();
+    let baselines = p.select(None, Some(&["flat".to_string()])).unwrap();
+    let merged = devvfs_orchestrator::job::with_earlier_runs(&baselines, Some(&selectors));
+    let ids: Vec<&str> = merged.runs.iter().map(|r| r.id.as_str()).collect();
+    assert_eq!(
+        ids,
+        [
+            "baseline/flat/seed-1",
+            "baseline/flat/seed-2",
+            "skill/first/seed-2",
+            "skill/second/seed-2",
+            "selector/vfs/ddqn-t10/seed-2",
+            "selector/vfs/ddqn-t20/seed-2",
+            "selector/vfs/ppo-t10/seed-2",
+            "selector/vfs/ppo-t20/seed-2"
+        ]
+    );
+    // The same runs twice are listed once; another job's plan is not mixed in.
+    assert_eq!(devvfs_orchestrator::job::with_earlier_runs(&selectors, Some(&selectors)), selectors);
+    let other = Plan { job_name: "other".into(), ..baselines.clone() };
+    assert_eq!(devvfs_orchestrator::job::with_earlier_runs(&selectors, Some(&other)), selectors);
+}
