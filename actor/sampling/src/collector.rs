@@ -113,6 +113,24 @@ pub fn clip_to(space: &Space, actions: &[f32], out: &mut Vec<f32>) {
     }
 }
 
+/// Steps `env` with a policy's batch `actions` (continuous ones clipped to the action space
+/// through `clipped`), appending them unclipped to `all`; refuses actions of another kind.
+pub fn record_and_step(env: &mut VecEnv, actions: &Actions, all: &mut Actions, clipped: &mut Vec<f32>) -> Result<()> {
+    match (actions, all) {
+        (Actions::Discrete(a), Actions::Discrete(all)) => {
+            all.extend_from_slice(a);
+            env.step(BatchActions::Discrete(a))?;
+        }
+        (Actions::Continuous(a), Actions::Continuous(all)) => {
+            all.extend_from_slice(a);
+            clip_to(env.action_space(), a, clipped);
+            env.step(BatchActions::Continuous(clipped))?;
+        }
+        _ => return Err(SamplingError::Rollout("the policy's action kind does not match the environment's action space".into())),
+    }
+    Ok(())
+}
+
 impl Collector {
     /// `run.num_envs` environments from `make`, reset with seeds `run.seed + i`.
     pub fn new(mut make: impl FnMut() -> std::result::Result<Box<dyn Env>, EnvError>, run: RunConfig, gamma: f64) -> Result<Self> {
@@ -214,18 +232,7 @@ impl Collector {
                 r.values.extend(out.values.chunks_exact(heads).map(|v| v[0]));
                 s.values.extend(out.values.chunks_exact(heads).map(|v| v[1]));
             }
-            match (&out.actions, &mut r.actions) {
-                (Actions::Discrete(a), Actions::Discrete(all)) => {
-                    all.extend_from_slice(a);
-                    self.env.step(BatchActions::Discrete(a))?;
-                }
-                (Actions::Continuous(a), Actions::Continuous(all)) => {
-                    all.extend_from_slice(a);
-                    clip_to(self.env.action_space(), a, &mut clipped);
-                    self.env.step(BatchActions::Continuous(&clipped))?;
-                }
-                _ => return Err(SamplingError::Rollout("the policy's action kind does not match the environment".into())),
-            }
+            record_and_step(&mut self.env, &out.actions, &mut r.actions, &mut clipped)?;
             self.steps += n as u64;
             let (rew, term, trunc) = (self.env.rewards(), self.env.terminated(), self.env.truncated());
             let dones: Vec<bool> = (0..n).map(|i| term[i] || trunc[i]).collect();

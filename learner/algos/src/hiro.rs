@@ -17,7 +17,7 @@
 //! each environment's segments into one stream (`num_envs = 1`), whose last segment per
 //! environment is marked truncated and bootstraps from V_hi of the state reached.
 
-use devvfs_envs::{BatchActions, Env, EnvError, Space, VecEnv};
+use devvfs_envs::{Env, EnvError, Space, VecEnv};
 use devvfs_nets::checkpoint::FORMAT_VERSION;
 use devvfs_nets::{burn, ActorCritic, Actions, Checkpoint, GoalConfig, Rng, RunningMeanStd};
 use serde::{Deserialize, Serialize};
@@ -28,7 +28,7 @@ use crate::metrics::{names, Row, RunMetrics};
 use crate::ppo::{Ppo, UpdateStats};
 use crate::train_loop::{run_loop, updates_in, Reported};
 use devvfs_core::Rollout;
-use devvfs_sampling::collector::clip_to;
+use devvfs_sampling::collector::{clip_to, record_and_step};
 use devvfs_sampling::{EnvStateJson, EpisodeWindow, RunConfig};
 
 /// HIRO-PPO hyperparameters (thesis Tables C.6 and E.6); the default is Table C.6
@@ -437,18 +437,7 @@ impl HiroPpo {
             lo.log_probs.extend_from_slice(&out.log_probs);
             lo.values.extend_from_slice(&out.values);
             let before = self.raw_obs.clone();
-            match (&out.actions, &mut lo_actions) {
-                (Actions::Discrete(a), Actions::Discrete(all)) => {
-                    all.extend_from_slice(a);
-                    self.env.step(BatchActions::Discrete(a))?;
-                }
-                (Actions::Continuous(a), Actions::Continuous(all)) => {
-                    all.extend_from_slice(a);
-                    clip_to(self.env.action_space(), a, &mut clipped);
-                    self.env.step(BatchActions::Continuous(&clipped))?;
-                }
-                _ => return Err(LearnerError::Rollout("the low level's action kind does not match the environment's action space".into())),
-            }
+            record_and_step(&mut self.env, &out.actions, &mut lo_actions, &mut clipped)?;
             self.steps += n as u64;
             let (rew, term, trunc) = (self.env.rewards().to_vec(), self.env.terminated().to_vec(), self.env.truncated().to_vec());
             let last = t + 1 == t_len;
