@@ -3,6 +3,8 @@
 #   - Debian packages the build needs (cmake for the bundled Box2D), when missing;
 #   - .venv: the Python reference (Gymnasium 1.4.0, box2d 2.3.10, mujoco 3.17.0) for the
 #     fidelity tests and the comparison benchmarks;
+#   - .venv: kubernetes-validate (scripts/requirements-deploy.txt), which checks the Kubernetes
+#     manifests offline (orchestrator/tests/k8s.rs);
 #   - .deps/mujoco/lib: MuJoCo 3.17.0's shared library, taken from PyPI's mujoco==3.17.0 wheel,
 #     which .cargo/config.toml points mujoco-rs at;
 #   - .deps/gymnasium-assets: Gymnasium's MuJoCo model files (humanoid.xml), compiled into the
@@ -47,6 +49,15 @@ if [ ! -x "$venv/bin/python" ] || ! cmp -s "$requirements" "$stamp"; then
   say "installing the Python reference packages (scripts/requirements-reference.txt)"
   "$venv/bin/python" -m pip install -q --disable-pip-version-check -r "$requirements"
   cp "$requirements" "$stamp"
+fi
+
+# --- Deployment tooling: kubernetes-validate (offline Kubernetes schemas) into .venv ------------
+deploy_req="$root/scripts/requirements-deploy.txt"
+deploy_stamp="$venv/.devvfs-requirements-deploy"
+if [ ! -x "$venv/bin/kubernetes-validate" ] || ! cmp -s "$deploy_req" "$deploy_stamp"; then
+  say "installing the deployment tooling (scripts/requirements-deploy.txt)"
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check -r "$deploy_req"
+  cp "$deploy_req" "$deploy_stamp"
 fi
 
 # --- MuJoCo shared library from the mujoco==3.17.0 wheel --------------------------------------
