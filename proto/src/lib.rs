@@ -7,4 +7,5 @@ pub mod v1 {
 }
 
 /// Revision of the v1 wire protocol this build speaks; a learner refuses other revisions.
-pub const PROTOCOL_VERSION: u32 = 1;
+/// 2: actors keep an `Attach` stream open (liveness by connection, not only by heartbeat).
+pub const PROTOCOL_VERSION: u32 = 2;

@@ -60,7 +60,12 @@ impl Proc {
 
     /// Sends SIGTERM.
     pub fn terminate(&self) {
-        let _ = Command::new("kill").args(["-TERM", &self.pid().to_string()]).status();
+        self.signal("TERM");
+    }
+
+    /// Sends signal `sig` (a name kill(1) knows: TERM, STOP, CONT, ...).
+    pub fn signal(&self, sig: &str) {
+        let _ = Command::new("kill").args([&format!("-{sig}"), &self.pid().to_string()]).status();
     }
 
     /// Waits up to `timeout` for the process to exit.

@@ -342,6 +342,7 @@ pub fn status_json(s: &devvfs_transport::grpc::LearnerStatus) -> serde_json::Val
         "episodes": s.episodes,
         "last_round_actors": s.last_round_actors,
         "actors_timed_out": s.actors_timed_out,
+        "actors_disconnected": s.actors_disconnected,
         "rejections": rejections,
         "finished": s.finished,
         "env_steps_per_s": s.env_steps_per_s,

@@ -34,9 +34,13 @@ const CONCURRENCY_PER_CONNECTION: usize = 16;
 
 struct Service {
     hub: Arc<LearnerHub>,
+    /// True once the server shuts down: open `Attach` streams end, so the graceful shutdown
+    /// does not wait on them.
+    closing: tokio::sync::watch::Receiver<bool>,
 }
 
 type WeightsStream = Pin<Box<dyn Stream<Item = Result<WeightsChunk, Status>> + Send>>;
+type AttachStream = Pin<Box<dyn Stream<Item = Result<HeartbeatResponse, Status>> + Send>>;
 
 fn refuse(e: TransportError) -> Status {
     match e {
@@ -44,6 +48,10 @@ fn refuse(e: TransportError) -> Status {
         TransportError::Unavailable(m) => Status::resource_exhausted(m),
         other => Status::internal(other.to_string()),
     }
+}
+
+fn beat_answer(b: crate::hub::Beat) -> HeartbeatResponse {
+    HeartbeatResponse { policy_version: b.policy_version, known: b.known, finished: b.finished }
 }
 
 #[tonic::async_trait]
@@ -213,8 +221,43 @@ impl Learner for Service {
 
     async fn heartbeat(&self, req: Request<HeartbeatRequest>) -> Result<Response<HeartbeatResponse>, Status> {
         let r = req.into_inner();
-        let b = self.hub.heartbeat(&r.run_id, r.actor_id);
-        Ok(Response::new(HeartbeatResponse { policy_version: b.policy_version, known: b.known, finished: b.finished }))
+        Ok(Response::new(beat_answer(self.hub.heartbeat(&r.run_id, r.actor_id))))
+    }
+
+    type AttachStream = AttachStream;
+
+    /// Answers each beat like [`Self::heartbeat`]; when the actor's stream breaks or ends, drops
+    /// the actor from the run at once ([`LearnerHub::disconnect`]).
+    async fn attach(&self, req: Request<Streaming<HeartbeatRequest>>) -> Result<Response<AttachStream>, Status> {
+        let mut beats = req.into_inner();
+        let (hub, mut closing) = (self.hub.clone(), self.closing.clone());
+        let (tx, rx) = tokio::sync::mpsc::channel(4);
+        tokio::spawn(async move {
+            let mut attached: Option<u64> = None;
+            let why = loop {
+                let beat = tokio::select! {
+                    b = beats.message() => b,
+                    _ = closing.wait_for(|&c| c) => return,
+                };
+                match beat {
+                    Ok(Some(b)) => {
+                        let id = *attached.get_or_insert(b.actor_id);
+                        if id != b.actor_id {
+                            break "a second actor id on one liveness stream";
+                        }
+                        if tx.send(Ok(beat_answer(hub.heartbeat(&b.run_id, b.actor_id)))).await.is_err() {
+                            break "its liveness stream's answers could not be sent";
+                        }
+                    }
+                    Ok(None) => break "it closed its liveness stream",
+                    Err(_) => break "its liveness stream broke (process or connection gone)",
+                }
+            };
+            if let Some(id) = attached {
+                hub.disconnect(id, why);
+            }
+        });
+        Ok(Response::new(Box::pin(tokio_stream::wrappers::ReceiverStream::new(rx))))
     }
 
     async fn get_status(&self, _req: Request<StatusRequest>) -> Result<Response<LearnerStatus>, Status> {
@@ -239,7 +282,12 @@ pub async fn serve_with_auth(
     let server_err = |e: crate::auth::AuthError| TransportError::Server(e.to_string());
     auth.check_bind(&listener.local_addr()?).map_err(server_err)?;
     let limit = hub.config().max_chunk_bytes * 2 + 64 * 1024;
-    let svc = LearnerServer::new(Service { hub }).max_decoding_message_size(limit).max_encoding_message_size(limit);
+    let (closing_tx, closing) = tokio::sync::watch::channel(false);
+    let shutdown = async move {
+        shutdown.await;
+        let _ = closing_tx.send(true);
+    };
+    let svc = LearnerServer::new(Service { hub, closing }).max_decoding_message_size(limit).max_encoding_message_size(limit);
     auth.server()
         .map_err(server_err)?
         .concurrency_limit_per_connection(CONCURRENCY_PER_CONNECTION)
@@ -358,21 +406,42 @@ impl ActorCarrier for GrpcCarrier {
         self.known.store(true, Ordering::SeqCst);
         let (mut client, known, interval) = (self.client.clone(), self.known.clone(), assignment.heartbeat_interval);
         let (run_id, actor_id) = (assignment.run_id.clone(), assignment.actor_id);
+        // The liveness line: beats every interval on one Attach stream for as long as this
+        // registration lives (the learner drops the actor when it breaks); re-attached after a
+        // break, when the learner's "unknown" answer makes the actor register again.
         self.beat = Some(self.rt.spawn(async move {
-            let mut tick = tokio::time::interval(interval);
-            tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
             loop {
-                tick.tick().await;
-                let mut req = Request::new(HeartbeatRequest { run_id: run_id.clone(), actor_id });
-                req.set_timeout(interval.max(Duration::from_secs(1)));
-                match client.heartbeat(req).await {
-                    Ok(r) => {
-                        if !r.into_inner().known {
-                            known.store(false, Ordering::SeqCst);
+                let (tx, rx) = tokio::sync::mpsc::channel(1);
+                let run_id = run_id.clone();
+                let beats = tokio::spawn(async move {
+                    let mut tick = tokio::time::interval(interval);
+                    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+                    loop {
+                        tick.tick().await;
+                        if tx.send(HeartbeatRequest { run_id: run_id.clone(), actor_id }).await.is_err() {
+                            break;
                         }
                     }
-                    Err(s) => tracing::debug!(status = %s, "heartbeat failed"),
+                });
+                match client.attach(Request::new(tokio_stream::wrappers::ReceiverStream::new(rx))).await {
+                    Ok(answers) => {
+                        let mut answers = answers.into_inner();
+                        loop {
+                            match answers.message().await {
+                                Ok(Some(b)) if !b.known => known.store(false, Ordering::SeqCst),
+                                Ok(Some(_)) => {}
+                                Ok(None) => break,
+                                Err(s) => {
+                                    tracing::debug!(status = %s, "the liveness stream broke");
+                                    break;
+                                }
+                            }
+                        }
+                    }
+                    Err(s) => tracing::debug!(status = %s, "attach failed"),
                 }
+                beats.abort();
+                tokio::time::sleep(interval).await;
             }
         }));
         self.seq = 0;

@@ -78,6 +78,8 @@ struct State {
     episodes: u64,
     rejections: BTreeMap<RejectKind, u64>,
     timed_out: u64,
+    /// Actors dropped because their liveness stream broke or ended ([`LearnerHub::disconnect`]).
+    disconnected: u64,
     updates: u64,
     steps: u64,
     last_round_actors: u32,
@@ -211,6 +213,7 @@ impl LearnerHub {
             episodes: init.episodes,
             rejections: BTreeMap::new(),
             timed_out: 0,
+            disconnected: 0,
             updates: init.updates,
             steps: init.steps,
             last_round_actors: 0,
@@ -324,6 +327,25 @@ impl LearnerHub {
         drop(s);
         self.changed.notify_all();
         Ok(a)
+    }
+
+    /// Drops `actor_id` from the run at once (its carrier saw its liveness stream break or
+    /// end: the process or its connection is gone), so a synchronous round no longer waits
+    /// for it (a rollout it delivered in full still counts, as after a timeout). False if the
+    /// hub no longer knew it.
+    pub fn disconnect(&self, actor_id: u64, why: &str) -> bool {
+        let mut s = self.lock();
+        let Some(a) = s.actors.remove(&actor_id) else { return false };
+        s.disconnected += 1;
+        let (live, finished) = (s.actors.len(), s.finished);
+        drop(s);
+        if finished {
+            tracing::debug!(actor = actor_id, name = %a.name, why, "actor left after the run's end");
+        } else {
+            tracing::warn!(actor = actor_id, name = %a.name, live, why, "actor disconnected; carrying on without it");
+        }
+        self.changed.notify_all();
+        true
     }
 
     /// Marks an actor alive; false if the hub does not know it.
@@ -637,6 +659,7 @@ impl LearnerHub {
             episodes: s.episodes,
             last_round_actors: s.last_round_actors,
             actors_timed_out: s.timed_out,
+            actors_disconnected: s.disconnected,
             rejections: s.rejections.iter().map(|(k, &count)| RejectionCount { reason: k.to_proto() as i32, count }).collect(),
             finished: s.finished,
             env_steps_per_s: rate(s.steps, s.metrics.samples.front().map(|x| (x.0, x.1))),

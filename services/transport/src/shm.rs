@@ -12,7 +12,14 @@
 //! - rollouts: request-response, request `[u8]` with a [`RolloutHeader`]: the actor writes the
 //!   rollout's arrays straight into a loaned request; the learner decodes it once into a
 //!   `Rollout` and hands it to [`LearnerHub::accept_via`] (the same checks and rejection
-//!   counts as gRPC) and answers a [`ShmAck`]; an event (`…/rollout-sent`) wakes the learner.
+//!   counts as gRPC) and answers a [`ShmAck`]; an event (`…/rollout-sent`) wakes the learner,
+//!   another (`…/rollout-acked`) the waiting actor.
+//!
+//! Nobody polls: the learner serves with two threads, one that publishes each policy the
+//! moment the hub has it (blocked on the hub's condition variable, not on a timer) and one
+//! that sleeps on the rollout-sent event; an actor sleeps on weights-ready for its policy and
+//! on rollout-acked for its answer. The timeouts on those waits only bound shutdown and
+//! catch-up work (dead-node cleanup, late subscribers), never the latency of a round.
 //!
 //! A killed peer wedges nothing: the learner's thread removes dead nodes' resources every
 //! second (`try_cleanup_dead_nodes`), an actor waiting for an answer gives up when the server
@@ -171,7 +178,7 @@ fn manifest_json(infos: &[ParamInfo]) -> Vec<u8> {
 pub struct ShmServer {
     prefix: String,
     stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<()>>,
+    threads: Vec<JoinHandle<()>>,
     hub: Arc<LearnerHub>,
 }
 
@@ -189,7 +196,8 @@ impl ShmServer {
     fn shutdown(&mut self) {
         self.hub.set_shm_offer(None);
         self.stop.store(true, Ordering::SeqCst);
-        if let Some(h) = self.thread.take() {
+        self.hub.wake();
+        for h in self.threads.drain(..) {
             let _ = h.join();
         }
     }
@@ -206,46 +214,78 @@ impl Drop for ShmServer {
 pub fn serve_shm(hub: Arc<LearnerHub>) -> Result<ShmServer, TransportError> {
     let prefix = service_prefix(&hub.config().run_id);
     let stop = Arc::new(AtomicBool::new(false));
-    let (tx, rx) = std::sync::mpsc::sync_channel::<Result<(), String>>(1);
-    let (hub2, stop2) = (hub.clone(), stop.clone());
-    let thread = std::thread::Builder::new()
-        .name("devvfs-shm".into())
-        .spawn(move || match LearnerPorts::open(&hub2) {
-            Ok(mut ports) => {
-                let _ = tx.send(Ok(()));
-                ports.run(&hub2, &stop2);
-            }
-            Err(e) => {
-                let _ = tx.send(Err(e));
-            }
-        })
-        .map_err(TransportError::Io)?;
-    let ready = rx.recv_timeout(Duration::from_secs(20)).map_err(|_| TransportError::Server("the iceoryx2 server thread did not start".into()))?;
-    let mut server = ShmServer { prefix: prefix.clone(), stop, thread: Some(thread), hub: hub.clone() };
-    if let Err(e) = ready {
+    let mut server = ShmServer { prefix: prefix.clone(), stop: stop.clone(), threads: Vec::new(), hub: hub.clone() };
+    // Rollouts first: its thread creates the run's services after cleaning what a killed
+    // learner of the same run left behind.
+    let started = spawn_ports(&mut server, "devvfs-shm-rollouts", &hub, &stop, RolloutPorts::open, RolloutPorts::run)
+        .and_then(|()| spawn_ports(&mut server, "devvfs-shm-weights", &hub, &stop, WeightsPorts::open, WeightsPorts::run));
+    if let Err(e) = started {
         server.shutdown();
-        return Err(TransportError::Server(format!("iceoryx2: {e}")));
+        return Err(e);
     }
     hub.set_shm_offer(Some((prefix.clone(), host_id())));
     tracing::info!(service = %prefix, "serving weights and rollouts over iceoryx2 shared memory");
     Ok(server)
 }
 
+/// Starts one serving thread: `open` its ports there (iceoryx2 ports stay on the thread that
+/// made them), report how that went, then `run` until stopped.
+fn spawn_ports<P: 'static>(
+    server: &mut ShmServer,
+    label: &str,
+    hub: &Arc<LearnerHub>,
+    stop: &Arc<AtomicBool>,
+    open: fn(&LearnerHub) -> Result<P, String>,
+    run: fn(&mut P, &LearnerHub, &AtomicBool),
+) -> Result<(), TransportError> {
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Result<(), String>>(1);
+    let (hub, stop) = (hub.clone(), stop.clone());
+    let thread = std::thread::Builder::new()
+        .name(label.into())
+        .spawn(move || match open(&hub) {
+            Ok(mut ports) => {
+                let _ = tx.send(Ok(()));
+                run(&mut ports, &hub, &stop);
+            }
+            Err(e) => {
+                let _ = tx.send(Err(e));
+            }
+        })
+        .map_err(TransportError::Io)?;
+    server.threads.push(thread);
+    match rx.recv_timeout(Duration::from_secs(20)) {
+        Ok(Ok(())) => Ok(()),
+        Ok(Err(e)) => Err(TransportError::Server(format!("iceoryx2: {e}"))),
+        Err(_) => Err(TransportError::Server(format!("the iceoryx2 thread {label} did not start"))),
+    }
+}
+
 type RolloutServer = iceoryx2::port::server::Server<ipc::Service, [u8], RolloutHeader, ShmAck, ()>;
 type WeightsPublisher = iceoryx2::port::publisher::Publisher<ipc::Service, [u8], WeightsHeader>;
 
-struct LearnerPorts {
-    node: Node<ipc::Service>,
-    publisher: WeightsPublisher,
-    server: RolloutServer,
-    ready: Notifier<ipc::Service>,
-    sent: Listener<ipc::Service>,
-    spec: RolloutSpec,
-    manifest: Vec<u8>,
-    max_weights_bytes: usize,
+/// An event service of the run (`what`), opened or created with room for every client.
+fn event_service(node: &Node<ipc::Service>, layout: &Layout, what: &str) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, String> {
+    node.service_builder(&name(&layout.prefix, what)?)
+        .event()
+        .max_listeners(layout.max_clients)
+        .max_notifiers(layout.max_clients)
+        .max_nodes(layout.max_clients + 4)
+        .open_or_create()
+        .map_err(|e| format!("{what} event: {e:?}"))
 }
 
-impl LearnerPorts {
+/// The learner's rollout side (its own thread and node): requests in, answers out.
+struct RolloutPorts {
+    node: Node<ipc::Service>,
+    server: RolloutServer,
+    /// Actors notify it after sending a rollout.
+    sent: Listener<ipc::Service>,
+    /// Notified after each answer (the waiting actors check theirs).
+    acked: Notifier<ipc::Service>,
+    spec: RolloutSpec,
+}
+
+impl RolloutPorts {
     fn open(hub: &LearnerHub) -> Result<Self, String> {
         let c = hub.config();
         let spec = c.spec();
@@ -253,79 +293,28 @@ impl LearnerPorts {
         let node = new_node("devvfs-learner")?;
         // A learner killed before (same run, --resume) may have left ports behind.
         let _ = node.try_cleanup_dead_nodes();
-        let policy = hub.policy().0;
-        let manifest = manifest_json(&policy.infos);
-        let numel: usize = policy.params.iter().map(|p| p.len()).sum();
-        let max_weights_bytes = manifest.len() + 4 * numel;
-        let nodes = layout.max_clients + 4;
-        let weights = node
-            .service_builder(&name(&layout.prefix, "weights")?)
-            .publish_subscribe::<[u8]>()
-            .user_header::<WeightsHeader>()
-            .history_size(1)
-            .subscriber_max_buffer_size(1)
-            .subscriber_max_borrowed_samples(1)
-            .enable_safe_overflow(true)
-            .max_publishers(2)
-            .max_subscribers(layout.max_clients)
-            .max_nodes(nodes)
-            .open_or_create()
-            .map_err(|e| format!("weights service: {e:?}"))?;
-        let publisher = weights
-            .publisher_builder()
-            .initial_max_slice_len(max_weights_bytes.max(1))
-            .max_loaned_samples(1)
-            .create()
-            .map_err(|e| format!("weights publisher: {e:?}"))?;
         let rollouts = node
             .service_builder(&name(&layout.prefix, "rollouts")?)
             .request_response::<[u8], ShmAck>()
             .request_user_header::<RolloutHeader>()
             .max_clients(layout.max_clients)
             .max_servers(2)
-            .max_nodes(nodes)
+            .max_nodes(layout.max_clients + 4)
             .max_active_requests_per_client(2)
             .max_loaned_requests(1)
             .max_response_buffer_size(2)
             .open_or_create()
             .map_err(|e| format!("rollouts service: {e:?}"))?;
         let server = rollouts.server_builder().create().map_err(|e| format!("rollouts server: {e:?}"))?;
-        let ready = node
-            .service_builder(&name(&layout.prefix, "weights-ready")?)
-            .event()
-            .max_listeners(layout.max_clients)
-            .max_notifiers(layout.max_clients)
-            .max_nodes(nodes)
-            .open_or_create()
-            .map_err(|e| format!("weights-ready event: {e:?}"))?
-            .notifier_builder()
-            .create()
-            .map_err(|e| format!("weights-ready notifier: {e:?}"))?;
-        let sent = node
-            .service_builder(&name(&layout.prefix, "rollout-sent")?)
-            .event()
-            .max_listeners(layout.max_clients)
-            .max_notifiers(layout.max_clients)
-            .max_nodes(nodes)
-            .open_or_create()
-            .map_err(|e| format!("rollout-sent event: {e:?}"))?
-            .listener_builder()
-            .create()
-            .map_err(|e| format!("rollout-sent listener: {e:?}"))?;
-        Ok(LearnerPorts { node, publisher, server, ready, sent, spec, manifest, max_weights_bytes })
+        let sent = event_service(&node, &layout, "rollout-sent")?.listener_builder().create().map_err(|e| format!("rollout-sent listener: {e:?}"))?;
+        let acked = event_service(&node, &layout, "rollout-acked")?.notifier_builder().create().map_err(|e| format!("rollout-acked notifier: {e:?}"))?;
+        Ok(RolloutPorts { node, server, sent, acked, spec })
     }
 
+    /// Answers rollouts as they come (woken by rollout-sent); cleans dead nodes every second.
     fn run(&mut self, hub: &LearnerHub, stop: &AtomicBool) {
-        let mut watch = hub.subscribe();
-        watch.mark_changed();
         let mut last_cleanup = Instant::now();
         while !stop.load(Ordering::SeqCst) {
-            if watch.has_changed().unwrap_or(false) {
-                let (version, finished) = *watch.borrow_and_update();
-                if let Err(e) = self.publish(hub, version, finished) {
-                    tracing::error!(error = %e, version, "could not publish the policy over iceoryx2");
-                }
-            }
             loop {
                 match self.server.receive() {
                     Ok(Some(req)) => self.handle(hub, req),
@@ -336,14 +325,91 @@ impl LearnerPorts {
                     }
                 }
             }
-            // Hands the newest policy (history 1) to subscribers that joined since.
-            let _ = self.publisher.update_connections();
             if last_cleanup.elapsed() > Duration::from_secs(1) {
                 last_cleanup = Instant::now();
                 let _ = self.node.try_cleanup_dead_nodes();
             }
-            // Woken by an actor's rollout; a new policy is noticed within the timeout.
-            let _ = self.sent.timed_wait(|_| {}, Duration::from_millis(1));
+            // The timeout bounds shutdown and the cleanup's turn, not a round's latency.
+            let _ = self.sent.timed_wait(|_| {}, SERVE_WAIT);
+        }
+    }
+
+    fn handle(&self, hub: &LearnerHub, req: ActiveRequest<ipc::Service, [u8], RolloutHeader, ShmAck, ()>) {
+        let h = *req.user_header();
+        let run = &hub.config().run_id;
+        let result = hub
+            .precheck(run, h.actor_id, h.policy_version)
+            .and_then(|()| decode_rollout(&self.spec, &h, req.payload()).map_err(|r| hub.record_rejection(r)))
+            .and_then(|(rollout, returns)| hub.accept_via(Via::Shm, run, h.actor_id, rollout, returns));
+        let ack = ShmAck::new(&result, hub.policy().0.version);
+        if let Err(e) = req.send_copy(ack) {
+            tracing::warn!(actor = h.actor_id, error = ?e, "could not answer a rollout over iceoryx2 (the actor went away?)");
+        }
+        let _ = self.acked.notify();
+    }
+}
+
+/// Longest sleep of a learner's serving thread between checks of its stop flag.
+const SERVE_WAIT: Duration = Duration::from_millis(100);
+
+/// The learner's weights side (its own thread and node): each policy published once.
+struct WeightsPorts {
+    _node: Node<ipc::Service>,
+    publisher: WeightsPublisher,
+    ready: Notifier<ipc::Service>,
+    manifest: Vec<u8>,
+    max_weights_bytes: usize,
+}
+
+impl WeightsPorts {
+    fn open(hub: &LearnerHub) -> Result<Self, String> {
+        let c = hub.config();
+        let layout = Layout::new(&c.run_id, &c.spec(), c.max_actors);
+        let node = new_node("devvfs-learner-weights")?;
+        let policy = hub.policy().0;
+        let manifest = manifest_json(&policy.infos);
+        let numel: usize = policy.params.iter().map(|p| p.len()).sum();
+        let max_weights_bytes = manifest.len() + 4 * numel;
+        let publisher = node
+            .service_builder(&name(&layout.prefix, "weights")?)
+            .publish_subscribe::<[u8]>()
+            .user_header::<WeightsHeader>()
+            .history_size(1)
+            .subscriber_max_buffer_size(1)
+            .subscriber_max_borrowed_samples(1)
+            .enable_safe_overflow(true)
+            .max_publishers(2)
+            .max_subscribers(layout.max_clients)
+            .max_nodes(layout.max_clients + 4)
+            .open_or_create()
+            .map_err(|e| format!("weights service: {e:?}"))?
+            .publisher_builder()
+            .initial_max_slice_len(max_weights_bytes.max(1))
+            .max_loaned_samples(1)
+            .create()
+            .map_err(|e| format!("weights publisher: {e:?}"))?;
+        let ready = event_service(&node, &layout, "weights-ready")?.notifier_builder().create().map_err(|e| format!("weights-ready notifier: {e:?}"))?;
+        Ok(WeightsPorts { _node: node, publisher, ready, manifest, max_weights_bytes })
+    }
+
+    /// Publishes the current policy, then each newer one as the hub publishes it (woken by the
+    /// hub itself), and the run's end.
+    fn run(&mut self, hub: &LearnerHub, stop: &AtomicBool) {
+        let mut published: Option<(u64, bool)> = None;
+        while !stop.load(Ordering::SeqCst) {
+            let (version, finished) = (hub.policy().0.version, hub.finished());
+            if published != Some((version, finished)) {
+                match self.publish(hub, version, finished) {
+                    Ok(()) => published = Some((version, finished)),
+                    Err(e) => tracing::error!(error = %e, version, "could not publish the policy over iceoryx2"),
+                }
+            }
+            // Hands the newest policy (history 1) to subscribers that joined since.
+            let _ = self.publisher.update_connections();
+            if finished || hub.wait_policy(version + 1, SERVE_WAIT).is_err() {
+                // Over (or ending): only shutdown and late subscribers are left to serve.
+                std::thread::sleep(SERVE_WAIT);
+            }
         }
     }
 
@@ -378,19 +444,6 @@ impl LearnerPorts {
         }
         let _ = self.ready.notify();
         Ok(())
-    }
-
-    fn handle(&self, hub: &LearnerHub, req: ActiveRequest<ipc::Service, [u8], RolloutHeader, ShmAck, ()>) {
-        let h = *req.user_header();
-        let run = &hub.config().run_id;
-        let result = hub
-            .precheck(run, h.actor_id, h.policy_version)
-            .and_then(|()| decode_rollout(&self.spec, &h, req.payload()).map_err(|r| hub.record_rejection(r)))
-            .and_then(|(rollout, returns)| hub.accept_via(Via::Shm, run, h.actor_id, rollout, returns));
-        let ack = ShmAck::new(&result, hub.policy().0.version);
-        if let Err(e) = req.send_copy(ack) {
-            tracing::warn!(actor = h.actor_id, error = ?e, "could not answer a rollout over iceoryx2 (the actor went away?)");
-        }
     }
 }
 
@@ -507,6 +560,7 @@ struct ActorPorts {
     client: RolloutClient,
     ready: Listener<ipc::Service>,
     sent: Notifier<ipc::Service>,
+    acked: Listener<ipc::Service>,
     max_rollout_bytes: usize,
 }
 
@@ -534,23 +588,11 @@ impl ActorPorts {
             .initial_max_slice_len(layout.max_rollout_bytes)
             .create()
             .map_err(|e| format!("rollouts client: {e:?}"))?;
-        let ready = node
-            .service_builder(&name(prefix, "weights-ready")?)
-            .event()
-            .open()
-            .map_err(|e| format!("weights-ready event: {e:?}"))?
-            .listener_builder()
-            .create()
-            .map_err(|e| format!("weights-ready listener: {e:?}"))?;
-        let sent = node
-            .service_builder(&name(prefix, "rollout-sent")?)
-            .event()
-            .open()
-            .map_err(|e| format!("rollout-sent event: {e:?}"))?
-            .notifier_builder()
-            .create()
-            .map_err(|e| format!("rollout-sent notifier: {e:?}"))?;
-        Ok(ActorPorts { weights, client, ready, sent, max_rollout_bytes: layout.max_rollout_bytes })
+        let event = |what: &str| node.service_builder(&name(prefix, what)?).event().open().map_err(|e| format!("{what} event: {e:?}"));
+        let ready = event("weights-ready")?.listener_builder().create().map_err(|e| format!("weights-ready listener: {e:?}"))?;
+        let sent = event("rollout-sent")?.notifier_builder().create().map_err(|e| format!("rollout-sent notifier: {e:?}"))?;
+        let acked = event("rollout-acked")?.listener_builder().create().map_err(|e| format!("rollout-acked listener: {e:?}"))?;
+        Ok(ActorPorts { weights, client, ready, sent, acked, max_rollout_bytes: layout.max_rollout_bytes })
     }
 }
 
@@ -744,8 +786,7 @@ impl ActorCarrier for ShmCarrier {
             return Err(TransportError::Unavailable("no learner serves this run's rollouts".into()));
         }
         let _ = ports.sent.notify();
-        let t0 = Instant::now();
-        let mut spins = 0u32;
+        let deadline = Instant::now() + ACK_TIMEOUT;
         let ack = loop {
             let got = pending.receive().map_err(|e| TransportError::Unavailable(format!("iceoryx2 receive: {e:?}")))?;
             if let Some(r) = got {
@@ -757,11 +798,13 @@ impl ActorCarrier for ShmCarrier {
                     None => return Err(TransportError::Unavailable("the learner went away before answering the rollout".into())),
                 }
             }
-            if t0.elapsed() > ACK_TIMEOUT {
+            let now = Instant::now();
+            if now >= deadline {
                 return Err(TransportError::Unavailable(format!("no answer to the rollout within {ACK_TIMEOUT:?}")));
             }
-            spins += 1;
-            std::thread::sleep(if spins < 200 { Duration::from_micros(20) } else { Duration::from_micros(500) });
+            // Woken by the learner's rollout-acked after any actor's answer (events latch, so
+            // one sent before this wait is not lost); the cap re-checks that the learner lives.
+            let _ = ports.acked.timed_wait(|_| {}, (deadline - now).min(SERVE_WAIT));
         };
         if ack.accepted == 1 {
             return Ok(Delivery::Accepted { current_version: ack.current_version });
