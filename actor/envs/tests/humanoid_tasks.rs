@@ -177,8 +177,13 @@ fn a_still_start_is_paid_its_posture_error() {
 
 #[test]
 fn the_torso_floor_ends_the_episode() {
-    // Crawl collapses without control: the step that crosses 0.3 m ends it, with the fall term.
-    let mut t = task(PosturalSkill::CrawlToKneel, |c| c.noise.noise_scale = 0.0);
+    // By default a chain task has no floor (it runs to its horizon); with one, a crawl that
+    // collapses without control ends at the step that crosses 0.3 m, with the fall term.
+    assert_eq!(PosturalSkill::CrawlToKneel.default_config().min_torso_height, 0.0);
+    let mut t = task(PosturalSkill::CrawlToKneel, |c| {
+        c.noise.noise_scale = 0.0;
+        c.min_torso_height = 0.3;
+    });
     let floor = t.config().min_torso_height;
     let mut obs = vec![0f32; OBS_DIM];
     t.reset(Some(0), &mut obs).unwrap();

@@ -11,7 +11,8 @@
 //! Humanoid-v4's forward reward computes it. The chain and prone skills leave the last three at 0;
 //! stand-to-walk sets 5, 1, 1 and drops the velocity term. An episode ends when the torso falls
 //! below `min_torso_height` (that step adds `fall_horizon` times the posture part of its reward,
-//! as if the body lay there that many steps more) or the physics diverges. The defaults and
+//! as if the body lay there that many steps more; by default only stand-to-walk has a floor,
+//! the others run to their horizon) or the physics diverges. The defaults and
 //! their reasons: docs/DECISIONS.md ("Humanoid postural tasks").
 //!
 //! # State layout
@@ -144,14 +145,11 @@ impl PosturalSkill {
         };
         // c_vel: 0.1 where the thesis's trained skill ends nearly still (terminal joint
         // velocity 0.99-4.99), 0.03 where it ends moving (30-51): a weaker penalty there.
-        // The floor: half the lower of the start's and the target's torso height.
+        // No fall termination but for stand-to-walk: a fall costs what lying there costs, to
+        // the horizon (with the floor on, crawl-to-kneel learned to fall; docs/DECISIONS.md).
         match self {
-            PosturalSkill::ProneToCrawl => PosturalTaskConfig { velocity_weight: 0.03, ..chain },
-            PosturalSkill::ProneToPushup => chain,
-            PosturalSkill::PushupToCrawl => PosturalTaskConfig { velocity_weight: 0.03, min_torso_height: 0.15, ..chain },
-            PosturalSkill::CrawlToKneel => PosturalTaskConfig { min_torso_height: 0.3, ..chain },
-            PosturalSkill::KneelToLunge => PosturalTaskConfig { min_torso_height: 0.45, ..chain },
-            PosturalSkill::LungeToStand => PosturalTaskConfig { velocity_weight: 0.03, min_torso_height: 0.45, ..chain },
+            PosturalSkill::ProneToCrawl | PosturalSkill::PushupToCrawl | PosturalSkill::LungeToStand => PosturalTaskConfig { velocity_weight: 0.03, ..chain },
+            PosturalSkill::ProneToPushup | PosturalSkill::CrawlToKneel | PosturalSkill::KneelToLunge => chain,
             PosturalSkill::StandToWalk => PosturalTaskConfig {
                 velocity_weight: 0.0,
                 healthy_reward: 5.0,
