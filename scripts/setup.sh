@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs everything devvfs needs, idempotently, into the project folder (git-ignored):
-#   - Debian packages the build needs (cmake for the bundled Box2D), when missing;
+#   - Debian packages the build needs (cmake for the bundled Box2D), when missing; as root also
+#     slurm-wlm and munge (the Slurm launcher's live test);
 #   - .venv: the Python reference (Gymnasium 1.4.0, box2d 2.3.10, mujoco 3.17.0) for the
 #     fidelity tests and the comparison benchmarks;
 #   - .venv: kubernetes-validate (scripts/requirements-deploy.txt), which checks the Kubernetes
@@ -31,6 +32,22 @@ if ((${#need_apt[@]})); then
   say "installing Debian packages: ${need_apt[*]}"
   $SUDO apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${need_apt[@]}" >/dev/null
+fi
+
+# --- Slurm (orchestrator/tests/slurm_live.rs starts a one-node cluster of its own) ---------------
+# Debian's slurm-wlm (slurmctld, slurmd, sbatch, ...) and munge, as root only: the live test
+# runs its daemons as root and skips itself without them.
+if [ "$(id -u)" -eq 0 ]; then
+  need_slurm=()
+  [ -x /usr/sbin/slurmctld ] && [ -x /usr/sbin/slurmd ] && command -v sbatch >/dev/null 2>&1 || need_slurm+=(slurm-wlm)
+  [ -x /usr/sbin/munged ] || need_slurm+=(munge)
+  if ((${#need_slurm[@]})); then
+    say "installing Debian packages for the Slurm live test: ${need_slurm[*]}"
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${need_slurm[@]}" >/dev/null
+  fi
+else
+  say "not root: skipping slurm-wlm and munge (orchestrator/tests/slurm_live.rs then skips itself)"
 fi
 
 # --- Python reference environment -------------------------------------------------------------

@@ -529,6 +529,13 @@ pub fn run_job(plan: &Plan, spec_text: &str, launcher: &dyn Launcher, opts: &Job
                 active.swap_remove(i);
                 changed = true;
             } else {
+                // The launcher's note may change while the run runs (a Slurm job's state).
+                let note = a.handle.note();
+                if note != st.message {
+                    st.message = note;
+                    set_state(&plan.runs[a.index], st);
+                    changed = true;
+                }
                 i += 1;
             }
         }

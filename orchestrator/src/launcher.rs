@@ -12,7 +12,8 @@
 //! - PPO with normalisation or RND (the learner refuses those), or on an environment without
 //!   a runner preset (the learner builds on one; e.g. the hard LunarLander tasks, whose
 //!   default is a thesis table): in-process `devvfs-train-ppo` with `resources.actors *
-//!   envs_per_actor` environments; it cannot resume, so an interrupted run starts over.
+//!   envs_per_actor` environments; an interrupted run continues with `--resume` from the
+//!   `checkpoint/` it writes (every `--checkpoint-every-s` and at its end), else starts over.
 //! - A skill with a hand-off (`handoff_from`) first runs `devvfs-calibrate` on its
 //!   predecessor's final checkpoint (to its end, seconds), saves `handoff.json` in its run
 //!   folder and trains with those start-noise `ranges`; where the calibration fails it trains
@@ -51,6 +52,8 @@ pub enum LaunchError {
     Io { path: PathBuf, source: std::io::Error },
     #[error("run {run}: {what}")]
     Encode { run: String, what: String },
+    #[error("run {run}: slurm: {what}")]
+    Slurm { run: String, what: String },
 }
 
 /// Everything a launcher needs besides the run itself.
@@ -270,89 +273,186 @@ impl Launcher for LocalLauncher {
         self.check(run)?;
         let logs = ctx.run_dir.join("logs");
         std::fs::create_dir_all(&logs).map_err(|source| LaunchError::Io { path: logs.clone(), source })?;
-        let out = ctx.run_dir.to_string_lossy().to_string();
         let id = run.id.as_str();
-        let mut h = LocalRun { run: run.id.clone(), procs: Vec::new(), logs: logs.clone(), pending_actors: None, note: String::new(), started: Instant::now() };
-        match &run.work {
-            RunWork::Ppo { env_id, env_config, train_env_config, ppo, run: rc, handoff } => {
-                if ppo_route(&run.work) == Some(PpoRoute::Distributed) {
-                    let preset = presets::default_named(env_id);
-                    let addr = ctx.run_dir.join("learner.addr");
-                    let _ = std::fs::remove_file(&addr);
-                    let actors = run.resources.actors.max(1);
-                    let steps = run.budget_steps.to_string();
-                    let every = self.checkpoint_every.to_string();
-                    let common = ["--out", &out, "--steps", &steps, "--listen", "127.0.0.1:0", "--checkpoint-every", &every, "--min-actors", &actors.to_string()].map(String::from);
-                    let mut args: Vec<String> = Vec::new();
-                    if let Some(ck) = final_checkpoint(&ctx.run_dir).filter(|p| p.parent().is_some_and(|d| d.ends_with("checkpoints"))) {
-                        args.push("--resume".into());
-                        h.note = format!("resumed from {}", ck.file_name().unwrap_or_default().to_string_lossy());
-                    } else {
-                        let mut per_actor = rc.clone();
-                        per_actor.num_envs = run.resources.envs_per_actor.max(1) as usize;
-                        args.extend(["--env".into(), env_id.clone(), "--preset".into(), preset.into(), "--seed".into(), run.seed.to_string()]);
-                        args.extend(["--ppo-json".into(), json(id, ppo)?, "--run-json".into(), json(id, &per_actor)?]);
-                    }
-                    args.extend(common);
-                    h.spawn(self.bin(id, "learner")?, "learner", &args)?;
-                    h.pending_actors = Some((self.bin(id, "actor")?, actors, addr));
-                } else {
-                    let steps = run.budget_steps.to_string();
-                    let preset = train_ppo_preset(env_id).ok_or_else(|| LaunchError::Unsupported { run: id.into(), reason: format!("{env_id} has no preset") })?;
-                    let mut kwargs = train_env_config.as_ref().unwrap_or(env_config).clone();
-                    if let Some(from) = handoff {
-                        let (calibrated, note) = self.calibrated_kwargs(run, from, ctx, &kwargs)?;
-                        kwargs = calibrated;
-                        h.note = note;
-                    }
-                    // Starts over: the in-process trainer cannot resume (its metrics start
-                    // empty).
-                    let mut args: Vec<String> = [
-                        "--env", env_id, "--preset", preset, "--seed", &run.seed.to_string(), "--steps", &steps, "--out", &out, "--eval-episodes", "0", "--report-every-s", "2",
-                        "--ppo-json", &json(id, ppo)?, "--run-json", &json(id, rc)?,
-                    ]
-                    .map(String::from)
-                    .into();
-                    if !default_kwargs(env_id, &kwargs) {
-                        args.extend(["--env-json".into(), json(id, &kwargs)?]);
-                    }
-                    h.spawn(self.bin(id, "devvfs-train-ppo")?, "train-ppo", &args)?;
-                }
-            }
-            RunWork::Selector { env_id, skills, learner, run: rc, options, t_option, .. } => {
-                let _ = std::fs::remove_file(ctx.run_dir.join("progress.jsonl"));
-                let mut args: Vec<String> = vec!["--env".into(), env_id.clone(), "--out".into(), out.clone()];
-                for s in skills {
-                    let dir = ctx.dep_dirs.get(&s.run_id).cloned().unwrap_or_default();
-                    let ck = final_checkpoint(&dir).ok_or_else(|| LaunchError::NoCheckpoint { run: id.into(), dep: s.run_id.clone(), dir: dir.clone() })?;
-                    if s.goal.is_some() {
-                        return Err(LaunchError::Unsupported { run: id.into(), reason: format!("skill {} is goal-conditioned; devvfs-train-selector takes no goals yet", s.name) });
-                    }
-                    args.extend(["--skill".into(), format!("{}={}", s.name, ck.display())]);
-                }
-                let (algo, cfg) = match learner {
-                    SelectorLearner::Ddqn(c) => ("ddqn", json(id, c)?),
-                    SelectorLearner::Ppo(c) => ("ppo", json(id, c)?),
-                };
-                args.extend(["--algorithm".into(), algo.into(), "--config-json".into(), cfg, "--run-json".into(), json(id, rc)?, "--options-json".into(), json(id, options)?]);
-                args.extend(["--t-option".into(), t_option.to_string(), "--steps".into(), run.budget_steps.to_string(), "--seed".into(), run.seed.to_string()]);
-                // The same evaluation seeds as the PPO runs' recordings (job.rs).
-                args.extend(["--eval-episodes".into(), run.eval_episodes.to_string(), "--eval-seed".into(), crate::plan::eval_seed(run.seed, 0).to_string()]);
-                args.extend(["--eval-seed-step".into(), crate::plan::EVAL_SEED_STEP.to_string()]);
-                h.spawn(self.bin(id, "devvfs-train-selector")?, "train-selector", &args)?;
-            }
-            RunWork::Hiro { env_id, hiro, run: rc, .. } => {
-                // Starts over: the in-process trainer cannot resume (it truncates progress.jsonl).
-                let args = [
-                    "--env", env_id, "--out", &out, "--steps", &run.budget_steps.to_string(), "--seed", &run.seed.to_string(),
-                    "--hiro-json", &json(id, hiro)?, "--run-json", &json(id, rc)?,
-                ]
-                .map(String::from);
-                h.spawn(self.bin(id, "devvfs-train-hiro")?, "train-hiro", &args)?;
-            }
+        let (cx, note) = self.prepare(run, ctx)?;
+        let mut h = LocalRun { run: run.id.clone(), procs: Vec::new(), logs: logs.clone(), pending_actors: None, note, started: Instant::now() };
+        let main = main_argv(run, &cx)?;
+        h.spawn(self.bin(id, main.bin)?, main.label, &main.args)?;
+        if ppo_route(&run.work) == Some(PpoRoute::Distributed) {
+            h.pending_actors = Some((self.bin(id, ACTOR_BIN)?, run.resources.actors.max(1), ctx.run_dir.join("learner.addr")));
         }
         Ok(Box::new(h))
     }
+}
+
+impl LocalLauncher {
+    /// What `run`'s command lines ([`main_argv`]) depend on when it starts in `ctx.run_dir`
+    /// now, and the run's note: whether the learner resumes (a checkpoint in the folder), a
+    /// skill's hand-off calibrated here (to its end), the selector's skill checkpoints. Every
+    /// launcher that runs this workspace's binaries on a filesystem the runs share starts
+    /// from it (local processes; Slurm).
+    pub fn prepare(&self, run: &RunPlan, ctx: &RunContext) -> Result<(ArgvContext, String), LaunchError> {
+        let id = run.id.as_str();
+        let mut note = String::new();
+        let mut cx = ArgvContext::new(ctx.run_dir.to_string_lossy().to_string(), "127.0.0.1:0", self.checkpoint_every);
+        let distributed = ppo_route(&run.work) == Some(PpoRoute::Distributed);
+        match &run.work {
+            RunWork::Ppo { .. } if distributed => {
+                let _ = std::fs::remove_file(ctx.run_dir.join("learner.addr"));
+                if let Some(ck) = final_checkpoint(&ctx.run_dir).filter(|p| p.parent().is_some_and(|d| d.ends_with("checkpoints"))) {
+                    cx.resume = true;
+                    note = format!("resumed from {}", ck.file_name().unwrap_or_default().to_string_lossy());
+                }
+            }
+            RunWork::Ppo { env_config, train_env_config, handoff, .. } => {
+                if let Some(from) = handoff {
+                    let kwargs = train_env_config.as_ref().unwrap_or(env_config);
+                    let (calibrated, n) = self.calibrated_kwargs(run, from, ctx, kwargs)?;
+                    cx.train_kwargs = Some(calibrated);
+                    note = n;
+                }
+                // devvfs-train-ppo's own checkpoint/ (every --checkpoint-every-s and at its
+                // end): continue from it, else start over (its metrics start empty).
+                if ctx.run_dir.join("checkpoint").join("meta.json").is_file() {
+                    cx.resume = true;
+                    note = [note.as_str(), "resumed from checkpoint/"].into_iter().filter(|s| !s.is_empty()).collect::<Vec<_>>().join("; ");
+                }
+            }
+            RunWork::Hiro { .. } => {}
+            RunWork::Selector { skills, .. } => {
+                let _ = std::fs::remove_file(ctx.run_dir.join("progress.jsonl"));
+                for s in skills {
+                    let dir = ctx.dep_dirs.get(&s.run_id).cloned().unwrap_or_default();
+                    let ck = final_checkpoint(&dir).ok_or_else(|| LaunchError::NoCheckpoint { run: id.into(), dep: s.run_id.clone(), dir: dir.clone() })?;
+                    cx.skill_checkpoints.insert(s.run_id.clone(), ck);
+                }
+            }
+        }
+        Ok((cx, note))
+    }
+
+    /// A binary's path in the binary folder (refused when missing).
+    pub fn bin_path(&self, run: &str, name: &str) -> Result<PathBuf, LaunchError> {
+        self.bin(run, name)
+    }
+}
+
+/// The binary a distributed PPO run's actors run ([`actor_argv`]).
+pub const ACTOR_BIN: &str = "actor";
+
+/// What a run's command lines depend on besides its plan: decisions a launcher takes where
+/// and when it starts the run (its folder as the processes see it, the learner's address,
+/// whether to resume, a calibrated hand-off, where the skills' checkpoints are).
+#[derive(Clone, Debug)]
+pub struct ArgvContext {
+    /// The run's folder as the run's processes see it (their `--out`).
+    pub out: String,
+    /// Distributed PPO: the learner's `--listen`.
+    pub listen: String,
+    /// Distributed PPO: the learner's `--checkpoint-every` (updates).
+    pub checkpoint_every: u64,
+    /// Distributed PPO: `learner --resume` from the newest checkpoint in `out` instead of a
+    /// fresh start; in-process PPO: `devvfs-train-ppo --resume` from `out/checkpoint/`.
+    pub resume: bool,
+    /// In-process PPO: the environment kwargs to train with instead of the run's training
+    /// kwargs (a calibrated hand-off's).
+    pub train_kwargs: Option<serde_json::Value>,
+    /// Selectors: each skill run's checkpoint folder (as the processes see it), by run id.
+    pub skill_checkpoints: BTreeMap<String, PathBuf>,
+}
+
+impl ArgvContext {
+    /// A fresh start into `out`, the learner (if any) on `listen`.
+    pub fn new(out: impl Into<String>, listen: impl Into<String>, checkpoint_every: u64) -> Self {
+        ArgvContext { out: out.into(), listen: listen.into(), checkpoint_every, resume: false, train_kwargs: None, skill_checkpoints: BTreeMap::new() }
+    }
+}
+
+/// A run's main process: its binary's file name (in the launcher's binary folder), its log
+/// label and its arguments.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MainArgv {
+    pub bin: &'static str,
+    pub label: &'static str,
+    pub args: Vec<String>,
+}
+
+/// The command line of `run`'s main process (the learner of a distributed PPO run, else its
+/// in-process trainer), the one every launcher uses; see the module docs for the routes.
+pub fn main_argv(run: &RunPlan, cx: &ArgvContext) -> Result<MainArgv, LaunchError> {
+    let id = run.id.as_str();
+    let out = cx.out.as_str();
+    let steps = run.budget_steps.to_string();
+    let seed = run.seed.to_string();
+    let to = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<String>>();
+    Ok(match &run.work {
+        RunWork::Ppo { env_id, env_config, train_env_config, ppo, run: rc, .. } => {
+            if ppo_route(&run.work) == Some(PpoRoute::Distributed) {
+                let actors = run.resources.actors.max(1).to_string();
+                let mut args: Vec<String> = Vec::new();
+                if cx.resume {
+                    args.push("--resume".into());
+                } else {
+                    let mut per_actor = rc.clone();
+                    per_actor.num_envs = run.resources.envs_per_actor.max(1) as usize;
+                    args.extend(to(&["--env", env_id, "--preset", presets::default_named(env_id), "--seed", &seed]));
+                    args.extend(["--ppo-json".into(), json(id, ppo)?, "--run-json".into(), json(id, &per_actor)?]);
+                }
+                args.extend(to(&["--out", out, "--steps", &steps, "--listen", &cx.listen, "--checkpoint-every", &cx.checkpoint_every.to_string(), "--min-actors", &actors]));
+                MainArgv { bin: "learner", label: "learner", args }
+            } else {
+                let preset = train_ppo_preset(env_id).ok_or_else(|| LaunchError::Unsupported { run: id.into(), reason: format!("{env_id} has no preset") })?;
+                let kwargs = cx.train_kwargs.as_ref().unwrap_or(train_env_config.as_ref().unwrap_or(env_config));
+                let mut args = to(&["--env", env_id, "--preset", preset, "--seed", &seed, "--steps", &steps, "--out", out, "--eval-episodes", "0", "--report-every-s", "2"]);
+                args.extend(["--ppo-json".into(), json(id, ppo)?, "--run-json".into(), json(id, rc)?]);
+                if !default_kwargs(env_id, kwargs) {
+                    args.extend(["--env-json".into(), json(id, kwargs)?]);
+                }
+                if cx.resume {
+                    args.push("--resume".into());
+                }
+                MainArgv { bin: "devvfs-train-ppo", label: "train-ppo", args }
+            }
+        }
+        RunWork::Selector { env_id, skills, learner, run: rc, options, t_option, .. } => {
+            let mut args = to(&["--env", env_id, "--out", out]);
+            for s in skills {
+                if s.goal.is_some() {
+                    return Err(LaunchError::Unsupported { run: id.into(), reason: format!("skill {} is goal-conditioned; devvfs-train-selector takes no goals yet", s.name) });
+                }
+                let ck = cx.skill_checkpoints.get(&s.run_id).ok_or_else(|| LaunchError::Unsupported { run: id.into(), reason: format!("no checkpoint given for skill run {}", s.run_id) })?;
+                args.extend(["--skill".into(), format!("{}={}", s.name, ck.display())]);
+            }
+            let (algo, cfg) = match learner {
+                SelectorLearner::Ddqn(c) => ("ddqn", json(id, c)?),
+                SelectorLearner::Ppo(c) => ("ppo", json(id, c)?),
+            };
+            args.extend(["--algorithm".into(), algo.into(), "--config-json".into(), cfg, "--run-json".into(), json(id, rc)?, "--options-json".into(), json(id, options)?]);
+            args.extend(to(&["--t-option", &t_option.to_string(), "--steps", &steps, "--seed", &seed]));
+            // The same evaluation seeds as the PPO runs' recordings (job.rs).
+            args.extend(to(&["--eval-episodes", &run.eval_episodes.to_string(), "--eval-seed", &crate::plan::eval_seed(run.seed, 0).to_string()]));
+            args.extend(to(&["--eval-seed-step", &crate::plan::EVAL_SEED_STEP.to_string()]));
+            MainArgv { bin: "devvfs-train-selector", label: "train-selector", args }
+        }
+        RunWork::Hiro { env_id, hiro, run: rc, .. } => {
+            // Starts over: the in-process trainer cannot resume (it truncates progress.jsonl).
+            let mut args = to(&["--env", env_id, "--out", out, "--steps", &steps, "--seed", &seed]);
+            args.extend(["--hiro-json".into(), json(id, hiro)?, "--run-json".into(), json(id, rc)?]);
+            MainArgv { bin: "devvfs-train-hiro", label: "train-hiro", args }
+        }
+    })
+}
+
+/// The command line of actor `name` of a distributed PPO run whose learner is at `learner_url`.
+pub fn actor_argv(learner_url: &str, name: &str) -> Vec<String> {
+    ["--learner", learner_url, "--name", name, "--give-up-after-s", "30"].map(String::from).into()
+}
+
+/// The last (up to) three lines of `logs/LABEL.err`, joined with ` | ` (for failure messages).
+pub fn err_tail(logs: &Path, label: &str) -> String {
+    let tail = std::fs::read_to_string(logs.join(format!("{label}.err"))).unwrap_or_default();
+    let last: Vec<&str> = tail.lines().rev().take(3).collect();
+    last.into_iter().rev().collect::<Vec<_>>().join(" | ")
 }
 
 struct Proc {
@@ -474,9 +574,7 @@ impl RunHandle for LocalRun {
         let detail = if success {
             format!("{label} finished in {:.1}s", self.started.elapsed().as_secs_f64())
         } else {
-            let tail = std::fs::read_to_string(self.logs.join(format!("{label}.err"))).unwrap_or_default();
-            let last: Vec<&str> = tail.lines().rev().take(3).collect();
-            format!("{label} exited with {status}: {}", last.into_iter().rev().collect::<Vec<_>>().join(" | "))
+            format!("{label} exited with {status}: {}", err_tail(&self.logs, &label))
         };
         Ok(RunPoll::Exited { success, detail })
     }
@@ -509,5 +607,13 @@ impl Drop for LocalRun {
         for p in self.procs.iter_mut().filter(|p| !p.done) {
             let _ = p.child.wait();
         }
+    }
+}
+
+/// The launcher a spec's `launcher:` names, over `local`'s binaries and command lines.
+pub fn for_spec(spec: &crate::spec::LauncherSpec, local: LocalLauncher) -> std::sync::Arc<dyn Launcher> {
+    match spec.kind {
+        crate::spec::LauncherKind::Local => std::sync::Arc::new(local),
+        crate::spec::LauncherKind::Slurm => std::sync::Arc::new(crate::slurm::SlurmLauncher::new(local, spec.slurm.clone().unwrap_or_default())),
     }
 }

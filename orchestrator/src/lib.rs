@@ -6,5 +6,6 @@ pub mod launcher;
 pub mod plan;
 pub mod report;
 pub mod service;
+pub mod slurm;
 pub mod spec;
 pub mod success;

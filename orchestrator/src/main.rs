@@ -191,7 +191,7 @@ fn run_lines(s: &pb::JobStatus) -> Vec<String> {
             if r.has_eta {
                 line.push_str(&format!("  eta {}", fmt_secs(r.eta_s)));
             }
-            if !r.message.is_empty() && r.state != pb::RunStateKind::RunStateRunning as i32 {
+            if !r.message.is_empty() {
                 line.push_str(&format!("  ({})", r.message));
             }
             line
@@ -292,7 +292,7 @@ fn submit(c: SubmitArgs) -> anyhow::Result<ExitCode> {
     let path = PathBuf::from(file);
     let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
     let cwd = std::env::current_dir()?;
-    let (plan, max_cores) = match plan_from_text(&text, file, &cwd) {
+    let (plan, launcher_spec) = match plan_from_text(&text, file, &cwd) {
         Ok(p) => p,
         Err(e) => {
             eprintln!("{e}");
@@ -314,8 +314,8 @@ fn submit(c: SubmitArgs) -> anyhow::Result<ExitCode> {
         print!("{}", plan.render_table());
         return Ok(ExitCode::SUCCESS);
     }
-    let launcher = LocalLauncher::beside_current_exe();
-    if let Err(e) = devvfs_orchestrator::job::check(&plan, &launcher) {
+    let launcher = devvfs_orchestrator::launcher::for_spec(&launcher_spec, LocalLauncher::beside_current_exe());
+    if let Err(e) = devvfs_orchestrator::job::check(&plan, launcher.as_ref()) {
         eprintln!("orchestrator: {e}; nothing was started");
         return Ok(ExitCode::from(2));
     }
@@ -340,9 +340,9 @@ fn submit(c: SubmitArgs) -> anyhow::Result<ExitCode> {
     let cancel = Arc::new(AtomicBool::new(false));
     on_signal(cancel.clone());
     let mut progress = Progress::new();
-    let opts = JobOptions { max_cores, ..JobOptions::default() };
+    let opts = JobOptions { max_cores: launcher_spec.max_cores, ..JobOptions::default() };
     let mut last = Instant::now() - Duration::from_secs(10);
-    let st = run_job(&plan, &text, &launcher, &opts, &cancel, |s| {
+    let st = run_job(&plan, &text, launcher.as_ref(), &opts, &cancel, |s| {
         if last.elapsed() > Duration::from_millis(500) || s.state != JobState::Running {
             progress.show(&to_proto(s));
             last = Instant::now();

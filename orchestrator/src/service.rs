@@ -15,18 +15,19 @@ use devvfs_transport::AuthConfig;
 use tonic::{Request, Response, Status};
 
 use crate::job::{run_job, JobOptions, JobState, JobStatus, RunState};
-use crate::launcher::Launcher;
+use crate::launcher::{Launcher, LocalLauncher};
 use crate::plan::Plan;
+use crate::spec::{LauncherKind, LauncherSpec};
 
 /// A spec's text made into a plan: parsed and checked (E1's spec module), expanded, and a
-/// relative output folder taken from `working_dir`. Also returns the spec's `max_cores`.
-pub fn plan_from_text(text: &str, file: &str, working_dir: &Path) -> Result<(Plan, u32), String> {
+/// relative output folder taken from `working_dir`. Also returns the spec's `launcher`.
+pub fn plan_from_text(text: &str, file: &str, working_dir: &Path) -> Result<(Plan, LauncherSpec), String> {
     let spec = crate::spec::parse_str(text, file).map_err(|e| e.to_string())?;
     let mut plan = Plan::from_spec(&spec);
     if plan.out_dir.is_relative() {
         plan.out_dir = working_dir.join(&plan.out_dir);
     }
-    Ok((plan, spec.launcher.max_cores))
+    Ok((plan, spec.launcher))
 }
 
 fn run_state(s: RunState) -> pb::RunStateKind {
@@ -113,6 +114,8 @@ struct Entry {
 
 /// The daemon's jobs.
 pub struct Daemon {
+    /// Runs the jobs whose spec names the local launcher; a Slurm spec's get a
+    /// [`crate::slurm::SlurmLauncher`] over the binaries beside the daemon.
     launcher: Arc<dyn Launcher>,
     jobs: Mutex<BTreeMap<String, Entry>>,
     opts: JobOptions,
@@ -125,8 +128,12 @@ impl Daemon {
 
     /// Starts a job on its own thread; refuses a name that is running.
     pub fn submit(&self, text: &str, file: &str, working_dir: &Path) -> Result<pb::SubmitJobResponse, Status> {
-        let (plan, max_cores) = plan_from_text(text, file, working_dir).map_err(Status::invalid_argument)?;
-        crate::job::check(&plan, self.launcher.as_ref()).map_err(|e| Status::failed_precondition(e.to_string()))?;
+        let (plan, launcher_spec) = plan_from_text(text, file, working_dir).map_err(Status::invalid_argument)?;
+        let launcher = match launcher_spec.kind {
+            LauncherKind::Local => self.launcher.clone(),
+            _ => crate::launcher::for_spec(&launcher_spec, LocalLauncher::beside_current_exe()),
+        };
+        crate::job::check(&plan, launcher.as_ref()).map_err(|e| Status::failed_precondition(e.to_string()))?;
         let mut jobs = self.jobs.lock().map_err(|_| Status::internal("job table poisoned"))?;
         if let Some(e) = jobs.get(&plan.job_name) {
             if e.status.borrow().state == JobState::Running {
@@ -138,8 +145,8 @@ impl Daemon {
         let initial = JobStatus { name: plan.job_name.clone(), state: JobState::Running, out_dir: plan.out_dir.clone(), runs: Vec::new(), wall_s: 0.0, message: "starting".into() };
         let (tx, _) = tokio::sync::watch::channel(initial);
         let cancel = Arc::new(AtomicBool::new(false));
-        let (launcher, tx2, cancel2, text2) = (self.launcher.clone(), tx.clone(), cancel.clone(), text.to_string());
-        let opts = JobOptions { max_cores, ..self.opts.clone() };
+        let (tx2, cancel2, text2) = (tx.clone(), cancel.clone(), text.to_string());
+        let opts = JobOptions { max_cores: launcher_spec.max_cores, ..self.opts.clone() };
         let name = plan.job_name.clone();
         let out_dir = plan.out_dir.display().to_string();
         let thread = std::thread::Builder::new()

@@ -87,7 +87,22 @@ fn each_bad_spec_gets_its_message() {
         (replace("    steps: 2000\n", "    steps: 2000\n    resources:\n      actors: 0\n"), vec!["bad.yaml:13:15: skills.balance.resources.actors: expected an integer in 1..=256 (got integer 0)"]),
         (replace("    steps: 2000\n", "    steps: 2000\n    resources: {cores: 4}\n"), vec!["bad.yaml:10:5: skills.balance.resources.cores: expected at most launcher.max_cores = 2 cores (got 4)"]),
         (replace("    steps: 2000\n", "    steps: 2000\n    run: {seed: 3}\n"), vec!["bad.yaml:12:11: skills.balance.run.seed: `seed` is set by the job's `seeds`, not here"]),
-        (replace("  max_cores: 2\n", "  max_cores: 2\n  kind: slurm\n"), vec!["bad.yaml:5:9: launcher.kind: the `slurm` launcher does not exist yet (only `local` is built)"]),
+        // launchers
+        (replace("  max_cores: 2\n", "  max_cores: 2\n  kind: kubernetes\n"), vec!["bad.yaml:5:9: launcher.kind: the `kubernetes` launcher does not exist yet (`local` and `slurm` are built)"]),
+        (replace("  max_cores: 2\n", "  max_cores: 2\n  kind: slurn\n"), vec!["bad.yaml:5:9: launcher.kind: expected `local` or `slurm` (got \"slurn\"); did you mean `slurm`?"]),
+        (replace("  max_cores: 2\n", "  max_cores: 2\n  partition: gpu\n"), vec!["bad.yaml:5:14: launcher.partition: `partition` is an option of the `slurm` launcher (this one is `local`)"]),
+        (replace("  max_cores: 2\n", "  max_cores: 2\n  kind: slurm\n  partiton: gpu\n"), vec!["bad.yaml:6:3: launcher.partiton: unknown field `partiton`; did you mean `partition`?"]),
+        (replace("  max_cores: 2\n", "  max_cores: 2\n  kind: slurm\n  time_limit: two hours\n"), vec!["bad.yaml:6:15: launcher.time_limit: expected a Slurm time limit: MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM, D-HH:MM:SS or UNLIMITED"]),
+        (replace("  max_cores: 2\n", "  max_cores: 2\n  kind: slurm\n  partition: \"gpu a\"\n"), vec!["bad.yaml:6:14: launcher.partition: expected a Slurm partition name (no whitespace or quotes) (got \"gpu a\")"]),
+        (
+            replace("  max_cores: 2\n", "  max_cores: 2\n  kind: slurm\n  sbatch_args: [--mem=4G, --output=x.log, mem=4G, \"--comment=a b\"]\n"),
+            vec![
+                "bad.yaml:6:27: launcher.sbatch_args[1]: `--output` is set by the Slurm launcher itself",
+                "bad.yaml:6:43: launcher.sbatch_args[2]: expected one sbatch option without whitespace or quotes, e.g. --mem=4G (got \"mem=4G\")",
+                "bad.yaml:6:51: launcher.sbatch_args[3]: expected one sbatch option without whitespace or quotes",
+            ],
+        ),
+        (replace("  max_cores: 2\n", "  max_cores: 2\n  kind: slurm\n  max_requeues: -1\n"), vec!["bad.yaml:6:17: launcher.max_requeues: expected an integer in 0..=100 (got integer -1)"]),
         // environment kwargs
         (replace("    env: CartPole-v1\n", "    env: CartPole-v1\n    config: {length: 2}\n"), vec!["bad.yaml:8:14: tasks.cartpole.config.length: CartPole-v1 takes no keyword arguments"]),
         (

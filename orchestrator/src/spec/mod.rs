@@ -66,18 +66,64 @@ impl SelectorAlgorithm {
     }
 }
 
-/// Where runs are started. Only local processes exist; cluster launchers come later.
+/// Where runs are started: local processes, or one Slurm batch job per run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum LauncherKind {
     Local,
+    Slurm,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LauncherSpec {
     pub kind: LauncherKind,
-    /// Cores the launcher may use at once (the sum of running runs' `resources.cores`).
+    /// Cores the launcher may use at once (the sum of running runs' `resources.cores`; for
+    /// Slurm, of the runs submitted at once).
     pub max_cores: u32,
+    /// Kind `slurm`: how each run's batch job is submitted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slurm: Option<SlurmSpec>,
+}
+
+/// `launcher: {kind: slurm, ...}`: the `sbatch` options of every run's batch job
+/// (crate::slurm).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SlurmSpec {
+    /// `--partition` (default: the cluster's default partition).
+    pub partition: Option<String>,
+    /// `--account`.
+    pub account: Option<String>,
+    /// `--time`, in one of Slurm's formats (`MM`, `MM:SS`, `HH:MM:SS`, `D-HH`, `D-HH:MM`,
+    /// `D-HH:MM:SS`; default: the partition's).
+    pub time_limit: Option<String>,
+    /// More options, each one `#SBATCH` line (e.g. `--mem=4G`, `--qos=long`).
+    pub sbatch_args: Vec<String>,
+    /// How often a run whose job ended by a node failure (NODE_FAIL, BOOT_FAIL) or preemption
+    /// is submitted again (resuming from its checkpoints).
+    pub max_requeues: u32,
+}
+
+/// `launcher.max_requeues` when the spec gives none.
+pub const DEFAULT_MAX_REQUEUES: u32 = 3;
+/// `launcher.max_cores` of kind `slurm` when the spec gives none: Slurm queues what its
+/// partition cannot run yet.
+pub const DEFAULT_SLURM_MAX_CORES: u32 = 256;
+
+/// `sbatch` options the Slurm launcher sets itself (refused in `launcher.sbatch_args`).
+pub const SBATCH_OWN_OPTIONS: [&str; 13] =
+    ["--job-name", "--output", "--error", "--chdir", "--nodes", "--ntasks", "--cpus-per-task", "--requeue", "--no-requeue", "--parsable", "--wrap", "--array", "--export"];
+
+/// Whether `t` is a Slurm `--time`: `MM`, `MM:SS`, `HH:MM:SS`, `D-HH`, `D-HH:MM`,
+/// `D-HH:MM:SS`, `UNLIMITED` or `INFINITE`.
+pub fn is_slurm_time(t: &str) -> bool {
+    if t == "UNLIMITED" || t == "INFINITE" {
+        return true;
+    }
+    let num = |s: &str| !s.is_empty() && s.len() <= 6 && s.bytes().all(|b| b.is_ascii_digit());
+    match t.split_once('-') {
+        Some((days, rest)) => num(days) && (1..=3).contains(&rest.split(':').count()) && rest.split(':').all(num),
+        None => (1..=3).contains(&t.split(':').count()) && t.split(':').all(num),
+    }
 }
 
 /// What a thesis number measures: the success rate of the evaluation episodes, the mean
@@ -753,28 +799,104 @@ impl Ck {
 
     fn launcher(&mut self, n: Option<&Node>) -> Option<LauncherSpec> {
         let machine = std::thread::available_parallelism().map(|c| c.get() as u32).unwrap_or(1);
-        let Some(n) = n else { return Some(LauncherSpec { kind: LauncherKind::Local, max_cores: machine }) };
-        let f = self.map(n, "launcher", &["kind", "max_cores"])?;
+        let Some(n) = n else { return Some(LauncherSpec { kind: LauncherKind::Local, max_cores: machine, slurm: None }) };
+        const SLURM: [&str; 5] = ["partition", "account", "time_limit", "sbatch_args", "max_requeues"];
+        let f = self.map(n, "launcher", &["kind", "max_cores", "partition", "account", "time_limit", "sbatch_args", "max_requeues"])?;
         let kind = match f.get("kind") {
             None => Some(LauncherKind::Local),
             Some(k) => match self.string(k, "launcher.kind")?.as_str() {
                 "local" => Some(LauncherKind::Local),
-                s @ ("slurm" | "kubernetes") => {
-                    self.err(k.mark, "launcher.kind", format!("the `{s}` launcher does not exist yet (only `local` is built)"));
+                "slurm" => Some(LauncherKind::Slurm),
+                "kubernetes" => {
+                    self.err(k.mark, "launcher.kind", "the `kubernetes` launcher does not exist yet (`local` and `slurm` are built)");
                     None
                 }
                 s => {
                     let hint = did_you_mean(s, ["local", "slurm", "kubernetes"]);
-                    self.err(k.mark, "launcher.kind", format!("expected `local` (got {s:?}){hint}"));
+                    self.err(k.mark, "launcher.kind", format!("expected `local` or `slurm` (got {s:?}){hint}"));
                     None
                 }
             },
         };
+        let slurm = match kind {
+            Some(LauncherKind::Slurm) => self.slurm(&f).map(Some),
+            _ => {
+                for key in SLURM {
+                    if let Some(v) = f.get(key) {
+                        self.err(v.mark, &f.p(key), format!("`{key}` is an option of the `slurm` launcher (this one is `local`)"));
+                    }
+                }
+                Some(None)
+            }
+        };
+        let default_cores = if kind == Some(LauncherKind::Slurm) { DEFAULT_SLURM_MAX_CORES } else { machine };
         let max_cores = match f.get("max_cores") {
             Some(v) => self.uint(v, "launcher.max_cores", 1, 4096).map(|x| x as u32),
-            None => Some(machine),
+            None => Some(default_cores),
         };
-        Some(LauncherSpec { kind: kind?, max_cores: max_cores? })
+        Some(LauncherSpec { kind: kind?, max_cores: max_cores?, slurm: slurm? })
+    }
+
+    /// The `slurm` launcher's fields of `launcher` ([`SlurmSpec`]).
+    fn slurm(&mut self, f: &Fields) -> Option<SlurmSpec> {
+        // One #SBATCH line each: a value with whitespace or a quote would be split or mangled.
+        let plain = |s: &str| !s.is_empty() && !s.chars().any(|c| c.is_whitespace() || c == '"' || c == '\'' || c == '\\');
+        let mut ok = true;
+        let mut word = |ck: &mut Ck, key: &str, what: &str, valid: &dyn Fn(&str) -> bool| -> Option<String> {
+            let v = f.get(key)?;
+            let s = ck.string(v, &f.p(key));
+            match s {
+                Some(s) if plain(&s) && valid(&s) => Some(s),
+                Some(s) => {
+                    ck.err(v.mark, &f.p(key), format!("expected {what} (got {s:?})"));
+                    ok = false;
+                    None
+                }
+                None => {
+                    ok = false;
+                    None
+                }
+            }
+        };
+        let partition = word(self, "partition", "a Slurm partition name (no whitespace or quotes)", &|_| true);
+        let account = word(self, "account", "a Slurm account name (no whitespace or quotes)", &|_| true);
+        // A bare integer is minutes, as in sbatch's --time=30.
+        let minutes = match f.get("time_limit").map(|v| &v.value) {
+            Some(Value::Int(m)) if *m > 0 => Some(m.to_string()),
+            _ => None,
+        };
+        let time_limit = if minutes.is_some() { minutes } else { word(self, "time_limit", "a Slurm time limit: MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM, D-HH:MM:SS or UNLIMITED (e.g. \"2:00:00\"), or whole minutes", &is_slurm_time) };
+        let mut sbatch_args = Vec::new();
+        if let Some(v) = f.get("sbatch_args") {
+            match self.seq(v, &f.p("sbatch_args"), "a list of sbatch options, e.g. [--mem=4G, --qos=long]") {
+                Some(items) => {
+                    for (i, it) in items.iter().enumerate() {
+                        let path = format!("{}[{i}]", f.p("sbatch_args"));
+                        let Some(a) = self.string(it, &path) else {
+                            ok = false;
+                            continue;
+                        };
+                        let name = a.split('=').next().unwrap_or("");
+                        if !a.starts_with('-') || !plain(&a) {
+                            self.err(it.mark, &path, format!("expected one sbatch option without whitespace or quotes, e.g. --mem=4G (got {a:?})"));
+                            ok = false;
+                        } else if let Some(own) = SBATCH_OWN_OPTIONS.iter().find(|o| **o == name) {
+                            self.err(it.mark, &path, format!("`{own}` is set by the Slurm launcher itself (one job per run, one node, logs in the run folder); remove it"));
+                            ok = false;
+                        } else {
+                            sbatch_args.push(a);
+                        }
+                    }
+                }
+                None => ok = false,
+            }
+        }
+        let max_requeues = match f.get("max_requeues") {
+            Some(v) => self.uint(v, &f.p("max_requeues"), 0, 100).map(|x| x as u32),
+            None => Some(DEFAULT_MAX_REQUEUES),
+        };
+        let max_requeues = max_requeues?;
+        ok.then_some(SlurmSpec { partition, account, time_limit, sbatch_args, max_requeues })
     }
 
     /// A mapping of named entries (skills, selectors, ...), names checked.
