@@ -1,7 +1,9 @@
 //! Launchers: how a planned run becomes running processes. One trait ([`Launcher`]: check a
 //! run, start it into its run folder, get a [`RunHandle`] to poll, cancel and find logs), so a
-//! cluster launcher (Kubernetes, Slurm) plugs in beside [`LocalLauncher`] without the planner
-//! or the job loop changing.
+//! cluster launcher plugs in beside [`LocalLauncher`] without the planner or the job loop
+//! changing: [`crate::slurm::SlurmLauncher`] (`launcher: {kind: slurm}`) submits each run as one
+//! Slurm batch job running the very command lines built here ([`LocalLauncher::prepare`],
+//! [`main_argv`], [`actor_argv`]); [`for_spec`] picks the launcher a spec names.
 //!
 //! [`LocalLauncher`] maps [`RunWork`] to this workspace's binaries (found in one folder, by
 //! default the orchestrator's own):
