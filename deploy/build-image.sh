@@ -54,4 +54,4 @@ elif command -v docker >/dev/null; then
 else
   echo "build-image: no buildah, podman or docker; the staged root is in $stage" >&2; exit 1
 fi
-echo "build-image: built $tag (save it: buildah push $tag oci-archive:devvfs.tar)" >&2
+echo "build-image: built $tag (save it: buildah push $tag docker-archive:devvfs.tar:$tag)" >&2

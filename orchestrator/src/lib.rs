@@ -2,6 +2,7 @@
 //! executes into a job folder, watched through a gRPC status service.
 
 pub mod job;
+pub mod k8s;
 pub mod launcher;
 pub mod plan;
 pub mod report;

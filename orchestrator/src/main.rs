@@ -52,6 +52,44 @@ enum Command {
     Replay(ReplayArgs),
     /// Writes a job folder's report (REPORT.md: the thesis's tables beside ours; the figures as PNGs), finished or not
     Report(ReportArgs),
+    /// Renders a job spec's runs as Kubernetes manifests (deploy/README.md), one file per run under DIR/level-N/
+    K8s(K8sArgs),
+}
+
+#[derive(Args)]
+struct K8sArgs {
+    /// The job spec (YAML)
+    #[arg(value_name = "FILE")]
+    file: PathBuf,
+    /// Where to write the manifests (DIR/level-N/RUN.yaml); `-` prints them all to stdout
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// The container image (deploy/Containerfile)
+    #[arg(long, value_name = "IMAGE", default_value = "devvfs:0.1.0")]
+    image: String,
+    /// The namespace of every object
+    #[arg(long, value_name = "NAME", default_value = "devvfs")]
+    namespace: String,
+    /// The PersistentVolumeClaim with the job folders, mounted at /data in every pod
+    #[arg(long, value_name = "NAME", default_value = "devvfs-jobs")]
+    claim: String,
+    /// The Secret holding the shared token (key `token`)
+    #[arg(long, value_name = "NAME", default_value = "devvfs-token")]
+    token_secret: String,
+    /// Memory request and limit of every pod
+    #[arg(long, value_name = "QUANTITY", default_value = "2Gi")]
+    memory: String,
+    /// CPU request and limit of each actor pod (learners and trainers: the run's resources.cores)
+    #[arg(long, value_name = "QUANTITY", default_value = "1")]
+    actor_cpu: String,
+    /// The job folder as seen here (e.g. /data/out/jobs/NAME in the orchestrator's pod): runs
+    /// with checkpoints there resume, and runs whose dependencies have checkpoints there are
+    /// rendered (without it: fresh starts, and runs with dependencies wait)
+    #[arg(long, value_name = "DIR")]
+    job_folder: Option<PathBuf>,
+    /// Only the runs of this level of the plan (0: those without dependencies)
+    #[arg(long, value_name = "N")]
+    level: Option<usize>,
 }
 
 #[derive(Args)]
@@ -508,6 +546,40 @@ fn serve_cmd(c: ServeArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+fn k8s(a: K8sArgs) -> anyhow::Result<ExitCode> {
+    use devvfs_orchestrator::k8s;
+    let file = a.file.display().to_string();
+    let text = std::fs::read_to_string(&a.file).with_context(|| format!("reading {file}"))?;
+    let (plan, _) = match plan_from_text(&text, &file, Path::new(k8s::DATA_ROOT)) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("{e}");
+            return Ok(ExitCode::from(2));
+        }
+    };
+    let opts = k8s::K8sOptions { image: a.image, namespace: a.namespace, claim: a.claim, token_secret: a.token_secret, memory: a.memory, actor_cpu: a.actor_cpu, job_folder: a.job_folder, level: a.level };
+    let r = match k8s::render(&plan, &LocalLauncher::beside_current_exe(), &opts) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("orchestrator k8s: {file}: {e}");
+            return Ok(ExitCode::from(2));
+        }
+    };
+    if a.out.as_os_str() == "-" {
+        for run in &r.runs {
+            print!("{}", k8s::run_file(run));
+        }
+    } else {
+        for p in k8s::write(&r, &a.out)? {
+            eprintln!("wrote {}", p.display());
+        }
+    }
+    for (run, why) in &r.waiting {
+        eprintln!("waiting: {run}: {why} (render it once they finished, with --job-folder)");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 fn main() -> ExitCode {
     init_tracing("warn");
     let res = match Cli::parse().command {
@@ -518,6 +590,7 @@ fn main() -> ExitCode {
         Command::Logs(a) => logs(a),
         Command::Replay(a) => replay(a),
         Command::Report(a) => report(a),
+        Command::K8s(a) => k8s(a),
     };
     match res {
         Ok(c) => c,
