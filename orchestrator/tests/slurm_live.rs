@@ -4,7 +4,8 @@
 //! with `launcher.kind: slurm` runs end to end through `orchestrator submit` (every run a
 //! batch job that COMPLETED, with its checkpoints and evaluation); then a long run whose
 //! node is set DOWN mid-run (NODE_FAIL) is submitted again and resumes from its checkpoint,
-//! and cancelling the orchestrator (SIGTERM) cancels its Slurm job. Without root or the Slurm
+//! and cancelling the orchestrator (SIGTERM) cancels its Slurm job; a small Slurm job goes
+//! through `orchestrator serve` (the daemon picks the launcher per spec). Without root or the Slurm
 //! binaries it prints `SKIPPED: <reason>` and passes. Every daemon is stopped at the end, also
 //! when an assertion fails (a Drop guard).
 
@@ -271,6 +272,19 @@ fn slurm_launcher_on_a_real_cluster() {
     assert_eq!(status["state"], "cancelled", "{status}");
     assert_eq!(status["runs"][0]["state"], "cancelled", "{status}");
     wait_until(15 * S, "no process of the cancelled run left", || procs_mentioning(&run_dir.display().to_string()).is_empty().then_some(()));
+
+    // 3. The daemon takes a Slurm spec too (its launcher is picked per spec).
+    let addr = dir.join("serve.addr");
+    let _serve = Proc::spawn("orchestrator", "serve", &["serve", "--listen", "127.0.0.1:0", "--addr-file", addr.to_str().unwrap()], &dir);
+    let url = server_url(&addr, "http");
+    let small = common::spec(&dir, "small", &cartpole_job("small", 1, 2, &[("small", 4096, ONE_ACTOR)]).replace("kind: local", "kind: slurm"), &out);
+    let mut sub = Proc::spawn("orchestrator", "submit-daemon", &["submit", small.to_str().unwrap(), "--server", &url], &dir);
+    let st = sub.wait_exit(120 * S).expect("the daemon's Slurm job finishes");
+    assert!(st.success(), "submit to the daemon: {st:?}\n{}\n{}", logs(&dir, "submit-daemon"), logs(&dir, "serve"));
+    let status = read_json(&out.join("small/status.json")).unwrap();
+    assert_eq!(status["runs"][0]["state"], "done", "{status}");
+    assert!(status["runs"][0]["message"].as_str().unwrap().starts_with("slurm job "), "{status}");
+    assert!(logs(&dir, "submit-daemon").contains(&format!("submitted job small to {url}")), "{}", logs(&dir, "submit-daemon"));
     drop(cluster);
     println!("slurm live test: {:.1}s in all", t0.elapsed().as_secs_f64());
 }
