@@ -15,8 +15,8 @@
 //!                              job's status follows metrics.csv
 //!     logs/PROC.out, logs/PROC.err
 //!     recordings/eval-seed-S.mcap   the deterministic evaluation episodes, one file each (S =
-//!                              plan::eval_seed(seed, k); PPO runs: recorded here; selector runs:
-//!                              by devvfs-train-selector, named in summary.json)
+//!                              plan::eval_seed(seed, k); PPO runs: recorded here; selector and
+//!                              HIRO runs: by their trainer, named in summary.json)
 //!     done.json                written last, atomically, with the run's fingerprint and the
 //!                              evaluation's success rate (crate::success)
 //! ```
@@ -324,12 +324,12 @@ struct Active {
 }
 
 /// The finished run's evaluation: its recordings, one per evaluation episode (PPO runs:
-/// `run.eval_episodes` deterministic episodes recorded here; selector runs: those
-/// devvfs-train-selector recorded, named in its summary.json), and the success rate with the
-/// number of episodes it counts.
+/// `run.eval_episodes` deterministic episodes recorded here; selector and HIRO-PPO runs: those
+/// their trainer recorded, named in its summary.json), and the success rate with the number of
+/// episodes it counts.
 fn evaluation(run: &RunPlan, checkpoint: &Path, run_dir: &Path, record: bool) -> (Vec<PathBuf>, Option<(f64, usize)>) {
     let env_id = run.work.env_id();
-    if matches!(run.work, RunWork::Selector { .. }) {
+    if matches!(run.work, RunWork::Selector { .. } | RunWork::Hiro { .. }) {
         let summary = run_dir.join("summary.json");
         let recordings = std::fs::read(&summary)
             .ok()

@@ -22,7 +22,8 @@
 //!   from its task's own start noise and its note says why.
 //! - Selectors: in-process `devvfs-train-selector` over the final checkpoints of the skill runs
 //!   it depends on; it starts over when interrupted.
-//! - HIRO-PPO baselines: in-process `devvfs-train-hiro`; it starts over when interrupted.
+//! - HIRO-PPO baselines: in-process `devvfs-train-hiro`, which records its own evaluation
+//!   episodes like a selector; it starts over when interrupted.
 //! - Environments with keyword arguments other than the defaults have no binary yet:
 //!   [`Launcher::check`] refuses them before anything starts.
 //!
@@ -431,18 +432,24 @@ pub fn main_argv(run: &RunPlan, cx: &ArgvContext) -> Result<MainArgv, LaunchErro
             };
             args.extend(["--algorithm".into(), algo.into(), "--config-json".into(), cfg, "--run-json".into(), json(id, rc)?, "--options-json".into(), json(id, options)?]);
             args.extend(to(&["--t-option", &t_option.to_string(), "--steps", &steps, "--seed", &seed]));
-            // The same evaluation seeds as the PPO runs' recordings (job.rs).
-            args.extend(to(&["--eval-episodes", &run.eval_episodes.to_string(), "--eval-seed", &crate::plan::eval_seed(run.seed, 0).to_string()]));
-            args.extend(to(&["--eval-seed-step", &crate::plan::EVAL_SEED_STEP.to_string()]));
+            args.extend(eval_args(run));
             MainArgv { bin: "devvfs-train-selector", label: "train-selector", args }
         }
         RunWork::Hiro { env_id, hiro, run: rc, .. } => {
             // Starts over: the in-process trainer cannot resume (it truncates progress.jsonl).
             let mut args = to(&["--env", env_id, "--out", out, "--steps", &steps, "--seed", &seed]);
             args.extend(["--hiro-json".into(), json(id, hiro)?, "--run-json".into(), json(id, rc)?]);
+            args.extend(eval_args(run));
             MainArgv { bin: "devvfs-train-hiro", label: "train-hiro", args }
         }
     })
+}
+
+/// The evaluation flags of the trainers that record their own evaluation episodes (selectors,
+/// HIRO-PPO): the same seeds as the PPO runs' recordings (job.rs).
+fn eval_args(run: &RunPlan) -> Vec<String> {
+    let (first, step) = (crate::plan::eval_seed(run.seed, 0), crate::plan::EVAL_SEED_STEP);
+    ["--eval-episodes".into(), run.eval_episodes.to_string(), "--eval-seed".into(), first.to_string(), "--eval-seed-step".into(), step.to_string()].into()
 }
 
 /// The command line of actor `name` of a distributed PPO run whose learner is at `learner_url`.

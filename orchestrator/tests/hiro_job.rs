@@ -1,6 +1,7 @@
 //! A HIRO-PPO baseline (Table C.6) through `orchestrator submit` and the real
 //! `devvfs-train-hiro` binary: the run finishes, leaves its checkpoint (both levels), metrics
-//! and progress, and the job's status counts its steps.
+//! and progress, its recorded evaluation episodes (the job's seeds, read back as HIRO
+//! episodes), and the job's status counts its steps and success.
 
 mod common;
 
@@ -9,6 +10,7 @@ use common::*;
 const SPEC: &str = "name: hiro-baseline
 output: OUTPUT
 seeds: [2]
+eval_episodes: 2
 tasks:
   lander:
     env: LunarLanderContinuous-v3
@@ -43,5 +45,18 @@ fn a_hiro_baseline_trains_through_the_local_launcher() {
         assert!(cols.iter().any(|c| c == name), "{name} not in {cols:?}");
     }
     assert!(rows.len() >= 2, "{cols:?} {} rows", rows.len());
+    // Its evaluation: one recording per episode, on the seeds the PPO runs use, in done.json.
+    let recordings = done["recordings"].as_array().unwrap_or_else(|| panic!("{done}"));
+    assert_eq!(recordings.len(), 2, "{done}");
+    assert_eq!(done["success_episodes"].as_u64(), Some(2), "{done}");
+    let summary = read_json(&d.join("summary.json")).unwrap();
+    for (k, path) in recordings.iter().enumerate() {
+        let rec = devvfs_telemetry::read_recording(std::path::Path::new(path.as_str().unwrap())).unwrap();
+        assert_eq!(rec.meta.kind, "hiro");
+        assert_eq!(rec.meta.reset_seed, Some(devvfs_orchestrator::plan::eval_seed(2, k as u32)));
+        assert!(!rec.steps.is_empty());
+        let ret = summary["eval_episodes"][k]["task_return"].as_f64().unwrap();
+        assert!((rec.summary.episode_return - ret).abs() < 1e-6, "recorded {} vs summary {ret}", rec.summary.episode_return);
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

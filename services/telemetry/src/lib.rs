@@ -33,5 +33,5 @@ pub mod replay;
 
 pub use error::{Result, TelemetryError};
 pub use metrics::MetricsWriter;
-pub use record::{read_recording, record_episode, EpisodeRecorder, RecordEpisode, RecordingMeta, RecordingSummary, SelectorRecording};
+pub use record::{read_recording, record_episode, EpisodeRecorder, RecordEpisode, RecordingMeta, RecordingSummary, TaskRecording};
 pub use replay::{replay, ReplayOptions, ReplayReport};

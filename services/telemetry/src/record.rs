@@ -18,7 +18,7 @@
 //! actor's mode: argmax, or the Gaussian mean clipped to the action bounds, through
 //! `devvfs_sampling::options::Skill`, the loader the option layer uses) and records it. Selector
 //! episodes, whose loop belongs to the option layer, record per task step with the active
-//! skill and Z(s) through [`SelectorRecording`] (a task environment that records itself inside
+//! skill and Z(s) through [`TaskRecording`] (a task environment that records itself inside
 //! the `OptionEnv`), or through [`EpisodeRecorder`] directly. [`read_recording`] reads a file back, with typed
 //! errors for a corrupt, truncated or foreign file.
 
@@ -60,7 +60,8 @@ pub struct RecordingMeta {
     pub reset_seed: Option<u64>,
     /// The policy's checkpoint directory (the selector's, for selector episodes).
     pub policy: Option<String>,
-    /// `"policy"` (one PPO policy) or `"selector"` (skills chosen by a selector).
+    /// `"policy"` (one PPO policy), `"selector"` (skills chosen by a selector) or `"hiro"`
+    /// (HIRO-PPO's two levels).
     pub kind: String,
     /// Actions were the policy's mode (argmax / mean), not samples.
     pub deterministic: bool,
@@ -446,36 +447,44 @@ pub fn record_episode_with_env(env: &mut dyn Env, env_config: serde_json::Value,
     rec.finish()
 }
 
-/// A selector episode's recording, fed per task step by [`SelectorRecording::wrap`]'s task
-/// environment: put that environment inside the `OptionEnv`, call [`SelectorRecording::choose`]
-/// with each skill the selector picks, and the option layer's own loop records every task step
-/// with the active skill and Z(s) before the step (no second copy of the option loop).
+/// An episode's recording fed per task step by [`TaskRecording::wrap`]'s environment, whatever
+/// drives it: a selector (put the wrapped task inside the `OptionEnv`, call
+/// [`TaskRecording::choose`] with each skill picked, and the option layer's own loop records
+/// every task step with the active skill and Z(s) before the step: no second copy of the
+/// option loop), or any other agent's own evaluation loop (HIRO-PPO's two levels: no skills).
 #[derive(Clone)]
-pub struct SelectorRecording {
+pub struct TaskRecording {
     rec: std::sync::Arc<std::sync::Mutex<Option<EpisodeRecorder>>>,
     active: std::sync::Arc<std::sync::atomic::AtomicU32>,
 }
 
-/// The task environment inside a recorded option layer (see [`SelectorRecording`]).
+/// The task environment of a [`TaskRecording`] (inside a recorded option layer, or driven by
+/// an agent's own loop).
 struct RecordingTaskEnv {
     inner: Box<dyn Env>,
     skills: Vec<Skill>,
-    share: SelectorRecording,
+    share: TaskRecording,
     obs: Vec<f32>,
     z: Vec<f32>,
 }
 
 const NO_SKILL: u32 = u32::MAX;
 
-impl SelectorRecording {
+impl TaskRecording {
+    /// Creates the recording at `path` with `meta` as it is (an agent without skills: wrap
+    /// the environment with no skills).
+    pub fn create(path: &Path, meta: RecordingMeta) -> Result<Self> {
+        let rec = EpisodeRecorder::create(path, meta)?;
+        Ok(TaskRecording { rec: std::sync::Arc::new(std::sync::Mutex::new(Some(rec))), active: std::sync::Arc::new(std::sync::atomic::AtomicU32::new(NO_SKILL)) })
+    }
+
     /// Creates the recording at `path`: `meta` is marked a selector episode of `skills`
     /// (their names, in index order) with `t_option` task steps per option.
-    pub fn create(path: &Path, mut meta: RecordingMeta, skills: &[Skill], t_option: u32) -> Result<Self> {
+    pub fn create_selector(path: &Path, mut meta: RecordingMeta, skills: &[Skill], t_option: u32) -> Result<Self> {
         meta.kind = "selector".into();
         meta.skills = skills.iter().map(|s| s.name().to_string()).collect();
         meta.t_option = Some(t_option);
-        let rec = EpisodeRecorder::create(path, meta)?;
-        Ok(SelectorRecording { rec: std::sync::Arc::new(std::sync::Mutex::new(Some(rec))), active: std::sync::Arc::new(std::sync::atomic::AtomicU32::new(NO_SKILL)) })
+        Self::create(path, meta)
     }
 
     /// `inner` (the task environment) recording its reset and every step into this recording;
@@ -498,7 +507,7 @@ impl SelectorRecording {
     /// Writes the summary and closes the file (the wrapped environment records nothing after).
     pub fn finish(self) -> Result<RecordingSummary> {
         let rec = self.rec.lock().map_err(|_| TelemetryError::Usage("the recording's lock is poisoned".into()))?.take();
-        rec.ok_or_else(|| TelemetryError::Usage("the selector recording was already finished".into()))?.finish()
+        rec.ok_or_else(|| TelemetryError::Usage("the recording was already finished".into()))?.finish()
     }
 
     fn with(&self, f: impl FnOnce(&mut EpisodeRecorder) -> Result<()>) -> std::result::Result<(), devvfs_envs::EnvError> {

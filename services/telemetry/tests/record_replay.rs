@@ -1,7 +1,7 @@
 //! Record -> replay round trips on real environments with real PPO checkpoints: CartPole-v1
 //! (briefly trained), LunarLander-v3 and Humanoid-v5 (freshly initialised policies), a
 //! selector-style episode through `EpisodeRecorder`, a selector episode recorded inside the
-//! option layer (`SelectorRecording`), tampered and damaged recordings.
+//! option layer (`TaskRecording`), tampered and damaged recordings.
 
 use std::path::{Path, PathBuf};
 
@@ -211,7 +211,7 @@ fn selector_episode_through_the_recorder() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// `SelectorRecording` inside an `OptionEnv`: the option layer's own loop (through the
+/// `TaskRecording` inside an `OptionEnv`: the option layer's own loop (through the
 /// learner's `evaluate_selector`) records every task step with the chosen skill and Z(s), and
 /// recording changes nothing about the episode.
 #[test]
@@ -219,7 +219,7 @@ fn selector_recording_inside_the_option_layer() {
     use devvfs_envs::EnvError;
     use devvfs_sampling::options::{OptionConfig, OptionEnv};
     use devvfs_algos::selector::evaluate_selector;
-    use devvfs_telemetry::SelectorRecording;
+    use devvfs_telemetry::TaskRecording;
     let dir = tmp("selector-layer");
     let ck = cartpole_checkpoint(3, 2, &dir);
     let skills = two_skills(&ck);
@@ -235,7 +235,7 @@ fn selector_recording_inside_the_option_layer() {
     let want = evaluate_selector(plain, alternate(), 1, 11).unwrap();
     let mcap = dir.join("layer.mcap");
     let meta = RecordingMeta::new(registry::make("CartPole-v1").unwrap().as_ref(), Some(11), Some(&ck));
-    let rec = SelectorRecording::create(&mcap, meta, &skills, 7).unwrap();
+    let rec = TaskRecording::create_selector(&mcap, meta, &skills, 7).unwrap();
     let recorded = || -> Result<OptionEnv, EnvError> {
         let inner = rec.wrap(registry::make("CartPole-v1")?, &skills).map_err(|e| EnvError::State(e.to_string()))?;
         Ok(OptionEnv::new(inner, skills.clone(), options.clone())?)

@@ -4,11 +4,15 @@
 //! ```text
 //! devvfs-train-hiro --env ID --out DIR [--steps N] [--seed S] [--preset lunar_lander|humanoid]
 //!                   [--hiro-json HIRO_CONFIG] [--run-json RUN_CONFIG]
+//!                   [--eval-episodes K] [--eval-seed S0] [--eval-seed-step D]
 //! ```
 //!
 //! - Writes `DIR/progress.jsonl` (update, steps, episodes, mean_return, low/high statistics),
 //!   `DIR/metrics/` (every update's metrics; names in docs/spec.md) and `DIR/checkpoint/`
-//!   (both levels, in one checkpoint) at the end. An interrupted run starts over
+//!   (both levels, in one checkpoint) at the end, then K deterministic evaluation episodes
+//!   (both levels' means, `HiroPpo::evaluate`) seeded S0, S0 + D, ..., each recorded to
+//!   `DIR/recordings/eval-seed-S.mcap` (kind "hiro") and listed with its return and end in
+//!   `DIR/summary.json` (as devvfs-train-selector's). An interrupted run starts over
 //!   (progress.jsonl is truncated at start, the metrics start empty).
 //! - Flags: [`Cli`] (`devvfs-train-hiro --help`).
 
@@ -19,7 +23,8 @@ use anyhow::Context;
 use clap::builder::PossibleValuesParser;
 use clap::Parser;
 use devvfs_envs::cli::EnvArg;
-use devvfs_envs::registry;
+use devvfs_envs::{registry, EnvError};
+use devvfs_telemetry::record::{RecordingMeta, TaskRecording};
 use devvfs_learner::cli::{count, run_main, OutArg, RunOverrides, SeedArg};
 use devvfs_sampling::RunConfig;
 use devvfs_algos::{with_overrides, HiroConfig, HiroPpo};
@@ -47,6 +52,15 @@ struct Cli {
     hiro_json: Option<String>,
     #[command(flatten)]
     run: RunOverrides,
+    /// Deterministic evaluation episodes after training, each recorded (at most 10000)
+    #[arg(long = "eval-episodes", value_name = "K", default_value_t = 5)]
+    eval_episodes: usize,
+    /// Seed of the first evaluation episode (the next ones: + --eval-seed-step, + 2 x it, ...)
+    #[arg(long = "eval-seed", value_name = "S", default_value_t = 1_000_000)]
+    eval_seed: u64,
+    /// How far apart the evaluation episodes' seeds are
+    #[arg(long = "eval-seed-step", value_name = "D", default_value_t = 1)]
+    eval_seed_step: u64,
 }
 
 struct Args {
@@ -56,6 +70,9 @@ struct Args {
     seed: u64,
     hiro: HiroConfig,
     run: RunConfig,
+    eval_episodes: usize,
+    eval_seed: u64,
+    eval_seed_step: u64,
 }
 
 /// The preset with `--hiro-json`, the one-environment run with `--run-json`.
@@ -63,18 +80,19 @@ fn check(c: Cli) -> anyhow::Result<Args> {
     let preset = if c.preset == "humanoid" { HiroConfig::humanoid() } else { HiroConfig::lunar_lander() };
     let hiro = with_overrides(preset, c.hiro_json.as_deref(), "--hiro-json")?;
     let run = with_overrides(RunConfig { num_envs: 1, ..RunConfig::default() }, c.run.run_json.as_deref(), "--run-json")?;
-    Ok(Args { env: c.env.env, out: c.out.out, steps: c.steps, seed: c.seed.seed, hiro, run })
+    let (eval_episodes, eval_seed, eval_seed_step) = (c.eval_episodes.min(10_000), c.eval_seed, c.eval_seed_step);
+    Ok(Args { env: c.env.env, out: c.out.out, steps: c.steps, seed: c.seed.seed, hiro, run, eval_episodes, eval_seed, eval_seed_step })
 }
 
 fn run(a: Args) -> anyhow::Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let mut run = a.run;
+    let mut run = a.run.clone();
     run.seed = a.seed;
     if let Some(s) = a.steps {
         run.total_timesteps = s;
     }
     let env_id = a.env.clone();
-    let mut hiro = HiroPpo::new(|| registry::make(&env_id), a.hiro, run)?;
+    let mut hiro = HiroPpo::new(|| registry::make(&env_id), a.hiro.clone(), run)?;
     hiro.record_metrics(&a.out)?;
     let progress_path = a.out.join("progress.jsonl");
     let mut progress = std::fs::File::create(&progress_path).with_context(|| format!("creating {}", progress_path.display()))?;
@@ -93,7 +111,43 @@ fn run(a: Args) -> anyhow::Result<()> {
     let dir = a.out.join("checkpoint");
     hiro.checkpoint()?.save(&dir)?;
     eprintln!("devvfs-train-hiro: {} steps, {} updates; checkpoint {}", hiro.steps(), hiro.updates(), dir.display());
+    let (episodes, recordings) = evaluate(&a, &hiro, &dir)?;
+    let summary = serde_json::json!({
+        "env": a.env,
+        "algorithm": "hiro",
+        "seed": a.seed,
+        "steps": hiro.steps(),
+        "updates": hiro.updates(),
+        "eval_episodes": episodes,
+        "eval_seeds": (0..episodes.len() as u64).map(|k| a.eval_seed + k * a.eval_seed_step).collect::<Vec<_>>(),
+        "recordings": recordings,
+        "recording": recordings.first(),
+    });
+    let path = a.out.join("summary.json");
+    std::fs::write(&path, serde_json::to_vec_pretty(&summary)?).with_context(|| format!("writing {}", path.display()))?;
     Ok(())
+}
+
+/// The deterministic evaluation: `--eval-episodes` episodes, each through HIRO's own loop on a
+/// task environment that records itself; returns each episode's return and end (the fields
+/// the orchestrator's success rule reads, as in a selector's summary) and the recordings.
+fn evaluate(a: &Args, hiro: &HiroPpo, checkpoint: &std::path::Path) -> anyhow::Result<(Vec<serde_json::Value>, Vec<std::path::PathBuf>)> {
+    let (mut episodes, mut recordings) = (Vec::new(), Vec::new());
+    for k in 0..a.eval_episodes as u64 {
+        let seed = a.eval_seed + k * a.eval_seed_step;
+        let path = a.out.join("recordings").join(format!("eval-seed-{seed}.mcap"));
+        let mut meta = RecordingMeta::new(registry::make(&a.env)?.as_ref(), Some(seed), Some(checkpoint));
+        meta.kind = "hiro".into();
+        let rec = TaskRecording::create(&path, meta)?;
+        let recorded = || rec.wrap(registry::make(&a.env)?, &[]).map_err(|e| EnvError::State(e.to_string()));
+        for e in hiro.evaluate(recorded, 1, seed)? {
+            episodes.push(serde_json::json!({ "task_return": e.total_reward, "length": e.length, "terminated": e.end.terminated, "truncated": e.end.truncated }));
+        }
+        let summary = rec.finish()?;
+        println!("recording: {} ({} steps, return {:.1})", summary.path.display(), summary.steps, summary.episode_return);
+        recordings.push(summary.path);
+    }
+    Ok((episodes, recordings))
 }
 
 fn main() -> ExitCode {

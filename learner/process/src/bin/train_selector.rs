@@ -11,7 +11,7 @@
 //!   returns, skills chosen; `recordings`: the paths below, `recording`: the first) and per
 //!   evaluation episode k `recordings/eval-seed-S.mcap` (S = `--eval-seed` + k
 //!   `--eval-seed-step`): the episode per task step with the active skill and Z(s)
-//!   (devvfs-telemetry's `SelectorRecording`). There is no `--resume`: an interrupted selector
+//!   (devvfs-telemetry's `TaskRecording`). There is no `--resume`: an interrupted selector
 //!   run starts over.
 //! - With `--plan A,B,C` nothing trains: the scripted selector (decision k runs the plan's k-th
 //!   skill, the last one for the rest of the episode) is evaluated the same way, to check that
@@ -31,7 +31,7 @@ use devvfs_sampling::RunConfig;
 use devvfs_algos::presets::DomainPresets;
 use devvfs_algos::selector::{evaluate_selector, greedy_q, ppo_mode, DdqnSelector, Domain, PpoSelector, SelectorEpisode};
 use devvfs_algos::{with_overrides, DdqnConfig, PpoConfig};
-use devvfs_telemetry::record::{RecordingMeta, SelectorRecording};
+use devvfs_telemetry::record::{RecordingMeta, TaskRecording};
 
 /// Trains a VFS selector (DDQN or PPO over the frozen skills' value functions; at least one
 /// --skill) in one process; writes progress.jsonl, the final checkpoint, summary.json and the
@@ -173,7 +173,7 @@ fn evaluate(
         let path = a.out.join("recordings").join(format!("eval-seed-{seed}.mcap"));
         let mut meta = RecordingMeta::new(registry::make(&a.env)?.as_ref(), Some(seed), policy_dir);
         meta.deterministic = options.deterministic;
-        let rec = SelectorRecording::create(&path, meta, skills, options.t_option)?;
+        let rec = TaskRecording::create_selector(&path, meta, skills, options.t_option)?;
         let recorded = || -> Result<OptionEnv, EnvError> {
             let inner = rec.wrap(registry::make(&a.env)?, skills).map_err(|e| EnvError::State(e.to_string()))?;
             Ok(OptionEnv::new(inner, skills.to_vec(), options.clone())?)
