@@ -8,4 +8,6 @@ pub mod v1 {
 
 /// Revision of the v1 wire protocol this build speaks; a learner refuses other revisions.
 /// 2: actors keep an `Attach` stream open (liveness by connection, not only by heartbeat).
-pub const PROTOCOL_VERSION: u32 = 2;
+/// 3: assignments carry an artifact manifest (`GetArtifact`): a selector's skill checkpoints
+/// travel from the learner instead of being read at the learner's paths.
+pub const PROTOCOL_VERSION: u32 = 3;

@@ -48,6 +48,7 @@ fn learner_and_actor() {
             ("--give-up-after-s", "[default: 120]"),
             ("--max-backoff-s", "[default: 5]"),
             ("--transport", "[default: auto]"),
+            ("--cache-dir", "default: $XDG_CACHE_HOME/devvfs"),
             ("--token-file", "DEVVFS_TOKEN"),
             ("--tls-ca", "PEM"),
             ("--tls-domain", "default: the URL's host"),

@@ -3,14 +3,21 @@
 //! with two hand-made PPO skills (always push left / always push right, their critics reading
 //! the pole), written as real PPO checkpoints on this filesystem. The actors step option
 //! environments and push SMDP transitions (tau = t_option steps per option); the greedy
-//! selector must balance the pole far longer than a random choice of skills.
+//! selector must balance the pole far longer than a random choice of skills. The skills'
+//! files travel as run artifacts: an actor that cannot see the learner's skill directory (its
+//! own mount namespace, a tmpfs over it) trains from its verified cache.
 
 use std::path::{Path, PathBuf};
+use std::process::Command;
 
 use devvfs_algos::selector::evaluate_selector;
 use devvfs_algos::{NetworkConfig, Ppo, PpoConfig};
 use devvfs_core::Space;
-use devvfs_e2e::{test_dir, Carrier, Cluster, LearnerArgs, S};
+use devvfs_e2e::{bin, test_dir, Carrier, Cluster, LearnerArgs, Proc, S};
+use devvfs_proto::v1::learner_client::LearnerClient;
+use devvfs_proto::v1::{ArtifactRequest, RegisterRequest};
+use devvfs_transport::artifacts::{file_sha256, sha256_hex};
+use tonic::Code;
 use devvfs_nets::fixtures::set_weights;
 use devvfs_nets::{Activation, Rng};
 use devvfs_sampling::SelectorSpec;
@@ -130,5 +137,110 @@ fn selector_run_resumes_with_its_skills() {
     assert!(k > 0 && s > k * 3 / 2, "{k} transitions over {s} task steps after the resume");
     let eval: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("eval.json")).unwrap()).unwrap();
     assert_eq!(eval["episodes"].as_array().map(|e| e.len()), Some(2), "{eval}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// `sh -c` script run under `unshare -m`: an empty tmpfs over `$1` (in this mount namespace
+/// only), then `$2...`.
+const HIDE_THEN_EXEC: &str = r#"mount -t tmpfs none "$1" || exit 97; shift; exec "$@""#;
+
+/// Raw gRPC calls on a fresh connection: Register, then GetArtifact for the names given (with
+/// the registered actor id, or `actor` when given); each a status or the artifact's bytes.
+fn raw_calls(url: &str, actor: Option<u64>, names: &[&str]) -> (devvfs_proto::v1::RunAssignment, Vec<Result<Vec<u8>, tonic::Status>>) {
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    rt.block_on(async {
+        let mut client = LearnerClient::connect(url.to_string()).await.unwrap();
+        let reg = RegisterRequest { actor_name: "raw".into(), protocol_version: devvfs_proto::PROTOCOL_VERSION, ..Default::default() };
+        let a = client.register(reg).await.unwrap().into_inner();
+        let mut out = Vec::new();
+        for name in names {
+            let req = ArtifactRequest { run_id: a.run_id.clone(), actor_id: actor.unwrap_or(a.actor_id), name: name.to_string() };
+            let r = async {
+                let mut stream = client.get_artifact(req).await?.into_inner();
+                let mut data = Vec::new();
+                while let Some(c) = stream.message().await? {
+                    assert_eq!(c.offset, data.len() as u64, "chunks in order");
+                    data.extend_from_slice(&c.data);
+                }
+                Ok(data)
+            };
+            out.push(r.await);
+        }
+        (a, out)
+    })
+}
+
+#[test]
+fn skills_travel_to_an_actor_that_cannot_see_them() {
+    let t0 = std::time::Instant::now();
+    let out = test_dir("selector-artifacts");
+    let skills = out.join("skills");
+    std::fs::create_dir_all(&skills).unwrap();
+    let (left, right) = (write_skill(&skills, "skill-left", 0, -1.0), write_skill(&skills, "skill-right", 1, 1.0));
+    // The actor's view: is the skill directory hidden from a process in its own mount namespace?
+    let probe = Command::new("unshare").args(["-m", "sh", "-c", HIDE_THEN_EXEC, "sh"]).arg(&skills).args(["test", "!", "-e"]).arg(left.join("meta.json")).output();
+    match probe {
+        Err(e) => return eprintln!("SKIPPED: cannot run unshare: {e}"),
+        Ok(o) if o.status.code() == Some(1) => panic!("a tmpfs over {} still shows the skills", skills.display()),
+        Ok(o) if !o.status.success() => return eprintln!("SKIPPED: unshare -m with a tmpfs mount is not permitted here ({:?}: {})", o.status, String::from_utf8_lossy(&o.stderr).trim()),
+        Ok(_) => {}
+    }
+    let (l, r) = (format!("left={}", left.display()), format!("right={}", right.display()));
+    let args = ["--algo", "ddqn", "--env", "CartPole-v1", "--skill", &l, "--skill", &r, "--t-option", "2", "--seed", "1", "--steps", "1200", "--ddqn-json", r#"{"learning_starts": 200}"#, "--checkpoint-every", "100000"];
+    let mut c = Cluster::start(&out, LearnerArgs::new(&args), &[], Carrier::Grpc);
+
+    // The manifest: both files of both skills, with their sizes and SHA-256.
+    let files = |dir: &Path| -> Vec<(String, Vec<u8>)> { ["model.safetensors", "meta.json"].iter().map(|f| (f.to_string(), std::fs::read(dir.join(f)).unwrap())).collect() };
+    let want: Vec<(String, String, u64)> = [("left", &left), ("right", &right)]
+        .iter()
+        .flat_map(|(k, dir)| files(dir).into_iter().map(move |(f, d)| (format!("skills/{k}/{f}"), sha256_hex(&d), d.len() as u64)))
+        .collect();
+    let (a, got) = raw_calls(&c.url, None, &["skills/left/model.safetensors", "skills/nope/meta.json"]);
+    let mut manifest: Vec<(String, String, u64)> = a.artifacts.iter().map(|i| (i.name.clone(), i.sha256.clone(), i.size)).collect();
+    manifest.sort();
+    let mut sorted = want.clone();
+    sorted.sort();
+    assert_eq!(manifest, sorted);
+    assert_eq!(got[0].as_ref().expect("the weights"), &std::fs::read(left.join("model.safetensors")).unwrap());
+    let unknown = got[1].as_ref().expect_err("an unknown name is refused");
+    assert!(unknown.code() == Code::InvalidArgument && unknown.message().contains("no artifact named \"skills/nope/meta.json\""), "{unknown:?}");
+    let (_, got) = raw_calls(&c.url, Some(999_999), &["skills/left/meta.json"]);
+    let stranger = got[0].as_ref().expect_err("an unregistered actor is refused");
+    assert!(stranger.code() == Code::NotFound && stranger.message().contains("not registered"), "{stranger:?}");
+
+    // The actor, with the skill directory hidden: it can only train on the served copies.
+    let cache = out.join("cache");
+    let actor = bin("actor");
+    let mut argv: Vec<&str> = vec!["-m", "sh", "-c", HIDE_THEN_EXEC, "sh", skills.to_str().unwrap(), actor.to_str().unwrap()];
+    argv.extend(["--learner", c.url.as_str(), "--name", "hidden", "--transport", "grpc", "--cache-dir", cache.to_str().unwrap()]);
+    c.actors.push(Proc::spawn_cmd(Path::new("unshare"), "actor-hidden", &argv, &out));
+    c.learner_finishes(90 * S);
+    c.actors_finish(20 * S);
+    let lines = c.progress();
+    let last = lines.last().expect("progress lines");
+    assert!(lines.len() > 3 && last["update"].as_u64().unwrap() > lines[0]["update"].as_u64().unwrap(), "updates advance: {last}");
+    let (n, taus) = (per_actor(last, "ingested"), per_actor(last, "ingested_steps"));
+    assert_eq!(n.len(), 1, "the hidden actor's transitions were ingested: {n:?}");
+    assert!(n[0].1 > 500 && taus[0].1 > n[0].1 * 3 / 2, "option transitions (tau 2): {n:?} over {taus:?}");
+
+    // The cache: one directory per skill, holding exactly its two files with the served hashes.
+    let mut cached: Vec<(String, String, u64)> = Vec::new();
+    for d in std::fs::read_dir(&cache).unwrap() {
+        let d = d.unwrap().path();
+        let mut names: Vec<String> = std::fs::read_dir(&d).unwrap().map(|f| f.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        names.sort();
+        assert_eq!(names, ["meta.json", "model.safetensors"], "{}", d.display());
+        for f in names {
+            let (sha, size) = file_sha256(&d.join(&f)).unwrap();
+            cached.push((f, sha, size));
+        }
+    }
+    cached.sort();
+    let mut served: Vec<(String, String, u64)> = want.iter().map(|(name, sha, size)| (name.rsplit('/').next().unwrap().to_string(), sha.clone(), *size)).collect();
+    served.sort();
+    assert_eq!(cached, served, "the cache holds the served files");
+    let err = c.stderr("actor-hidden");
+    assert!(err.matches("artifact fetched into the cache").count() == 4, "{err}");
+    eprintln!("skills over artifacts: {} updates, ingested {n:?} / steps {taus:?}, {:.1}s", last["update"], t0.elapsed().as_secs_f64());
     let _ = std::fs::remove_dir_all(&out);
 }

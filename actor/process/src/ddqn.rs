@@ -2,10 +2,10 @@
 //! published Q-network and delivers the transitions through the carrier, while the learner
 //! trains on its own schedule; a full ingestion queue at the learner makes delivery wait.
 //! In a selector run (the assignment's `selector_json`) the environments are option
-//! environments over the task env and the skills (skill checkpoints read from this host's
-//! filesystem), built as `devvfs-train-selector` builds them: each transition is one option,
-//! with its tau and discounted option reward; episode returns are the option-discounted sums
-//! (as `DdqnSelector` reports them).
+//! environments over the task env and the skills (their checkpoints fetched from the learner
+//! as run artifacts into the local cache first), built as `devvfs-train-selector` builds them:
+//! each transition is one option, with its tau and discounted option reward; episode returns
+//! are the option-discounted sums (as `DdqnSelector` reports them).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -15,7 +15,7 @@ use devvfs_sampling::SelectorSpec;
 use devvfs_sampling::{act_epsilon_greedy, step_transition};
 use devvfs_sampling::SamplingError;
 use devvfs_nets::{param_infos, set_param_values, ActionSpec, Net, Rng};
-use devvfs_transport::{ActorCarrier, Assignment, OffPolicyAssignment, RejectKind, TransitionBatch, TransportError, WeightsReply};
+use devvfs_transport::{ActorCarrier, ArtifactCache, Assignment, OffPolicyAssignment, RejectKind, TransitionBatch, TransportError, WeightsReply};
 
 use crate::{ActorError, ActorOptions, ActorSummary, Backoff};
 
@@ -48,7 +48,22 @@ pub(crate) fn run_off_policy<C: ActorCarrier>(
     let selector = if o.selector_json.is_empty() {
         None
     } else {
-        let spec = SelectorSpec::from_json(&o.selector_json)?;
+        let mut spec = SelectorSpec::from_json(&o.selector_json)?;
+        let cache = ArtifactCache::new(&opts.cache_dir);
+        loop {
+            match crate::skills::materialise_skills(carrier, &a.artifacts, &mut spec, &cache) {
+                Ok(()) => break,
+                Err(TransportError::UnknownActor) => return Ok(OffPolicyEnd::Reregister),
+                Err(e) if e.is_retryable() => {
+                    backoff.wait(e, stop)?;
+                    if stop.load(Ordering::SeqCst) {
+                        return Ok(OffPolicyEnd::Stopped);
+                    }
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
+        backoff.reset();
         Some(spec.maker(&env_id)?)
     };
     let mut env = match selector {

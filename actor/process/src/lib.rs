@@ -4,6 +4,7 @@
 //! hands each rollout back; it re-registers when the learner forgets it and retries with
 //! exponential backoff while the learner cannot be reached.
 
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -15,6 +16,7 @@ use devvfs_nets::{param_infos, set_param_values, ActorCritic, NetsError};
 use devvfs_transport::{ActorCarrier, Delivery, RejectKind, TransportError, WeightsReply};
 
 mod ddqn;
+mod skills;
 
 /// How an actor behaves towards its learner.
 #[derive(Clone, Debug)]
@@ -28,6 +30,19 @@ pub struct ActorOptions {
     pub give_up_after: Duration,
     /// Stop after delivering this many rollouts (tests); `None`: until the run ends.
     pub max_rollouts: Option<u64>,
+    /// Where run artifacts (a selector's skill checkpoints) are cached, `<dir>/<sha256>/<file>`.
+    pub cache_dir: PathBuf,
+}
+
+/// The default artifact cache: `$XDG_CACHE_HOME/devvfs`, else `$HOME/.cache/devvfs`, else
+/// `/tmp/devvfs-cache`.
+pub fn default_cache_dir() -> PathBuf {
+    let var = |k: &str| std::env::var_os(k).map(PathBuf::from).filter(|p| p.is_absolute());
+    match (var("XDG_CACHE_HOME"), var("HOME")) {
+        (Some(x), _) => x.join("devvfs"),
+        (None, Some(h)) => h.join(".cache").join("devvfs"),
+        (None, None) => PathBuf::from("/tmp/devvfs-cache"),
+    }
 }
 
 impl Default for ActorOptions {
@@ -38,6 +53,7 @@ impl Default for ActorOptions {
             max_backoff: Duration::from_secs(5),
             give_up_after: Duration::from_secs(120),
             max_rollouts: None,
+            cache_dir: default_cache_dir(),
         }
     }
 }

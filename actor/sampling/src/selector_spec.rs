@@ -8,9 +8,10 @@ use crate::error::{Result, SamplingError};
 use crate::options::{load_skills, OptionConfig, OptionEnv, SkillSpec};
 
 /// A selector run's option layer as the distributed runtime ships it (RunAssignment
-/// `selector_json`): the skills (checkpoint directories on every process's own filesystem) and
-/// the option settings. [`SelectorSpec::maker`] builds the option environments exactly as
-/// `devvfs-train-selector` does.
+/// `selector_json`): the skills (checkpoint directories of the learner's filesystem; their
+/// files travel as run artifacts named by [`SelectorSpec::artifact_name`], and an actor points
+/// `checkpoint` at its cached copy) and the option settings. [`SelectorSpec::maker`] builds the
+/// option environments exactly as `devvfs-train-selector` does.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SelectorSpec {
@@ -18,7 +19,20 @@ pub struct SelectorSpec {
     pub options: OptionConfig,
 }
 
+/// The files of a skill's checkpoint directory that [`crate::options::Skill::load`] reads.
+pub const SKILL_FILES: [&str; 2] = [devvfs_nets::checkpoint::WEIGHTS_FILE, devvfs_nets::checkpoint::META_FILE];
+
 impl SelectorSpec {
+    /// The run-artifact name of file `file` of skill `skill`: `skills/<skill>/<file>`.
+    pub fn artifact_name(skill: &str, file: &str) -> String {
+        format!("skills/{skill}/{file}")
+    }
+
+    /// Every skill's checkpoint files as (artifact name, path on this filesystem).
+    pub fn skill_files(&self) -> Vec<(String, std::path::PathBuf)> {
+        self.skills.iter().flat_map(|k| SKILL_FILES.iter().map(move |f| (Self::artifact_name(&k.name, f), k.checkpoint.join(f)))).collect()
+    }
+
     /// Parses the assignment's `selector_json`.
     pub fn from_json(json: &str) -> Result<Self> {
         serde_json::from_str(json).map_err(|e| SamplingError::Config { field: "selector_json", value: e.to_string(), allowed: "{\"skills\": [{\"name\", \"checkpoint\"}], \"options\": OptionConfig}" })

@@ -9,6 +9,7 @@ use std::time::Duration;
 use devvfs_core::Rollout;
 use devvfs_core::ActorCriticConfig;
 
+use crate::artifacts::{verify, ArtifactInfo};
 use crate::codec::PolicySnapshot;
 use crate::error::{Rejection, TransportError};
 use crate::hub::LearnerHub;
@@ -31,6 +32,8 @@ pub struct Assignment {
     /// Set for off-policy runs (DDQN): act epsilon-greedily with a Q-network and deliver
     /// transitions ([`ActorCarrier::deliver_transitions`]); `net` then only describes the spaces.
     pub off_policy: Option<OffPolicyAssignment>,
+    /// The files the learner serves for this run ([`ActorCarrier::artifact`]).
+    pub artifacts: Vec<ArtifactInfo>,
 }
 
 /// The learner's answer to delivered transitions.
@@ -77,6 +80,11 @@ pub trait ActorCarrier {
     /// full). Carriers without support answer [`TransportError::Refused`].
     fn deliver_transitions(&mut self, _batch: &TransitionBatch) -> Result<TransitionAck, TransportError> {
         Err(TransportError::Refused("transitions are unsupported by this carrier".into()))
+    }
+    /// The bytes of an artifact of the assignment's manifest, verified against `info` (size
+    /// and SHA-256). Carriers without support answer [`TransportError::Refused`].
+    fn artifact(&mut self, info: &ArtifactInfo) -> Result<Vec<u8>, TransportError> {
+        Err(TransportError::Refused(format!("artifact {:?}: artifacts are unsupported by this carrier", info.name)))
     }
 }
 
@@ -167,5 +175,12 @@ impl ActorCarrier for InProcCarrier {
         let id = self.actor_id.ok_or(TransportError::NotRegistered)?;
         let run = self.hub.config().run_id.clone();
         self.hub.accept_transitions(&run, id, batch.clone())
+    }
+
+    fn artifact(&mut self, info: &ArtifactInfo) -> Result<Vec<u8>, TransportError> {
+        let id = self.actor_id.ok_or(TransportError::NotRegistered)?;
+        let a = self.hub.artifact(&self.hub.config().run_id, id, &info.name)?;
+        verify(info, &a.data)?;
+        Ok(a.data.to_vec())
     }
 }

@@ -91,6 +91,10 @@ pub enum TransportError {
     BadAddress { url: String, detail: String },
     #[error("server: {0}")]
     Server(String),
+    /// A run artifact that could not be fetched, verified or cached (not retried: a wrong
+    /// SHA-256 stays wrong).
+    #[error("artifact {name:?}: {detail}")]
+    Artifact { name: String, detail: String },
     #[error("i/o: {0}")]
     Io(#[from] std::io::Error),
 }

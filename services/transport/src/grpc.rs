@@ -27,7 +27,8 @@ use crate::hub::LearnerHub;
 use crate::carrier::TransitionAck;
 use crate::transitions::{chunk_to_transitions, transitions_to_chunks, OffPolicyAssignment};
 use devvfs_core::TransitionBatch;
-use devvfs_proto::v1::{Algorithm, TransitionChunk};
+use devvfs_proto::v1::{Algorithm, ArtifactChunk, ArtifactRequest, TransitionChunk};
+use crate::artifacts::{ArtifactAssembler, ArtifactInfo};
 
 /// Most concurrent requests one connection may have in flight at the learner.
 const CONCURRENCY_PER_CONNECTION: usize = 16;
@@ -41,6 +42,7 @@ struct Service {
 
 type WeightsStream = Pin<Box<dyn Stream<Item = Result<WeightsChunk, Status>> + Send>>;
 type AttachStream = Pin<Box<dyn Stream<Item = Result<HeartbeatResponse, Status>> + Send>>;
+type ArtifactStream = Pin<Box<dyn Stream<Item = Result<ArtifactChunk, Status>> + Send>>;
 
 fn refuse(e: TransportError) -> Status {
     match e {
@@ -82,6 +84,7 @@ impl Learner for Service {
             push_steps: a.off_policy.as_ref().map_or(0, |o| o.push_steps.min(u32::MAX as usize) as u32),
             max_policy_lag: a.off_policy.as_ref().map_or(0, |o| o.max_policy_lag),
             selector_json: a.off_policy.as_ref().map_or(String::new(), |o| o.selector_json.clone()),
+            artifacts: a.artifacts.iter().map(|i| devvfs_proto::v1::ArtifactInfo { name: i.name.clone(), sha256: i.sha256.clone(), size: i.size }).collect(),
             ..Default::default()
         }))
     }
@@ -263,6 +266,21 @@ impl Learner for Service {
     async fn get_status(&self, _req: Request<StatusRequest>) -> Result<Response<LearnerStatus>, Status> {
         Ok(Response::new(self.hub.status()))
     }
+
+    type GetArtifactStream = ArtifactStream;
+
+    /// One artifact in pieces of at most the run's chunk limit (sharing the hub's buffer).
+    async fn get_artifact(&self, req: Request<ArtifactRequest>) -> Result<Response<ArtifactStream>, Status> {
+        let r = req.into_inner();
+        let a = self.hub.artifact(&r.run_id, r.actor_id, &r.name).map_err(|e| match e {
+            TransportError::UnknownActor => Status::not_found(format!("actor {} of run {:?} is not registered", r.actor_id, r.run_id)),
+            TransportError::Refused(m) => Status::invalid_argument(m),
+            other => Status::internal(other.to_string()),
+        })?;
+        tracing::debug!(actor = r.actor_id, artifact = %r.name, bytes = a.info.size, "serving an artifact");
+        let chunks: Vec<Result<ArtifactChunk, Status>> = a.chunks(self.hub.config().max_chunk_bytes).into_iter().map(Ok).collect();
+        Ok(Response::new(Box::pin(tokio_stream::iter(chunks))))
+    }
 }
 
 /// Serves the learner's gRPC service on `listener` until `shutdown` completes.
@@ -402,6 +420,7 @@ impl ActorCarrier for GrpcCarrier {
             heartbeat_interval: Duration::from_millis(a.heartbeat_interval_ms as u64),
             policy_version: a.policy_version,
             off_policy,
+            artifacts: a.artifacts.into_iter().map(|i| ArtifactInfo { name: i.name, sha256: i.sha256, size: i.size }).collect(),
         };
         self.known.store(true, Ordering::SeqCst);
         let (mut client, known, interval) = (self.client.clone(), self.known.clone(), assignment.heartbeat_interval);
@@ -520,5 +539,21 @@ impl ActorCarrier for GrpcCarrier {
             Err(Rejection::new(kind, ack.detail))
         };
         Ok(TransitionAck { result, current_version: ack.current_version, epsilon: ack.acting_epsilon, finished: ack.run_finished })
+    }
+
+    fn artifact(&mut self, info: &ArtifactInfo) -> Result<Vec<u8>, TransportError> {
+        let a = self.assignment.as_ref().ok_or(TransportError::NotRegistered)?;
+        let mut client = self.client.clone();
+        let mut req = Request::new(ArtifactRequest { run_id: a.run_id.clone(), actor_id: a.actor_id, name: info.name.clone() });
+        // A minute, plus a second per 8 MiB (a slow link still finishes a big checkpoint).
+        req.set_timeout(Duration::from_secs(60 + info.size / (8 << 20)));
+        self.rt.block_on(async move {
+            let mut stream = client.get_artifact(req).await.map_err(|s| TransportError::from_status(&s))?.into_inner();
+            let mut asm = ArtifactAssembler::new(info);
+            while let Some(c) = stream.message().await.map_err(|s| TransportError::from_status(&s))? {
+                asm.push(&c)?;
+            }
+            asm.finish()
+        })
     }
 }

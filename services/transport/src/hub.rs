@@ -1,6 +1,7 @@
 //! The learner's side of every carrier: registered actors and their liveness, the published
 //! policy, the bounded inbox of rollouts for the policy version being collected, counters,
-//! and the synchronous round ([`LearnerHub::wait_round`]) the PPO loop waits on.
+//! the run's artifacts (files served to actors), and the synchronous round
+//! ([`LearnerHub::wait_round`]) the PPO loop waits on.
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
@@ -12,6 +13,7 @@ use devvfs_core::ActorCriticConfig;
 use devvfs_proto::v1::{LearnerStatus, RejectionCount, WeightsChunk};
 use tokio::sync::watch;
 
+use crate::artifacts::{Artifact, ArtifactInfo};
 use crate::carrier::{Assignment, TransitionAck};
 use crate::codec::{check_rollout, weights_to_chunks, PolicySnapshot, RolloutSpec};
 use crate::error::{RejectKind, Rejection, TransportError};
@@ -184,6 +186,8 @@ pub struct LearnerHub {
     shm_offer: Mutex<Option<(String, String)>>,
     /// Set (once, before serving) for off-policy runs: transitions instead of rollouts.
     off_policy: std::sync::OnceLock<OffPolicyIngest>,
+    /// Files served to actors by name (in every assignment's manifest), e.g. skill checkpoints.
+    artifacts: Mutex<BTreeMap<String, Artifact>>,
 }
 
 /// Which carrier brought a rollout (counted per carrier in the status).
@@ -240,6 +244,7 @@ impl LearnerHub {
             via: Default::default(),
             shm_offer: Mutex::new(None),
             off_policy: std::sync::OnceLock::new(),
+            artifacts: Mutex::new(BTreeMap::new()),
         })
     }
 
@@ -323,6 +328,7 @@ impl LearnerHub {
             heartbeat_interval: c.heartbeat_interval,
             policy_version: s.policy.version,
             off_policy: self.off_policy.get().map(|o| o.assignment()),
+            artifacts: self.artifacts(),
         };
         drop(s);
         self.changed.notify_all();
@@ -487,6 +493,38 @@ impl LearnerHub {
             Err(QueueError::Closed) => Ok(ack(Ok(()), true)),
             Err(QueueError::Full) => Err(TransportError::Unavailable(format!("the learner's ingestion queue stayed full for {:?}", o.config.push_wait))),
         }
+    }
+
+    /// Serves `data` to actors as artifact `name` (in the manifest of every assignment made
+    /// from now on: add them before serving); a name may be added once.
+    pub fn add_artifact(&self, name: &str, data: prost::bytes::Bytes) -> Result<ArtifactInfo, TransportError> {
+        let a = Artifact::new(name, data)?;
+        let info = a.info.clone();
+        let mut all = self.artifacts.lock().unwrap_or_else(|e| e.into_inner());
+        if all.contains_key(name) {
+            return Err(TransportError::Refused(format!("artifact {name:?} is already served (two skills of one name?)")));
+        }
+        all.insert(name.to_string(), a);
+        Ok(info)
+    }
+
+    /// The manifest of the artifacts served, by name.
+    pub fn artifacts(&self) -> Vec<ArtifactInfo> {
+        self.artifacts.lock().unwrap_or_else(|e| e.into_inner()).values().map(|a| a.info.clone()).collect()
+    }
+
+    /// Artifact `name` for a registered actor of this run (and marks it alive):
+    /// [`TransportError::UnknownActor`] for another run or an unregistered actor,
+    /// [`TransportError::Refused`] for a name not served.
+    pub fn artifact(&self, run_id: &str, actor_id: u64, name: &str) -> Result<Artifact, TransportError> {
+        if run_id != self.config.run_id || !self.touch(actor_id) {
+            return Err(TransportError::UnknownActor);
+        }
+        let all = self.artifacts.lock().unwrap_or_else(|e| e.into_inner());
+        all.get(name).cloned().ok_or_else(|| {
+            let served: Vec<&str> = all.keys().map(String::as_str).collect();
+            TransportError::Refused(format!("no artifact named {name:?}; this run serves {served:?}"))
+        })
     }
 
     /// The shared-memory offer for assignments, if any.

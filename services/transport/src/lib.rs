@@ -8,6 +8,7 @@
 //! kind in the learner's status. Queues are bounded: a learner holds at most one rollout per
 //! live actor for the policy version it collects for, and at most `max_actors` actors.
 
+pub mod artifacts;
 pub mod auth;
 pub mod carrier;
 #[cfg(feature = "cli")]
@@ -19,6 +20,7 @@ pub mod hub;
 pub mod shm;
 pub mod transitions;
 
+pub use artifacts::{Artifact, ArtifactCache, ArtifactInfo};
 pub use auth::{AuthConfig, AuthError, ClientAuth, ClientTls, ServerTls, Token};
 pub use carrier::{ActorCarrier, Assignment, Delivery, InProcCarrier, WeightsReply};
 pub use codec::{PolicySnapshot, RolloutSpec};

@@ -825,6 +825,11 @@ impl ActorCarrier for ShmCarrier {
     fn deliver_transitions(&mut self, batch: &devvfs_core::TransitionBatch) -> Result<crate::carrier::TransitionAck, TransportError> {
         self.grpc.deliver_transitions(batch)
     }
+
+    /// Artifacts are rare and fetched once: over gRPC, with the control calls.
+    fn artifact(&mut self, info: &crate::artifacts::ArtifactInfo) -> Result<Vec<u8>, TransportError> {
+        self.grpc.artifact(info)
+    }
 }
 
 #[cfg(test)]

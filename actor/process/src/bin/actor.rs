@@ -34,6 +34,9 @@ struct Cli {
     /// The data path: auto moves weights and rollouts through iceoryx2 shared memory when on the learner's host (same boot id, the learner serving it), else gRPC; shm insists (refused otherwise); grpc never uses shared memory
     #[arg(long, value_enum, default_value_t = Transport::Auto)]
     transport: Transport,
+    /// Cache of the files the learner serves (a selector's skill checkpoints), as DIR/<sha256>/<file>, verified by SHA-256 and reused across runs (default: $XDG_CACHE_HOME/devvfs, else $HOME/.cache/devvfs, else /tmp/devvfs-cache)
+    #[arg(long = "cache-dir", value_name = "DIR")]
+    cache_dir: Option<std::path::PathBuf>,
     #[command(flatten)]
     auth: ClientAuthArgs,
 }
@@ -58,6 +61,9 @@ fn check(cli: Cli) -> anyhow::Result<Plan> {
     let mut opts = ActorOptions { give_up_after: Duration::from_secs_f64(cli.give_up_after_s), max_backoff: Duration::from_secs_f64(cli.max_backoff_s), ..ActorOptions::default() };
     if let Some(name) = cli.name {
         opts.name = name;
+    }
+    if let Some(dir) = cli.cache_dir {
+        opts.cache_dir = dir;
     }
     let shm = match cli.transport {
         Transport::Auto => Some(ShmMode::Auto),

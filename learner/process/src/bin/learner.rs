@@ -12,9 +12,10 @@
 //! - A DDQN selector run (`--skill NAME=DIR ...`): the actors' envs are option environments
 //!   over `--env` and the frozen skills (observation Z(s), the skills' values), so each
 //!   transition is one option with its tau and discounted option reward (option gamma 0.999).
-//!   DIR must exist at the same path on the learner's and every actor's filesystem (the
-//!   assignment carries the paths, not the weights). The progress lines' `steps` count task
-//!   steps.
+//!   The learner reads each DIR's checkpoint files at start (a resumed run: the paths in its
+//!   checkpoint) and serves them as run artifacts (name, size, SHA-256 in every assignment;
+//!   `GetArtifact`), so actors need no copy of DIR: they fetch the files into their cache.
+//!   The progress lines' `steps` count task steps.
 //! - Same host: the learner also serves weights and rollouts over iceoryx2 shared memory and
 //!   advertises it (service prefix, boot id) in every assignment; actors on this host switch
 //!   their data path to it (devvfs_transport::shm).
@@ -324,6 +325,7 @@ fn run_ddqn(a: Args) -> anyhow::Result<()> {
     let mut off = ddqn::off_policy_config(&d, a.ddqn.push_steps, a.ddqn.max_policy_lag, a.ddqn.queue_transitions);
     if let Some(spec) = &selector {
         off.selector_json = serde_json::to_string(spec)?;
+        serve_skills(&hub, spec)?;
     }
     hub.set_off_policy(off, d.acting_epsilon())?;
     // gRPC only: the iceoryx2 carrier carries rollouts, not transitions.
@@ -354,6 +356,17 @@ fn run_ddqn(a: Args) -> anyhow::Result<()> {
         }
     }
     serving.stop(&hub, end == RoundsEnd::Done);
+    Ok(())
+}
+
+/// Reads every skill checkpoint file of `spec` and serves it to actors as a run artifact
+/// (before serving, so every assignment lists them).
+fn serve_skills(hub: &LearnerHub, spec: &SelectorSpec) -> anyhow::Result<()> {
+    for (name, path) in spec.skill_files() {
+        let data = std::fs::read(&path).with_context(|| format!("reading skill file {} (artifact {name})", path.display()))?;
+        let info = hub.add_artifact(&name, data.into())?;
+        tracing::info!(artifact = %info.name, bytes = info.size, sha256 = %info.sha256, "serving a skill file");
+    }
     Ok(())
 }
 
