@@ -8,8 +8,11 @@ use devvfs_e2e::{test_dir, Carrier, Cluster, LearnerArgs, LearnerStatus, S};
 use devvfs_proto::v1::RejectReason;
 use devvfs_transport::{ActorCarrier, GrpcCarrier, RejectKind};
 
-/// A smaller Q-network than the in-process preset's [256, 256], so the CI run stays short.
-const DDQN_JSON: &str = r#"{"network":{"hidden":[64,64],"activation":"relu","init":"torch"}}"#;
+/// The learner's CartPole preset as it is (`presets::ddqn_cartpole`, [256, 256]: the network
+/// its in-process seeds were tuned with). A [64, 64] network here (9 s instead of 25 s) learned
+/// and then collapsed in half of eight runs of seed 1 (training returns 140 -> 16, greedy
+/// 17-50), while the preset's reached greedy 139-500 in six of six (2026-12-17).
+const DDQN_JSON: &str = r#"{}"#;
 
 fn ingested(line: &serde_json::Value) -> Vec<(String, u64)> {
     line["ingested"].as_object().map(|m| m.iter().map(|(k, v)| (k.clone(), v.as_u64().unwrap_or(0))).collect()).unwrap_or_default()
@@ -64,9 +67,10 @@ fn two_actors_train_ddqn_asynchronously_over_grpc() {
     let mean = eval["greedy_mean_return"].as_f64().unwrap();
     eprintln!("gRPC DDQN CartPole: {} updates, greedy mean {mean:.1} ({}), ingested {i1:?}, {:.1}s", updates.last().unwrap(), eval["returns"], t0.elapsed().as_secs_f64());
     // A random policy averages about 22 on CartPole-v1. Measured with this test's settings
-    // (30000 transitions, [64, 64], the default 256-transition ingestion queue), seeds 1-4 of
-    // the learner: greedy means 500, 500, 309.5, 105.4 (the async interleaving of the two
-    // actors varies runs of one seed too). With an 8192-transition queue the actors ran 32
+    // (30000 transitions, the default 256-transition ingestion queue), seed 1: greedy means
+    // 500, 500, 139, 500, 226.7, 500 in six runs (the async interleaving of the two actors
+    // varies runs of one seed); with a [64, 64] network seeds 1-4 once gave 500, 500, 309.5,
+    // 105.4, and seed 1 later 17-50 in four of eight runs. With an 8192-transition queue the actors ran 32
     // versions ahead of what was ingested and 50000 transitions ended at 108.
     assert!(mean > 75.0, "greedy mean return {mean}");
     assert!(out.join("checkpoints").read_dir().unwrap().count() >= 1);
