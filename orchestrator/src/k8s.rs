@@ -240,7 +240,7 @@ fn run_objects(plan: &Plan, run: &RunPlan, level: usize, job: &str, name: &str, 
     let resources = |cpu: &str| json!({"requests": {"cpu": cpu, "memory": opts.memory}, "limits": {"cpu": cpu, "memory": opts.memory}});
     let cores = run.resources.cores.max(1).to_string();
     let token_file = format!("{TOKEN_DIR}/token");
-    let distributed = ppo_route(&run.work) == Some(PpoRoute::Distributed);
+    let distributed = ppo_route(run) == Some(PpoRoute::Distributed);
     let mut volumes = vec![json!({"name": "data", "persistentVolumeClaim": {"claimName": opts.claim}}), json!({"name": "tmp", "emptyDir": {}})];
     let mut mounts = vec![json!({"name": "data", "mountPath": DATA_ROOT}), json!({"name": "tmp", "mountPath": "/tmp"})];
     if distributed {

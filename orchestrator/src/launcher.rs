@@ -7,13 +7,15 @@
 //!
 //! [`LocalLauncher`] maps [`RunWork`] to this workspace's binaries (found in one folder, by
 //! default the orchestrator's own):
-//! - PPO without observation/reward normalisation and without RND: the distributed runtime,
-//!   `learner` (gRPC on 127.0.0.1:0) and `resources.actors` `actor` processes of
-//!   `resources.envs_per_actor` environments each; an interrupted run restarts with
-//!   `learner --resume` from its newest checkpoint.
-//! - PPO with normalisation or RND (the learner refuses those), or on an environment without
-//!   a runner preset (the learner builds on one; e.g. the hard LunarLander tasks, whose
-//!   default is a thesis table): in-process `devvfs-train-ppo` with `resources.actors *
+//! - PPO without RND (observation and reward normalisation included: the learner keeps their
+//!   statistics, devvfs_learner::norm), on a Gymnasium environment (its runner preset) or a
+//!   thesis task (hard LunarLander, BipedalWalker variants, Humanoid: its skill table; keyword
+//!   arguments and a calibrated hand-off go as `--env-json` and reach every actor in its
+//!   assignment): the distributed runtime, `learner` (gRPC on 127.0.0.1:0) and
+//!   `resources.actors` `actor` processes of `resources.envs_per_actor` environments each; an
+//!   interrupted run restarts with `learner --resume` from its newest checkpoint.
+//! - PPO with RND (the learner refuses it): in-process
+//!   `devvfs-train-ppo` with `resources.actors *
 //!   envs_per_actor` environments; an interrupted run continues with `--resume` from the
 //!   `checkpoint/` it writes (every `--checkpoint-every-s` and at its end), else starts over.
 //! - A skill with a hand-off (`handoff_from`) first runs `devvfs-calibrate` on its
@@ -110,11 +112,12 @@ pub enum PpoRoute {
     InProcess,
 }
 
-/// The route a PPO run takes (see the module docs).
-pub fn ppo_route(work: &RunWork) -> Option<PpoRoute> {
-    match work {
-        RunWork::Ppo { env_id, ppo, run, .. } => {
-            let distributed = !(run.normalize_obs || run.normalize_reward || ppo.rnd.is_some()) && runner_preset(env_id).is_some();
+/// The route a PPO run takes (see the module docs): the distributed runtime unless it uses
+/// RND.
+pub fn ppo_route(run: &RunPlan) -> Option<PpoRoute> {
+    match &run.work {
+        RunWork::Ppo { ppo, .. } => {
+            let distributed = ppo.rnd.is_none();
             Some(if distributed { PpoRoute::Distributed } else { PpoRoute::InProcess })
         }
         _ => None,
@@ -240,10 +243,11 @@ impl Launcher for LocalLauncher {
             RunWork::Ppo { env_id, env_config, train_env_config, .. } => (env_id, train_env_config.as_ref().unwrap_or(env_config)),
             RunWork::Selector { env_id, env_config, .. } | RunWork::Hiro { env_id, env_config, .. } => (env_id, env_config),
         };
-        // devvfs-train-ppo takes the training kwargs (--env-json); the others take none yet.
-        let takes_kwargs = matches!(run.work, RunWork::Ppo { .. }) && ppo_route(&run.work) == Some(PpoRoute::InProcess);
+        // The PPO binaries (devvfs-train-ppo, the learner) take the training kwargs
+        // (--env-json); the others take none yet.
+        let takes_kwargs = matches!(run.work, RunWork::Ppo { .. });
         if !takes_kwargs && !default_kwargs(env_id, env_config) {
-            return unsupported(format!("environment keyword arguments {env_config} are not passed to this run's training binaries yet (only {env_id}'s defaults; devvfs-train-ppo takes them)"));
+            return unsupported(format!("environment keyword arguments {env_config} are not passed to this run's training binaries yet (only {env_id}'s defaults; the PPO binaries take them)"));
         }
         match &run.work {
             RunWork::Ppo { .. } => {
@@ -253,7 +257,7 @@ impl Launcher for LocalLauncher {
                         presets::NAMES.iter().map(|(e, _)| *e).collect::<Vec<_>>().join(", ")
                     ));
                 }
-                let name = if ppo_route(&run.work) == Some(PpoRoute::Distributed) { "learner" } else { "devvfs-train-ppo" };
+                let name = if ppo_route(run) == Some(PpoRoute::Distributed) { "learner" } else { "devvfs-train-ppo" };
                 self.bin(&run.id, name)?;
                 if matches!(run.work, RunWork::Ppo { handoff: Some(_), .. }) {
                     self.bin(&run.id, CALIBRATE_BIN)?;
@@ -281,7 +285,7 @@ impl Launcher for LocalLauncher {
         let mut h = LocalRun { run: run.id.clone(), procs: Vec::new(), logs: logs.clone(), pending_actors: None, note, started: Instant::now() };
         let main = main_argv(run, &cx)?;
         h.spawn(self.bin(id, main.bin)?, main.label, &main.args)?;
-        if ppo_route(&run.work) == Some(PpoRoute::Distributed) {
+        if ppo_route(run) == Some(PpoRoute::Distributed) {
             h.pending_actors = Some((self.bin(id, ACTOR_BIN)?, run.resources.actors.max(1), ctx.run_dir.join("learner.addr")));
         }
         Ok(Box::new(h))
@@ -298,15 +302,9 @@ impl LocalLauncher {
         let id = run.id.as_str();
         let mut note = String::new();
         let mut cx = ArgvContext::new(ctx.run_dir.to_string_lossy().to_string(), "127.0.0.1:0", self.checkpoint_every);
-        let distributed = ppo_route(&run.work) == Some(PpoRoute::Distributed);
+        let distributed = ppo_route(run) == Some(PpoRoute::Distributed);
+        let join = |a: &str, b: &str| [a, b].into_iter().filter(|s| !s.is_empty()).collect::<Vec<_>>().join("; ");
         match &run.work {
-            RunWork::Ppo { .. } if distributed => {
-                let _ = std::fs::remove_file(ctx.run_dir.join("learner.addr"));
-                if let Some(ck) = final_checkpoint(&ctx.run_dir).filter(|p| p.parent().is_some_and(|d| d.ends_with("checkpoints"))) {
-                    cx.resume = true;
-                    note = format!("resumed from {}", ck.file_name().unwrap_or_default().to_string_lossy());
-                }
-            }
             RunWork::Ppo { env_config, train_env_config, handoff, .. } => {
                 if let Some(from) = handoff {
                     let kwargs = train_env_config.as_ref().unwrap_or(env_config);
@@ -314,11 +312,17 @@ impl LocalLauncher {
                     cx.train_kwargs = Some(calibrated);
                     note = n;
                 }
-                // devvfs-train-ppo's own checkpoint/ (every --checkpoint-every-s and at its
-                // end): continue from it, else start over (its metrics start empty).
-                if ctx.run_dir.join("checkpoint").join("meta.json").is_file() {
+                if distributed {
+                    let _ = std::fs::remove_file(ctx.run_dir.join("learner.addr"));
+                    if let Some(ck) = final_checkpoint(&ctx.run_dir).filter(|p| p.parent().is_some_and(|d| d.ends_with("checkpoints"))) {
+                        cx.resume = true;
+                        note = join(&note, &format!("resumed from {}", ck.file_name().unwrap_or_default().to_string_lossy()));
+                    }
+                } else if ctx.run_dir.join("checkpoint").join("meta.json").is_file() {
+                    // devvfs-train-ppo's own checkpoint/ (every --checkpoint-every-s and at its
+                    // end): continue from it, else start over (its metrics start empty).
                     cx.resume = true;
-                    note = [note.as_str(), "resumed from checkpoint/"].into_iter().filter(|s| !s.is_empty()).collect::<Vec<_>>().join("; ");
+                    note = join(&note, "resumed from checkpoint/");
                 }
             }
             RunWork::Hiro { .. } => {}
@@ -390,7 +394,12 @@ pub fn main_argv(run: &RunPlan, cx: &ArgvContext) -> Result<MainArgv, LaunchErro
     let to = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<String>>();
     Ok(match &run.work {
         RunWork::Ppo { env_id, env_config, train_env_config, ppo, run: rc, .. } => {
-            if ppo_route(&run.work) == Some(PpoRoute::Distributed) {
+            // Both binaries start from the same preset, which the run's --ppo-json and
+            // --run-json then set field by field, and train on the same keyword arguments.
+            let preset = train_ppo_preset(env_id).ok_or_else(|| LaunchError::Unsupported { run: id.into(), reason: format!("{env_id} has no preset") })?;
+            let kwargs = cx.train_kwargs.as_ref().unwrap_or(train_env_config.as_ref().unwrap_or(env_config));
+            let env_json = if default_kwargs(env_id, kwargs) { Vec::new() } else { vec!["--env-json".to_string(), json(id, kwargs)?] };
+            if ppo_route(run) == Some(PpoRoute::Distributed) {
                 let actors = run.resources.actors.max(1).to_string();
                 let mut args: Vec<String> = Vec::new();
                 if cx.resume {
@@ -398,19 +407,16 @@ pub fn main_argv(run: &RunPlan, cx: &ArgvContext) -> Result<MainArgv, LaunchErro
                 } else {
                     let mut per_actor = rc.clone();
                     per_actor.num_envs = run.resources.envs_per_actor.max(1) as usize;
-                    args.extend(to(&["--env", env_id, "--preset", presets::default_named(env_id), "--seed", &seed]));
+                    args.extend(to(&["--env", env_id, "--preset", preset, "--seed", &seed]));
                     args.extend(["--ppo-json".into(), json(id, ppo)?, "--run-json".into(), json(id, &per_actor)?]);
+                    args.extend(env_json);
                 }
                 args.extend(to(&["--out", out, "--steps", &steps, "--listen", &cx.listen, "--checkpoint-every", &cx.checkpoint_every.to_string(), "--min-actors", &actors]));
                 MainArgv { bin: "learner", label: "learner", args }
             } else {
-                let preset = train_ppo_preset(env_id).ok_or_else(|| LaunchError::Unsupported { run: id.into(), reason: format!("{env_id} has no preset") })?;
-                let kwargs = cx.train_kwargs.as_ref().unwrap_or(train_env_config.as_ref().unwrap_or(env_config));
                 let mut args = to(&["--env", env_id, "--preset", preset, "--seed", &seed, "--steps", &steps, "--out", out, "--eval-episodes", "0", "--report-every-s", "2"]);
                 args.extend(["--ppo-json".into(), json(id, ppo)?, "--run-json".into(), json(id, rc)?]);
-                if !default_kwargs(env_id, kwargs) {
-                    args.extend(["--env-json".into(), json(id, kwargs)?]);
-                }
+                args.extend(env_json);
                 if cx.resume {
                     args.push("--resume".into());
                 }

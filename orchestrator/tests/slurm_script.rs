@@ -1,8 +1,9 @@
 //! The Slurm launcher without a cluster: a `launcher: {kind: slurm, ...}` spec parses into its
 //! options, and the batch scripts it writes carry them as `#SBATCH` lines and run, under plain
 //! bash (where `#SBATCH` lines are comments), exactly the command lines of the local launcher:
-//! a distributed CartPole skill (learner + actor, the actor started once the learner wrote its
-//! address) and an in-process one (devvfs-train-ppo) train to their checkpoints. The live test on
+//! a distributed CartPole skill with normalisation (learner + actors, the actors started once
+//! the learner wrote its address), a distributed hard-LunarLander takeoff (its skill table) and
+//! an in-process RND baseline (devvfs-train-ppo) train to their checkpoints. The live test on
 //! a real cluster is slurm_live.rs.
 
 mod common;
@@ -20,9 +21,10 @@ use devvfs_orchestrator::spec::LauncherKind;
 fn slurm_spec_options_and_batch_scripts_that_run_the_local_command_lines() {
     let dir = test_dir("slurm-script");
     let yaml = "name: s\nseeds: [1]\nlauncher:\n  kind: slurm\n  partition: cpu\n  account: rl\n  time_limit: \"1-02:00:00\"\n  sbatch_args: [--mem=2G, --qos=short]\n\
-                tasks:\n  cartpole: { env: CartPole-v1 }\n\
-                skills:\n  dist:\n    task: cartpole\n    steps: 4096\n    resources: { actors: 2, envs_per_actor: 4, cores: 2 }\n  \
-                inproc:\n    task: cartpole\n    steps: 4096\n    run: { normalize_obs: true }\n";
+                tasks:\n  cartpole: { env: CartPole-v1 }\n  takeoff: { env: LunarLanderHard-Takeoff-v0 }\n\
+                skills:\n  dist:\n    task: cartpole\n    steps: 4096\n    resources: { actors: 2, envs_per_actor: 4, cores: 2 }\n    run: { normalize_obs: true, normalize_reward: true }\n  \
+                takeoff:\n    task: takeoff\n    steps: 4096\n\
+                baselines:\n  inproc: { kind: rnd, task: cartpole, preset: zoo, steps: 4096 }\n";
     let (plan, launcher) = plan_from_text(yaml, "s.yaml", &dir).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(launcher.kind, LauncherKind::Slurm);
     assert_eq!(launcher.max_cores, 256, "kind slurm's default max_cores");
@@ -35,6 +37,7 @@ fn slurm_spec_options_and_batch_scripts_that_run_the_local_command_lines() {
 
     let local = LocalLauncher::beside_current_exe();
     let slurm = SlurmLauncher::new(local.clone(), opts);
+    let mut routes: Vec<(String, &str)> = Vec::new();
     for run in &plan.runs {
         let run_dir = plan.out_dir.join("runs").join(&run.id);
         std::fs::create_dir_all(&run_dir).unwrap();
@@ -61,14 +64,17 @@ fn slurm_spec_options_and_batch_scripts_that_run_the_local_command_lines() {
         match main.label {
             "learner" => {
                 assert!(script.contains("learner_url=\"http://$(cat learner.addr)\""), "{script}");
-                for a in ["actor-0", "actor-1"] {
+                for a in (0..run.resources.actors.max(1)).map(|i| format!("actor-{i}")) {
                     assert!(logs_dir.join(format!("{a}.out")).exists(), "{id}: {a} did not run:\n{script}");
                 }
             }
             "train-ppo" => assert!(!logs_dir.join("actor-0.out").exists(), "{id}"),
             other => panic!("{id}: unexpected main process {other}"),
         }
+        routes.push((run.id.clone(), main.label));
     }
+    let count = |label: &str| routes.iter().filter(|(_, l)| *l == label).count();
+    assert_eq!((count("learner"), count("train-ppo")), (2, 1), "{routes:?}: the skills go distributed, the RND baseline in-process");
     // Submitting again resumes: the learner's command line is built anew with --resume.
     let run = plan.runs.iter().find(|r| r.id.contains("dist")).unwrap();
     let ctx = RunContext { run_dir: plan.out_dir.join("runs").join(&run.id), dep_dirs: BTreeMap::new() };

@@ -10,4 +10,7 @@ pub mod v1 {
 /// 2: actors keep an `Attach` stream open (liveness by connection, not only by heartbeat).
 /// 3: assignments carry an artifact manifest (`GetArtifact`): a selector's skill checkpoints
 /// travel from the learner instead of being read at the learner's paths.
-pub const PROTOCOL_VERSION: u32 = 3;
+/// 4: a run that normalises observations publishes its normaliser after the network's
+/// parameters (`obs_norm.mean`, `.var`, `.clip_eps`); actors act under it and send raw
+/// observations and rewards, which the learner normalises and scales.
+pub const PROTOCOL_VERSION: u32 = 4;

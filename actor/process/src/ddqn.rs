@@ -53,21 +53,21 @@ pub(crate) fn run_off_policy<C: ActorCarrier>(
         loop {
             match crate::skills::materialise_skills(carrier, &a.artifacts, &mut spec, &cache) {
                 Ok(()) => break,
-                Err(TransportError::UnknownActor) => return Ok(OffPolicyEnd::Reregister),
-                Err(e) if e.is_retryable() => {
-                    backoff.wait(e, stop)?;
-                    if stop.load(Ordering::SeqCst) {
-                        return Ok(OffPolicyEnd::Stopped);
+                Err(e) => {
+                    if let Some(end) = after_failure(e, backoff, stop)? {
+                        return Ok(end);
                     }
                 }
-                Err(e) => return Err(e.into()),
             }
         }
         backoff.reset();
         Some(spec.maker(&env_id)?)
     };
     let mut env = match selector {
-        None => VecEnv::from_fn(a.num_envs, || registry::make(&env_id)),
+        None => {
+            let kwargs = a.env_kwargs()?;
+            VecEnv::from_fn(a.num_envs, || registry::make_with(&env_id, &kwargs))
+        }
         Some(mut make) => VecEnv::from_fn(a.num_envs, || Ok(Box::new(make()?) as Box<dyn Env>)),
     }
     .map_err(SamplingError::from)?;
@@ -116,12 +116,10 @@ pub(crate) fn run_off_policy<C: ActorCarrier>(
                     }
                 }
                 Ok(WeightsReply::Finished) => return Ok(OffPolicyEnd::Finished),
-                Err(TransportError::UnknownActor) => return Ok(OffPolicyEnd::Reregister),
-                Err(e) if e.is_retryable() => {
-                    backoff.wait(e, stop)?;
-                    continue;
-                }
-                Err(e) => return Err(e.into()),
+                Err(e) => match after_failure(e, backoff, stop)? {
+                    Some(end) => return Ok(end),
+                    None => continue,
+                },
             }
         }
         let Some(v) = version else { continue };
@@ -165,15 +163,26 @@ pub(crate) fn run_off_policy<C: ActorCarrier>(
                     }
                     break;
                 }
-                Err(TransportError::UnknownActor) => return Ok(OffPolicyEnd::Reregister),
-                Err(e) if e.is_retryable() => {
-                    backoff.wait(e, stop)?;
-                    if stop.load(Ordering::SeqCst) {
-                        return Ok(OffPolicyEnd::Stopped);
+                Err(e) => {
+                    if let Some(end) = after_failure(e, backoff, stop)? {
+                        return Ok(end);
                     }
                 }
-                Err(e) => return Err(e.into()),
             }
         }
+    }
+}
+
+/// What a failed call to the learner means: re-register when it forgot this actor; for an
+/// error worth retrying, wait out the backoff, then stop if asked meanwhile (`None`: try
+/// again); anything else ends the actor with that error.
+fn after_failure(e: TransportError, backoff: &mut Backoff, stop: &AtomicBool) -> Result<Option<OffPolicyEnd>, ActorError> {
+    match e {
+        TransportError::UnknownActor => Ok(Some(OffPolicyEnd::Reregister)),
+        e if e.is_retryable() => {
+            backoff.wait(e, stop)?;
+            Ok(stop.load(Ordering::SeqCst).then_some(OffPolicyEnd::Stopped))
+        }
+        e => Err(e.into()),
     }
 }

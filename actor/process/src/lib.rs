@@ -12,7 +12,7 @@ use devvfs_envs::registry;
 use devvfs_sampling::{Collector, RunConfig};
 use devvfs_core::Rollout;
 use devvfs_sampling::SamplingError;
-use devvfs_nets::{param_infos, set_param_values, ActorCritic, NetsError};
+use devvfs_nets::{param_infos, set_param_values, ActorCritic, NetsError, RunningMeanStd};
 use devvfs_transport::{ActorCarrier, Delivery, RejectKind, TransportError, WeightsReply};
 
 mod ddqn;
@@ -188,9 +188,9 @@ pub fn run_actor<C: ActorCarrier>(carrier: &mut C, opts: &ActorOptions, stop: &A
                 ddqn::OffPolicyEnd::Reregister => continue 'register,
             }
         }
-        let env_id = a.env_id.clone();
+        let (env_id, kwargs) = (a.env_id.clone(), a.env_kwargs()?);
         let run = RunConfig { num_envs: a.num_envs, seed: a.seed, ..RunConfig::default() };
-        let mut collector = Collector::new(|| registry::make(&env_id), run, 0.99)?;
+        let mut collector = Collector::new(|| registry::make_with(&env_id, &kwargs), run, 0.99)?;
         let mut model = ActorCritic::new(&a.net, 0, &device)?;
         let infos = param_infos(&model);
         let mut tracker = EpisodeTracker { running: vec![0.0; a.num_envs] };
@@ -224,10 +224,14 @@ pub fn run_actor<C: ActorCarrier>(carrier: &mut C, opts: &ActorOptions, stop: &A
                 }
                 Err(e) => return Err(e.into()),
             };
-            if policy.infos != infos {
+            // The network's parameters, then (a run with observation normalisation) the
+            // learner's published normaliser, which this rollout acts under.
+            if policy.infos.len() < infos.len() || policy.infos[..infos.len()] != infos[..] {
                 return Err(ActorError::WeightsMismatch(format!("{} parameters received, the network has {}", policy.infos.len(), infos.len())));
             }
-            model = set_param_values(model, &policy.params, &device)?;
+            let norm = RunningMeanStd::split_published(&policy.infos, &policy.params, infos.len()).map_err(|e| ActorError::WeightsMismatch(e.to_string()))?;
+            collector.act_with_published_norm(norm);
+            model = set_param_values(model, &policy.params[..infos.len()], &device)?;
             let rollout_span = tracing::info_span!("rollout", version = policy.version);
             let _rollout = rollout_span.enter();
             let rollout = collector.collect(&model, a.rollout_length, policy.version)?;

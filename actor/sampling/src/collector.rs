@@ -54,7 +54,10 @@ pub struct ReturnNormalizer {
 }
 
 impl ReturnNormalizer {
-    fn scale(&mut self, rewards: &[f64], dones: &[bool], clip: f64, out: &mut [f32]) -> Result<()> {
+    /// One step of `rewards.len()` environments: updates each environment's discounted return
+    /// and the statistics, writes the scaled, clipped rewards into `out`, and restarts the
+    /// returns of the environments whose episode ended (`dones`).
+    pub fn scale(&mut self, rewards: &[f64], dones: &[bool], clip: f64, out: &mut [f32]) -> Result<()> {
         for i in 0..rewards.len() {
             self.returns[i] = self.returns[i] * self.gamma + rewards[i];
         }
@@ -94,6 +97,9 @@ pub struct Collector {
     env: VecEnv,
     run: RunConfig,
     obs_norm: Option<RunningMeanStd>,
+    /// The normaliser is the learner's published one: not updated here, and rollouts carry
+    /// the raw observations ([`Collector::act_with_published_norm`]).
+    published_norm: bool,
     reward_norm: Option<ReturnNormalizer>,
     raw_obs: Vec<f32>,
     rng: Rng,
@@ -150,6 +156,7 @@ impl Collector {
             env,
             run,
             obs_norm,
+            published_norm: false,
             reward_norm,
             raw_obs,
             device: devvfs_nets::inference_device(),
@@ -168,6 +175,14 @@ impl Collector {
     }
     pub fn obs_norm(&self) -> Option<&RunningMeanStd> {
         self.obs_norm.as_ref()
+    }
+    /// Distributed acting under a learner's normaliser: observations are normalised with `n`
+    /// (its published statistics, never updated here) and rollouts carry the *raw*
+    /// observations, which the learner normalises with the same `n` and merges into its
+    /// statistics. `None`: act on raw observations.
+    pub fn act_with_published_norm(&mut self, n: Option<RunningMeanStd>) {
+        self.published_norm = n.is_some();
+        self.obs_norm = n;
     }
     /// Mean return of the last (up to) 100 finished episodes.
     pub fn mean_recent_return(&self) -> Option<f64> {
@@ -222,7 +237,7 @@ impl Collector {
         let mut heads = 1;
         for t in 0..num_steps {
             let out = policy.act(&obs, &mut self.rng, false, true, &self.device)?;
-            r.obs.extend_from_slice(&obs);
+            r.obs.extend_from_slice(if self.published_norm { &self.raw_obs } else { &obs });
             r.log_probs.extend_from_slice(&out.log_probs);
             heads = (out.values.len() / n).max(1);
             if heads == 1 {
@@ -267,7 +282,7 @@ impl Collector {
                 }
             }
             self.raw_obs.copy_from_slice(self.env.obs());
-            if let Some(nm) = self.obs_norm.as_mut() {
+            if let (Some(nm), false) = (self.obs_norm.as_mut(), self.published_norm) {
                 nm.update(&self.raw_obs)?;
             }
             obs = self.normalized(&self.raw_obs);

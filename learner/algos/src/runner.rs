@@ -112,10 +112,7 @@ impl Trainer {
         runner.insert("collector".into(), json(&self.collector.state())?);
         let mut ck = self.ppo.checkpoint(serde_json::Value::Object(runner))?;
         if let Some(n) = self.collector.obs_norm() {
-            ck.add_normalizer("obs_norm.", n);
-            ck.meta["obs_norm"] = serde_json::Value::Object(
-                [("clip".to_string(), serde_json::Value::from(n.clip)), ("eps".to_string(), serde_json::Value::from(n.eps))].into_iter().collect(),
-            );
+            attach_obs_norm(&mut ck, n);
         }
         Ok(ck)
     }
@@ -134,6 +131,16 @@ impl Trainer {
         }
         Ok(Trainer { ppo, collector, run, metrics: None })
     }
+}
+
+/// Puts a PPO policy's observation normaliser into its checkpoint: the statistics as
+/// tensors `obs_norm.{mean,var,count}` (exact) and clip and eps in `meta.obs_norm`, where
+/// skills and evaluations read them.
+pub fn attach_obs_norm(ck: &mut Checkpoint, n: &RunningMeanStd) {
+    ck.add_normalizer("obs_norm.", n);
+    ck.meta["obs_norm"] = serde_json::Value::Object(
+        [("clip".to_string(), serde_json::Value::from(n.clip)), ("eps".to_string(), serde_json::Value::from(n.eps))].into_iter().collect(),
+    );
 }
 
 /// One evaluation episode: its return, length and how it ended (for the task's success rule).

@@ -105,6 +105,31 @@ pub fn positive_count(s: &str) -> Result<u64, String> {
     }
 }
 
+/// Writes `out/summary.json`: `fields` (an object) plus what the orchestrator reads of an
+/// evaluation: `eval_episodes`, `eval_seeds` (`seed + k * seed_step` for episode k),
+/// `recordings` and `recording` (the first), as devvfs-train-selector and -hiro write them.
+pub fn write_eval_summary(
+    out: &std::path::Path,
+    mut fields: serde_json::Value,
+    episodes: &impl serde::Serialize,
+    (seed, seed_step): (u64, u64),
+    recordings: &[PathBuf],
+) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let episodes = serde_json::to_value(episodes)?;
+    let n = episodes.as_array().map_or(0, |e| e.len()) as u64;
+    let extra = serde_json::json!({
+        "eval_episodes": episodes,
+        "eval_seeds": (0..n).map(|k| seed + k * seed_step).collect::<Vec<_>>(),
+        "recordings": recordings,
+        "recording": recordings.first(),
+    });
+    let (Some(obj), serde_json::Value::Object(extra)) = (fields.as_object_mut(), extra) else { anyhow::bail!("summary fields must be a JSON object") };
+    obj.extend(extra);
+    let path = out.join("summary.json");
+    std::fs::write(&path, serde_json::to_vec_pretty(&fields)?).with_context(|| format!("writing {}", path.display()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

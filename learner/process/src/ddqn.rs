@@ -39,7 +39,7 @@ pub fn new_ddqn_run(env_id: &str, preset: &str, seed: u64, ddqn_json: Option<&st
     let env = devvfs_envs::registry::make(env_id)?;
     let ddqn = Ddqn::new(config, env.observation_space().clone(), env.action_space().clone(), run.total_timesteps, seed)?;
     let run_id = format!("{env_id}-ddqn-s{seed}-{}", std::process::id());
-    Ok((ddqn, RunState { run_id, env_id: env_id.to_string(), run, steps: 0, episodes: 0, recent_returns: Vec::new(), next_actor_id: 0 }))
+    Ok((ddqn, RunState { run_id, env_id: env_id.to_string(), env_config: Default::default(), run, steps: 0, episodes: 0, recent_returns: Vec::new(), next_actor_id: 0, norm: Default::default() }))
 }
 
 /// A fresh DDQN selector run over option environments of `env_id` and `spec`'s skills (every
@@ -67,7 +67,7 @@ pub fn new_selector_run(
     let env: Box<dyn devvfs_envs::Env> = Box::new(spec.maker(env_id)?()?);
     let ddqn = Ddqn::new(config, env.observation_space().clone(), env.action_space().clone(), run.total_timesteps, seed)?;
     let run_id = format!("{env_id}-selector-ddqn-s{seed}-{}", std::process::id());
-    Ok((ddqn, RunState { run_id, env_id: env_id.to_string(), run, steps: 0, episodes: 0, recent_returns: Vec::new(), next_actor_id: 0 }))
+    Ok((ddqn, RunState { run_id, env_id: env_id.to_string(), env_config: Default::default(), run, steps: 0, episodes: 0, recent_returns: Vec::new(), next_actor_id: 0, norm: Default::default() }))
 }
 
 /// The selector settings of the newest checkpoint under `out` (None: a flat DDQN run).

@@ -2,7 +2,8 @@
 //! carrier ([`run_rounds`]): wait until every live actor delivered its rollout for policy
 //! version k (dropping actors that fall silent), concatenate them, [`Ppo::update`] (the very
 //! code of the in-process runner), publish k+1; checkpoints every N updates and at the end;
-//! [`load_newest`] resumes. Every update's metrics go to `OUT/metrics/` (through
+//! [`load_newest`] resumes. Observation and reward normalisation live on the learner
+//! ([`norm`]). Every update's metrics go to `OUT/metrics/` (through
 //! `devvfs_algos::metrics`, as the in-process trainers'). The `learner` binary puts this
 //! behind gRPC.
 
@@ -23,6 +24,9 @@ use serde::{Deserialize, Serialize};
 pub mod calibrate;
 pub mod cli;
 pub mod ddqn;
+pub mod norm;
+
+use norm::RoundNorm;
 
 /// Errors of the learner role.
 #[derive(Debug, thiserror::Error)]
@@ -52,39 +56,60 @@ pub type Result<T, E = RuntimeError> = std::result::Result<T, E>;
 pub struct RunState {
     pub run_id: String,
     pub env_id: String,
+    /// The environment's keyword arguments (a JSON object; `{}` or absent: the entry's
+    /// defaults), sent to every actor in its assignment.
+    #[serde(default)]
+    pub env_config: serde_json::Value,
     /// `num_envs` is per actor; `total_timesteps` counts all actors' steps.
     pub run: RunConfig,
     pub steps: u64,
     pub episodes: u64,
     pub recent_returns: Vec<f64>,
     pub next_actor_id: u64,
+    /// The run's observation and reward statistics (checkpoints before them have none).
+    #[serde(default)]
+    pub norm: RoundNorm,
 }
 
-/// A fresh PPO learner for `env_id` with a named preset (see `devvfs_algos::presets`), `seed`, and
-/// optional JSON overrides of its PpoConfig / RunConfig fields.
-pub fn new_run(env_id: &str, preset: &str, seed: u64, ppo_json: Option<&str>, run_json: Option<&str>) -> Result<(Ppo, RunState)> {
-    let (ppo, run) = presets::named(env_id, preset, seed)?;
+/// A fresh PPO learner for `env_id` with a named preset (a runner preset or a thesis table,
+/// see `devvfs_algos::presets`), `seed`, optional JSON overrides of its PpoConfig / RunConfig
+/// fields, and the environment's keyword arguments (`env_json`, a JSON object; checked by
+/// building the environment).
+pub fn new_run(env_id: &str, preset: &str, seed: u64, ppo_json: Option<&str>, run_json: Option<&str>, env_json: Option<&str>) -> Result<(Ppo, RunState)> {
+    let (ppo, run) = presets::ppo_with_run(env_id, preset, seed)?;
     let ppo: PpoConfig = with_overrides(ppo, ppo_json, "--ppo-json")?;
     let run: RunConfig = with_overrides(run, run_json, "--run-json")?;
     ppo.validate()?;
     run.validate()?;
-    if run.normalize_obs || run.normalize_reward {
-        return Err(RuntimeError::Unsupported(
-            "observation and reward normalisation are not distributed yet (each actor would keep its own statistics); use a preset without them".into(),
-        ));
-    }
     if ppo.rnd.is_some() {
         return Err(RuntimeError::Unsupported("RND is not distributed yet".into()));
     }
-    let env = devvfs_envs::registry::make(env_id)?;
+    let env_config = match env_json {
+        None => serde_json::Value::Object(Default::default()),
+        Some(text) => match serde_json::from_str(text) {
+            Ok(v @ serde_json::Value::Object(_)) => v,
+            Ok(other) => return Err(LearnerError::Config { field: "--env-json", value: other.to_string(), allowed: "a JSON object of the environment's keyword arguments" }.into()),
+            Err(e) => return Err(LearnerError::Config { field: "--env-json", value: format!("{text:?}: {e}"), allowed: "a JSON object of the environment's keyword arguments" }.into()),
+        },
+    };
+    let env = devvfs_envs::registry::make_with(env_id, &env_config)?;
+    let norm = RoundNorm::for_run(&run, env.observation_space().flat_dim(), ppo.gamma);
     let learner = Ppo::new(ppo, env.observation_space().clone(), env.action_space().clone(), seed)?;
     let run_id = format!("{env_id}-s{seed}-{}", std::process::id());
-    Ok((learner, RunState { run_id, env_id: env_id.to_string(), run, steps: 0, episodes: 0, recent_returns: Vec::new(), next_actor_id: 0 }))
+    Ok((learner, RunState { run_id, env_id: env_id.to_string(), env_config, run, steps: 0, episodes: 0, recent_returns: Vec::new(), next_actor_id: 0, norm }))
 }
 
-/// The policy to publish.
-pub fn snapshot(ppo: &Ppo) -> PolicySnapshot {
-    PolicySnapshot { version: ppo.state().policy_version, infos: ppo.param_infos().to_vec(), params: ppo.params().to_vec() }
+/// The policy to publish: the network's parameters, then the published observation
+/// normaliser it acts under, if the run normalises observations.
+pub fn snapshot(ppo: &Ppo, norm: &RoundNorm) -> PolicySnapshot {
+    let (mut infos, mut params) = (ppo.param_infos().to_vec(), ppo.params().to_vec());
+    if let Some(n) = norm.published_obs() {
+        for (info, values) in n.to_tensors() {
+            infos.push(info);
+            params.push(values);
+        }
+    }
+    PolicySnapshot { version: ppo.state().policy_version, infos, params }
 }
 
 /// How a hub treats its actors: how often they beat, how long one may fall silent, how many.
@@ -106,12 +131,22 @@ impl ActorLimits {
     }
 }
 
+/// The keyword arguments as an assignment carries them: empty for the entry's defaults.
+fn env_config_json(kwargs: &serde_json::Value) -> String {
+    match kwargs {
+        serde_json::Value::Null => String::new(),
+        serde_json::Value::Object(m) if m.is_empty() => String::new(),
+        v => v.to_string(),
+    }
+}
+
 /// The hub of run `s` (its ids, environments per actor and seed) for `net`, taking rollouts of
 /// `rollout_length` steps (DDQN: pushes of that many transitions) in chunks of at most 1 MiB.
 pub fn hub_config(s: &RunState, rollout_length: usize, net: ActorCriticConfig, limits: ActorLimits) -> HubConfig {
     HubConfig {
         run_id: s.run_id.clone(),
         env_id: s.env_id.clone(),
+        env_config_json: env_config_json(&s.env_config),
         num_envs: s.run.num_envs,
         rollout_length,
         seed: s.run.seed,
@@ -136,7 +171,13 @@ pub const KEEP_CHECKPOINTS: usize = 3;
 /// Saves `out/checkpoints/update-NNNNNNNN/` (complete before it gets its name) and prunes old ones.
 pub fn save_checkpoint(out: &Path, ppo: &Ppo, s: &RunState) -> Result<PathBuf> {
     let runner = serde_json::json!({ "distributed": s });
-    save_checkpoint_dir(out, ppo.state().updates, &ppo.checkpoint(runner)?)
+    let mut ck = ppo.checkpoint(runner)?;
+    if let Some(n) = &s.norm.obs {
+        // For readers that load the policy as a skill or evaluate it (the JSON copy in
+        // runner.distributed is what a resume reads).
+        devvfs_algos::runner::attach_obs_norm(&mut ck, n);
+    }
+    save_checkpoint_dir(out, ppo.state().updates, &ck)
 }
 
 /// Saves any algorithm's checkpoint as `out/checkpoints/update-NNNNNNNN/` (complete before
@@ -261,14 +302,17 @@ pub fn run_rounds(
         };
         let actors: Vec<u64> = round.rollouts.iter().map(|(id, _)| *id).collect();
         tracing::debug!(?actors, "round complete; updating");
-        let parts: Vec<Rollout> = round.rollouts.into_iter().map(|(_, r)| r).collect();
+        let mut parts = round.rollouts;
+        let raw_obs = state.norm.prepare(&mut parts)?;
+        let parts: Vec<Rollout> = parts.into_iter().map(|(_, r)| r).collect();
         let batch = Rollout::concat_envs(&parts)?;
         if ppo.config.anneal_lr {
             ppo.set_lr_scale(1.0 - state.steps as f64 / state.run.total_timesteps.max(1) as f64);
         }
         let stats = ppo.update(&batch)?;
+        state.norm.merge(raw_obs)?;
         state.steps += batch.len() as u64;
-        hub.publish(snapshot(ppo), ppo.state().updates, state.steps, &round.episode_returns);
+        hub.publish(snapshot(ppo, &state.norm), ppo.state().updates, state.steps, &round.episode_returns);
         let (mean_return, episodes, recent) = hub.returns();
         state.episodes = episodes;
         state.recent_returns = recent;

@@ -13,12 +13,12 @@ use devvfs_transport::{InProcCarrier, LearnerHub};
 #[test]
 fn two_inproc_actors_train_cartpole_in_synchronous_rounds() {
     let t0 = std::time::Instant::now();
-    let (mut ppo, mut state) = new_run("CartPole-v1", "zoo", 3, None, None).unwrap();
+    let (mut ppo, mut state) = new_run("CartPole-v1", "zoo", 3, None, None, None).unwrap();
     // 2 actors x 8 envs x 32 steps = 512 steps per update; 40 updates.
     state.run.total_timesteps = 40 * 512;
     let limits = ActorLimits { heartbeat_interval: Duration::from_millis(100), actor_timeout: Duration::from_secs(5), max_actors: 8, min_actors: 2 };
     let cfg = hub_config(&state, ppo.config.rollout_length, ppo.net_config().clone(), limits);
-    let hub = LearnerHub::new(cfg, snapshot(&ppo), hub_init(&ppo, &state));
+    let hub = LearnerHub::new(cfg, snapshot(&ppo, &state.norm), hub_init(&ppo, &state));
     let actors: Vec<_> = (0..2)
         .map(|i| {
             let hub = hub.clone();

@@ -12,7 +12,9 @@ pub struct Rollout {
     pub num_envs: usize,
     pub num_steps: usize,
     pub obs_dim: usize,
-    /// Observations the policy saw (normalised, if the run normalises), `T * N * obs_dim`.
+    /// Observations the policy saw (normalised, if the run normalises), `T * N * obs_dim`. In
+    /// transit from an actor acting under a learner's published normaliser: the raw ones
+    /// (the learner normalises them; devvfs_learner::norm).
     pub obs: Vec<f32>,
     /// Actions taken, as sampled (before any clipping to the action space): `T * N` indices
     /// or `T * N * action_dim` values.
@@ -21,7 +23,8 @@ pub struct Rollout {
     pub log_probs: Vec<f32>,
     /// V_old(s_t), `T * N`.
     pub values: Vec<f32>,
-    /// Rewards as trained on (scaled, if the run scales rewards), `T * N`.
+    /// Rewards as trained on (scaled, if the run scales rewards), `T * N`; from actors, raw
+    /// (a distributed learner scales them).
     pub rewards: Vec<f32>,
     pub terminated: Vec<bool>,
     pub truncated: Vec<bool>,

@@ -22,6 +22,8 @@ pub struct Assignment {
     pub run_id: String,
     pub actor_id: u64,
     pub env_id: String,
+    /// The environment's keyword arguments as a JSON object; empty: the entry's defaults.
+    pub env_config_json: String,
     pub num_envs: usize,
     pub rollout_length: usize,
     pub seed: u64,
@@ -34,6 +36,16 @@ pub struct Assignment {
     pub off_policy: Option<OffPolicyAssignment>,
     /// The files the learner serves for this run ([`ActorCarrier::artifact`]).
     pub artifacts: Vec<ArtifactInfo>,
+}
+
+impl Assignment {
+    /// The environment's keyword arguments for `registry::make_with` (`null`: its defaults).
+    pub fn env_kwargs(&self) -> Result<serde_json::Value, TransportError> {
+        if self.env_config_json.is_empty() {
+            return Ok(serde_json::Value::Null);
+        }
+        serde_json::from_str(&self.env_config_json).map_err(|e| TransportError::Protocol(format!("env_config_json: {e}")))
+    }
 }
 
 /// The learner's answer to delivered transitions.

@@ -25,6 +25,8 @@ use devvfs_core::TransitionBatch;
 pub struct HubConfig {
     pub run_id: String,
     pub env_id: String,
+    /// The environment's keyword arguments as a JSON object; empty: the entry's defaults.
+    pub env_config_json: String,
     /// Environments per actor.
     pub num_envs: usize,
     pub rollout_length: usize,
@@ -320,6 +322,7 @@ impl LearnerHub {
             run_id: c.run_id.clone(),
             actor_id: id,
             env_id: c.env_id.clone(),
+            env_config_json: c.env_config_json.clone(),
             num_envs: c.num_envs,
             rollout_length: c.rollout_length,
             seed: c.seed.wrapping_add(1000u64.wrapping_mul(id)),

@@ -153,6 +153,8 @@ struct Layout {
     prefix: String,
     max_rollout_bytes: usize,
     max_clients: usize,
+    /// Nodes a service admits: every client and the learner's nodes.
+    max_nodes: usize,
 }
 
 impl Layout {
@@ -163,6 +165,7 @@ impl Layout {
             max_rollout_bytes: rollout_bytes(n, t, spec.obs_dim, action_width(&spec.action), n * t),
             // Room for restarted actors whose dead ports are not cleaned yet, and tools.
             max_clients: max_actors + 4,
+            max_nodes: max_actors + 8,
         }
     }
 }
@@ -269,7 +272,7 @@ fn event_service(node: &Node<ipc::Service>, layout: &Layout, what: &str) -> Resu
         .event()
         .max_listeners(layout.max_clients)
         .max_notifiers(layout.max_clients)
-        .max_nodes(layout.max_clients + 4)
+        .max_nodes(layout.max_nodes)
         .open_or_create()
         .map_err(|e| format!("{what} event: {e:?}"))
 }
@@ -299,7 +302,7 @@ impl RolloutPorts {
             .request_user_header::<RolloutHeader>()
             .max_clients(layout.max_clients)
             .max_servers(2)
-            .max_nodes(layout.max_clients + 4)
+            .max_nodes(layout.max_nodes)
             .max_active_requests_per_client(2)
             .max_loaned_requests(1)
             .max_response_buffer_size(2)
@@ -380,7 +383,7 @@ impl WeightsPorts {
             .enable_safe_overflow(true)
             .max_publishers(2)
             .max_subscribers(layout.max_clients)
-            .max_nodes(layout.max_clients + 4)
+            .max_nodes(layout.max_nodes)
             .open_or_create()
             .map_err(|e| format!("weights service: {e:?}"))?
             .publisher_builder()
@@ -852,6 +855,7 @@ mod tests {
         let cfg = HubConfig {
             run_id: run_id.clone(),
             env_id: "CartPole-v1".into(),
+            env_config_json: String::new(),
             num_envs: n,
             rollout_length: t,
             seed: 0,

@@ -19,6 +19,7 @@ fn config(max_chunk_bytes: usize) -> HubConfig {
     HubConfig {
         run_id: "test-run".into(),
         env_id: "CartPole-v1".into(),
+        env_config_json: String::new(),
         num_envs: 2,
         rollout_length: 4,
         seed: 0,
@@ -34,7 +35,7 @@ fn config(max_chunk_bytes: usize) -> HubConfig {
 #[test]
 fn grpc_carrier_round_trips_and_rejects_with_typed_reasons() {
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
-    let cfg = config(1 << 20);
+    let cfg = HubConfig { env_config_json: r#"{"sutton_barto_reward":true}"#.into(), ..config(1 << 20) };
     let policy = PolicySnapshot { version: 0, infos: vec![ParamInfo { name: "w".into(), shape: vec![2, 3] }], params: vec![vec![0.5, -1.0, 2.0, 0.0, 1.0, 3.0]] };
     let hub = LearnerHub::new(cfg, policy.clone(), HubInit::default());
     let listener = rt.block_on(tokio::net::TcpListener::bind("127.0.0.1:0")).unwrap();
@@ -47,6 +48,7 @@ fn grpc_carrier_round_trips_and_rejects_with_typed_reasons() {
     let mut c = GrpcCarrier::new(&url).unwrap();
     let a = c.register("t").unwrap();
     assert_eq!((a.run_id.as_str(), a.num_envs, a.rollout_length), ("test-run", 2, 4));
+    assert_eq!(a.env_kwargs().unwrap(), serde_json::json!({"sutton_barto_reward": true}), "the environment's keyword arguments travel");
     match c.weights(0).unwrap() {
         WeightsReply::Policy(p) => assert_eq!(*p, policy),
         other => panic!("{other:?}"),

@@ -69,6 +69,7 @@ fn hub_config(run_id: &str, env_id: &str, ppo: &Ppo, num_envs: usize, min_actors
     HubConfig {
         run_id: run_id.into(),
         env_id: env_id.into(),
+        env_config_json: String::new(),
         num_envs,
         rollout_length: ppo.config.rollout_length,
         seed: 0,
@@ -112,8 +113,8 @@ fn e2e(kind: Kind, actors: usize, steps: u64) -> anyhow::Result<(f64, u64)> {
     let mut ppo = Ppo::new(PpoConfig::lunar_lander_skill(), env.observation_space().clone(), env.action_space().clone(), 0)?;
     let run_id = format!("bench-{kind:?}-{actors}-{}", std::process::id());
     let run = RunConfig { num_envs: 1, total_timesteps: steps, seed: 0, ..RunConfig::default() };
-    let mut state = RunState { run_id: run_id.clone(), env_id: env_id.into(), run, steps: 0, episodes: 0, recent_returns: Vec::new(), next_actor_id: 0 };
-    let hub = LearnerHub::new(hub_config(&run_id, env_id, &ppo, 1, actors), snapshot(&ppo), hub_init(&ppo, &state));
+    let mut state = RunState { run_id: run_id.clone(), env_id: env_id.into(), env_config: Default::default(), run, steps: 0, episodes: 0, recent_returns: Vec::new(), next_actor_id: 0, norm: Default::default() };
+    let hub = LearnerHub::new(hub_config(&run_id, env_id, &ppo, 1, actors), snapshot(&ppo, &Default::default()), hub_init(&ppo, &state));
     let served = if kind == Kind::InProc { None } else { Some(Served::new(hub.clone(), kind == Kind::Shm)?) };
     let url = served.as_ref().map(|s| s.url.clone()).unwrap_or_default();
     let stop = Arc::new(AtomicBool::new(false));
@@ -162,7 +163,7 @@ fn broadcast(kind: Kind, count: usize) -> anyhow::Result<(f64, f64, usize)> {
     let obs = devvfs_core::Space::Box { low: vec![f32::NEG_INFINITY; 376 + goal], high: vec![f32::INFINITY; 376 + goal] };
     let act = devvfs_core::Space::Box { low: vec![-0.4; 17], high: vec![0.4; 17] };
     let ppo = Ppo::new(PpoConfig::humanoid_skill(goal), obs, act, 0)?;
-    let policy = snapshot(&ppo);
+    let policy = snapshot(&ppo, &Default::default());
     let floats: usize = policy.params.iter().map(|p| p.len()).sum();
     let run_id = format!("bench-bcast-{kind:?}-{}", std::process::id());
     let hub = LearnerHub::new(hub_config(&run_id, "Humanoid-v4", &ppo, 1, 1), policy.clone(), Default::default());
@@ -233,7 +234,7 @@ fn trajectory_mbps(pushes: usize) -> anyhow::Result<(f64, usize)> {
     cfg.rollout_length = t;
     let ppo = Ppo::new(cfg, obs, act, 0)?;
     let run_id = format!("bench-traj-{}", std::process::id());
-    let hub = LearnerHub::new(hub_config(&run_id, "Humanoid-v4", &ppo, n, 1), snapshot(&ppo), Default::default());
+    let hub = LearnerHub::new(hub_config(&run_id, "Humanoid-v4", &ppo, n, 1), snapshot(&ppo, &Default::default()), Default::default());
     let served = Served::new(hub.clone(), false)?;
     let mut c = GrpcCarrier::new(&served.url)?;
     let a = c.register("traj")?;
@@ -265,7 +266,7 @@ fn trajectory_mbps(pushes: usize) -> anyhow::Result<(f64, usize)> {
         }
         secs += t0.elapsed().as_secs_f64();
         hub.wait_round(&stop).context("round")?;
-        hub.publish(PolicySnapshot { version: v + 1, ..snapshot(&ppo) }, v + 1, 0, &[]);
+        hub.publish(PolicySnapshot { version: v + 1, ..snapshot(&ppo, &Default::default()) }, v + 1, 0, &[]);
     }
     drop(served);
     Ok((bytes as f64 * pushes as f64 / secs / 1e6, bytes))

@@ -58,7 +58,10 @@ struct Cli {
     /// The environment (Gymnasium id); with --resume, the checkpoint's (if given, it must match)
     #[arg(long, value_name = "ID")]
     env: Option<String>,
-    /// The preset: a PPO preset (zoo, thesis: see devvfs-train-ppo); with --algo ddqn, cartpole (taken for zoo) or default
+    /// The environment's keyword arguments (gym.make(ENV, **kwargs)) as a JSON object, sent to every actor in its assignment (PPO only; --resume keeps the checkpoint's), e.g. a skill's calibrated hand-off
+    #[arg(long = "env-json", value_name = "JSON")]
+    env_json: Option<String>,
+    /// The preset: a PPO preset (zoo, thesis: see devvfs-train-ppo; a thesis table such as E.1); with --algo ddqn, cartpole (taken for zoo) or default
     #[arg(long, value_name = "NAME", default_value = "zoo")]
     preset: String,
     #[command(flatten)]
@@ -154,6 +157,7 @@ struct Args {
     resume: bool,
     ppo_json: Option<String>,
     run_json: Option<String>,
+    env_json: Option<String>,
     /// Fault injection (tests, experiments): sleep this long after each update.
     update_delay: Duration,
     auth: AuthConfig,
@@ -193,6 +197,9 @@ fn check(c: Cli) -> anyhow::Result<Plan> {
     if c.selector.skills.is_empty() && c.selector.t_option.is_some() {
         bail!("--t-option needs --skill NAME=DIR (a selector run)");
     }
+    if c.env_json.is_some() && (ddqn || c.resume) {
+        bail!("--env-json is for a new PPO run (a resumed run keeps its checkpoint's keyword arguments; DDQN runs take none yet)");
+    }
     if c.resume && !c.selector.skills.is_empty() {
         bail!("--resume takes the skills from the checkpoint: drop --skill");
     }
@@ -221,6 +228,7 @@ fn check(c: Cli) -> anyhow::Result<Plan> {
         resume: c.resume,
         ppo_json: c.overrides.ppo_json,
         run_json: c.overrides.run.run_json,
+        env_json: c.env_json,
         update_delay: Duration::from_millis(c.update_delay_ms.min(600_000)),
         auth,
         no_shm: c.no_shm,
@@ -260,13 +268,13 @@ fn run(a: Args) -> anyhow::Result<()> {
         (ppo, state)
     } else {
         let env = a.env.as_deref().unwrap_or_default();
-        new_run(env, &a.preset, a.seed, a.ppo_json.as_deref(), a.run_json.as_deref())?
+        new_run(env, &a.preset, a.seed, a.ppo_json.as_deref(), a.run_json.as_deref(), a.env_json.as_deref())?
     };
     if let Some(s) = a.steps {
         state.run.total_timesteps = s;
     }
     let cfg = hub_config(&state, ppo.config.rollout_length, ppo.net_config().clone(), a.actors);
-    let hub = LearnerHub::new(cfg, snapshot(&ppo), hub_init(&ppo, &state));
+    let hub = LearnerHub::new(cfg, snapshot(&ppo, &state.norm), hub_init(&ppo, &state));
     // Shared memory before gRPC answers anyone, so that every assignment carries the offer.
     let serving = Serving::start(&a, &hub, !a.no_shm, &state.run_id, &state.env_id)?;
     let mut progress = open_progress(&a.out)?;

@@ -25,7 +25,7 @@ use clap::Parser;
 use devvfs_envs::cli::EnvArg;
 use devvfs_envs::{registry, EnvError};
 use devvfs_telemetry::record::{RecordingMeta, TaskRecording};
-use devvfs_learner::cli::{count, run_main, OutArg, RunOverrides, SeedArg};
+use devvfs_learner::cli::{count, run_main, write_eval_summary, OutArg, RunOverrides, SeedArg};
 use devvfs_sampling::RunConfig;
 use devvfs_algos::{with_overrides, HiroConfig, HiroPpo};
 
@@ -118,14 +118,8 @@ fn run(a: Args) -> anyhow::Result<()> {
         "seed": a.seed,
         "steps": hiro.steps(),
         "updates": hiro.updates(),
-        "eval_episodes": episodes,
-        "eval_seeds": (0..episodes.len() as u64).map(|k| a.eval_seed + k * a.eval_seed_step).collect::<Vec<_>>(),
-        "recordings": recordings,
-        "recording": recordings.first(),
     });
-    let path = a.out.join("summary.json");
-    std::fs::write(&path, serde_json::to_vec_pretty(&summary)?).with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
+    write_eval_summary(&a.out, summary, &episodes, (a.eval_seed, a.eval_seed_step), &recordings)
 }
 
 /// The deterministic evaluation: `--eval-episodes` episodes, each through HIRO's own loop on a

@@ -24,7 +24,7 @@ use std::time::Instant;
 
 use clap::{Parser, ValueEnum};
 use devvfs_envs::cli::EnvArg;
-use devvfs_learner::cli::{positive_count, positive_seconds, run_main, OutArg, RunOverrides, SeedArg, SelectorArgs};
+use devvfs_learner::cli::{positive_count, positive_seconds, run_main, write_eval_summary, OutArg, RunOverrides, SeedArg, SelectorArgs};
 use devvfs_envs::{registry, EnvError};
 use devvfs_sampling::options::{OptionConfig, OptionEnv, Skill};
 use devvfs_sampling::RunConfig;
@@ -283,14 +283,8 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
         "train_wall_s": t0.elapsed().as_secs_f64(),
         "eval_returns": returns,
         "eval_mean": mean,
-        "eval_episodes": episodes,
-        "eval_seeds": (0..episodes.len() as u64).map(|k| a.eval_seed + k * a.eval_seed_step).collect::<Vec<_>>(),
-        "recordings": recordings,
-        "recording": recordings.first(),
     });
-    let path = a.out.join("summary.json");
-    std::fs::write(&path, serde_json::to_vec_pretty(&summary)?).with_context(|| format!("writing {}", path.display()))?;
-    Ok(())
+    write_eval_summary(&a.out, summary, &episodes, (a.eval_seed, a.eval_seed_step), &recordings)
 }
 
 fn main() -> ExitCode {
