@@ -114,8 +114,10 @@ fn actors_in_their_own_network_namespaces_train_with_a_learner_on_the_bridge() {
     };
     let out = test_dir("multi-host");
     let (token_file, token) = write_token(&out);
-    // 4 updates of two actors' 256 steps each.
-    let learner = LearnerArgs::new(&["--env", "CartPole-v1", "--seed", "5", "--steps", "2048", "--no-shm", "--token-file", path(&token_file), "--min-actors", "2"]);
+    // 16 updates of two actors' 256 steps each: long enough that the run is still going when
+    // the status below is first read (with 4 updates it could be over by then on a loaded
+    // machine, one actor already gone: live_actors 1).
+    let learner = LearnerArgs::new(&["--env", "CartPole-v1", "--seed", "5", "--steps", "8192", "--no-shm", "--token-file", path(&token_file), "--min-actors", "2"]);
     let listen = format!("{}:0", net.host_ip);
     let mut c = Cluster::start(&out, learner.listen(&listen).auth(ClientAuth::Token(Token::new(&token).unwrap())), &[], Carrier::Auto);
     assert!(c.url.starts_with(&format!("http://{}:", net.host_ip)), "the learner is on the bridge: {}", c.url);
@@ -131,7 +133,7 @@ fn actors_in_their_own_network_namespaces_train_with_a_learner_on_the_bridge() {
     c.learner_finishes(60 * S);
     c.actors_finish(20 * S);
     let lines = c.progress();
-    assert_eq!(lines.len(), 4, "{lines:?}");
+    assert_eq!(lines.len(), 16, "{lines:?}");
     assert!(lines.iter().all(|l| l["actors"].as_array().map(|a| a.len()) == Some(2)), "both actors in every round: {lines:?}");
     eprintln!("multi_host: {} updates over {} namespaces ({:?}) to {}", lines.len(), net.namespaces.len(), net.ns_ips, c.url);
     let _ = std::fs::remove_dir_all(&out);
