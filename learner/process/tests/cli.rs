@@ -14,7 +14,16 @@ fn bad_command_lines_exit_2_without_panicking() {
     let out = Command::new(exe).args(["--resume", "--out"]).arg(&dir).output().unwrap();
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no checkpoint"));
-    let out = Command::new(exe).args(["--env", "Pendulum-v1", "--out"]).arg(&dir).output().unwrap();
-    assert_eq!(out.status.code(), Some(1), "normalising presets are refused: {}", String::from_utf8_lossy(&out.stderr));
+    // Refused before anything is served (each would otherwise wait for actors forever).
+    let out = Command::new(exe).args(["--env", "MountainCar-v0", "--ppo-json", r#"{"rnd": {}}"#, "--out"]).arg(&dir).output().unwrap();
+    assert_eq!(out.status.code(), Some(1), "RND is refused: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("RND"), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = Command::new(exe).args(["--env", "Pendulum-v1", "--env-json", "[1]", "--out"]).arg(&dir).output().unwrap();
+    assert_eq!(out.status.code(), Some(1), "kwargs must be an object: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--env-json"), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = Command::new(exe).args(["--env", "Pendulum-v1", "--env-json", r#"{"no_such_kwarg": 1}"#, "--out"]).arg(&dir).output().unwrap();
+    assert_eq!(out.status.code(), Some(1), "the environment checks its kwargs: {}", String::from_utf8_lossy(&out.stderr));
+    let out = Command::new(exe).args(["--resume", "--env-json", "{}", "--out"]).arg(&dir).output().unwrap();
+    assert_eq!(out.status.code(), Some(2), "--env-json with --resume: {}", String::from_utf8_lossy(&out.stderr));
     let _ = std::fs::remove_dir_all(&dir);
 }
