@@ -25,6 +25,7 @@ pub mod calibrate;
 pub mod cli;
 pub mod ddqn;
 pub mod norm;
+pub mod synthetic;
 
 use norm::RoundNorm;
 

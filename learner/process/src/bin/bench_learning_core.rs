@@ -13,7 +13,7 @@ use clap::{Parser, ValueEnum};
 use devvfs_envs::registry;
 use devvfs_sampling::{Collector, RunConfig};
 use devvfs_algos::{Ppo, PpoConfig};
-use devvfs_core::Rollout;
+use devvfs_learner::synthetic::synthetic_rollout;
 use devvfs_nets::burn::tensor::{activation, Tensor, TensorData};
 use devvfs_nets::{activation::fast_tanh, Actions, Rng};
 use devvfs_core::Space;
@@ -21,29 +21,6 @@ use devvfs_core::Space;
 fn median(mut xs: Vec<f64>) -> f64 {
     xs.sort_by(|a, b| a.partial_cmp(b).unwrap());
     xs[xs.len() / 2]
-}
-
-fn synthetic_rollout(obs_dim: usize, action: &Space, n: usize, rng: &mut Rng) -> Rollout {
-    let f = |rng: &mut Rng, k: usize| (0..k).map(|_| rng.normal() as f32).collect::<Vec<_>>();
-    let actions = match action {
-        Space::Discrete { n: na } => Actions::Discrete((0..n).map(|_| rng.below(*na as usize) as u32).collect()),
-        Space::Box { low, .. } => Actions::Continuous(f(rng, n * low.len())),
-    };
-    Rollout {
-        num_envs: 1,
-        num_steps: n,
-        obs_dim,
-        obs: f(rng, n * obs_dim),
-        actions,
-        log_probs: (0..n).map(|_| -1.0 - rng.uniform() as f32).collect(),
-        values: f(rng, n),
-        rewards: f(rng, n),
-        terminated: (0..n).map(|i| i % 200 == 199).collect(),
-        truncated: vec![false; n],
-        truncation_values: vec![0.0; n],
-        last_values: vec![0.0],
-        policy_version: 0,
-    }
 }
 
 /// Benchmark of the learning core: PPO update throughput and inference latency for the

@@ -4,6 +4,7 @@
 //! threads of this process running the real `run_actor` over each carrier; the weight
 //! broadcast of the Humanoid skill net (Table E.1) to 2 actors over gRPC and iceoryx2
 //! (publish until both hold the new weights; median); trajectory MB/s over gRPC.
+//! `devvfs-bench-runtime ingest`: the learner's ingest ceiling with synthetic actors.
 //!
 //! Flags: [`Cli`] (`devvfs-bench-runtime --help`).
 
@@ -18,8 +19,9 @@ use devvfs_actor::{run_actor, ActorOptions};
 use devvfs_sampling::RunConfig;
 use devvfs_algos::{Ppo, PpoConfig};
 use devvfs_core::Rollout;
+use devvfs_learner::synthetic::synthetic_rollout;
 use devvfs_learner::{hub_init, run_rounds, snapshot, RunState};
-use devvfs_nets::Actions;
+use devvfs_nets::{Actions, Rng};
 use devvfs_transport::codec::{rollout_to_chunks, ChunkHeader};
 use devvfs_transport::{serve, serve_shm, ActorCarrier, Delivery, GrpcCarrier, HubConfig, InProcCarrier, LearnerHub, PolicySnapshot, ShmCarrier, ShmMode, WeightsReply};
 use prost::Message;
@@ -272,6 +274,71 @@ fn trajectory_mbps(pushes: usize) -> anyhow::Result<(f64, usize)> {
     Ok((bytes as f64 * pushes as f64 / secs / 1e6, bytes))
 }
 
+/// The learner's ingest ceiling: `actors` synthetic actors (threads over gRPC, 1 env each)
+/// deliver a ready-made rollout for every policy version the moment it is published, with no
+/// environment and no inference, so only the learner (carrier, checks, PPO update) limits the
+/// rate. Returns the env steps/s it accepted and trained on, and the wall time per update.
+fn ingest(cfg: PpoConfig, obs_dim: usize, action: devvfs_core::Space, actors: usize, updates: u64) -> anyhow::Result<(f64, f64)> {
+    let obs = devvfs_core::Space::Box { low: vec![-1e9; obs_dim], high: vec![1e9; obs_dim] };
+    let t = cfg.rollout_length;
+    let mut ppo = Ppo::new(cfg, obs, action.clone(), 0)?;
+    let run_id = format!("bench-ingest-{actors}-{}", std::process::id());
+    let run = RunConfig { num_envs: 1, total_timesteps: updates * (actors * t) as u64, seed: 0, ..RunConfig::default() };
+    let mut state = RunState { run_id: run_id.clone(), env_id: "synthetic".into(), env_config: Default::default(), run, steps: 0, episodes: 0, recent_returns: Vec::new(), next_actor_id: 0, norm: Default::default() };
+    let hub = LearnerHub::new(hub_config(&run_id, "synthetic", &ppo, 1, actors), snapshot(&ppo, &Default::default()), hub_init(&ppo, &state));
+    let served = Served::new(hub.clone(), false)?;
+    let mut threads = Vec::new();
+    for i in 0..actors {
+        let (url, action) = (served.url.clone(), action.clone());
+        threads.push(std::thread::spawn(move || -> anyhow::Result<()> {
+            let mut c = GrpcCarrier::new(&url)?;
+            c.register(&format!("synthetic-{i}"))?;
+            let mut r = synthetic_rollout(obs_dim, &action, t, &mut Rng::new(i as u64));
+            loop {
+                match c.weights(r.policy_version)? {
+                    WeightsReply::Policy(p) => {
+                        r.policy_version = p.version;
+                        if let Delivery::Rejected { rejection, .. } = c.deliver(&r, &[])? {
+                            anyhow::bail!("a synthetic rollout was refused: {rejection:?}");
+                        }
+                        r.policy_version += 1;
+                    }
+                    WeightsReply::NotYet => {}
+                    WeightsReply::Finished => return Ok(()),
+                }
+            }
+        }));
+    }
+    let stop = AtomicBool::new(false);
+    let t0 = Instant::now();
+    run_rounds(&mut ppo, &mut state, &hub, None, 0, &stop, |_| {})?;
+    let wall = t0.elapsed().as_secs_f64();
+    hub.finish();
+    for th in threads {
+        th.join().map_err(|_| anyhow::anyhow!("a synthetic actor panicked"))??;
+    }
+    drop(served);
+    Ok((state.steps as f64 / wall, wall / updates as f64))
+}
+
+/// The ingest table: Tables C.1 and E.1 (goal dim 12), 1, 2 and 4 synthetic actors.
+fn ingest_table(updates: u64) -> anyhow::Result<()> {
+    println!("# Learner ingest ceiling: synthetic actors over gRPC (1 env x 1024 steps each), {updates} updates per row\n");
+    println!("| network (table) | actors | env steps/s trained | wall per update |");
+    println!("|---|---|---|---|");
+    let cases = [
+        ("LunarLander skill [32,32] (C.1)", PpoConfig::lunar_lander_skill(), 8usize, devvfs_core::Space::Discrete { n: 4 }),
+        ("Humanoid skill [256] + goal [32] (E.1)", PpoConfig::humanoid_skill(12), 376 + 12, devvfs_core::Space::Box { low: vec![-0.4; 17], high: vec![0.4; 17] }),
+    ];
+    for (name, cfg, obs_dim, action) in cases {
+        for actors in [1usize, 2, 4] {
+            let (sps, per_update) = ingest(cfg.clone(), obs_dim, action.clone(), actors, updates)?;
+            println!("| {name} | {actors} | {sps:.0} | {:.0} ms |", per_update * 1e3);
+        }
+    }
+    Ok(())
+}
+
 /// Speed of the distributed runtime: end-to-end LunarLander-v3 PPO env steps/s for 1 and 2
 /// actors over the in-process, iceoryx2 and gRPC carriers; the Humanoid skill net's weight
 /// broadcast to 2 actors; trajectory MB/s over gRPC. Prints a table and one JSON line.
@@ -287,10 +354,19 @@ struct Cli {
     /// Rollout pushes timed for the trajectory rate (at least 1)
     #[arg(long, value_name = "K", default_value_t = 20, value_parser = RangedU64ValueParser::<usize>::new().range(1..))]
     pushes: usize,
+    /// ingest: only the learner's ingest ceiling with synthetic actors (--ingest-updates per row)
+    #[arg(value_parser = ["ingest"])]
+    only: Option<String>,
+    /// Updates per row of the ingest table (at least 3)
+    #[arg(long, value_name = "N", default_value_t = 12, value_parser = clap::value_parser!(u64).range(3..))]
+    ingest_updates: u64,
 }
 
 fn main() -> anyhow::Result<()> {
-    let Cli { steps, broadcasts, pushes } = Cli::parse();
+    let Cli { steps, broadcasts, pushes, only, ingest_updates } = Cli::parse();
+    if only.is_some() {
+        return ingest_table(ingest_updates);
+    }
     println!("# LunarLander-v3 PPO (Table C.1: [32,32] tanh, rollout 1024, 1 env per actor), {steps} steps per run; actors are threads running run_actor");
     let mut results = serde_json::Map::new();
     for actors in [1, 2] {
