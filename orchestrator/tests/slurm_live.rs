@@ -256,10 +256,11 @@ fn slurm_launcher_on_a_real_cluster() {
     });
     let msg = state["message"].as_str().unwrap();
     assert!(msg.contains(&format!("submitted again after {first} NODE_FAIL (1/3)")) && msg.contains("resumed from update-"), "{msg}");
-    // `orchestrator status` shows the job and its state in the run's line.
-    let status_out = Command::new(devvfs_e2e::bin("orchestrator")).args(["status", out.join("long").to_str().unwrap()]).output().unwrap();
-    let status_text = String::from_utf8_lossy(&status_out.stdout);
-    assert!(status_text.contains(&format!("slurm job {second} RUNNING")), "{status_text}");
+    // `orchestrator status` shows the job and its state in the run's line (status.json is
+    // rewritten on the orchestrator's next poll, so it may lag state.json by a moment).
+    let status_of = || String::from_utf8_lossy(&Command::new(devvfs_e2e::bin("orchestrator")).args(["status", out.join("long").to_str().unwrap()]).output().unwrap().stdout).into_owned();
+    let running = format!("slurm job {second} RUNNING");
+    wait_until(20 * S, "`orchestrator status` to show the second job RUNNING", || status_of().contains(&running).then_some(()));
 
     // Cancel: SIGTERM to the foreground orchestrator scancels the job.
     orch.terminate();
