@@ -23,6 +23,8 @@ use devvfs_nets::{Activation, Rng};
 use devvfs_sampling::SelectorSpec;
 
 const T_OPTION: u32 = 2;
+/// The selector's discount per task step (option layer and DDQN alike).
+const GAMMA: f64 = 0.99;
 /// Pole feature the critics read: `4 theta + theta_dot` (positive: the pole falls right).
 const POLE: [f32; 4] = [0.0, 0.0, 4.0, 1.0];
 
@@ -64,7 +66,14 @@ fn ddqn_selector_trains_over_grpc_with_option_transitions() {
     let (left, right) = (write_skill(&out, "skill-left", 0, -1.0), write_skill(&out, "skill-right", 1, 1.0));
     let seed = std::env::var("DEVVFS_SEED").unwrap_or_else(|_| "1".into());
     let (l, r) = (format!("left={}", left.display()), format!("right={}", right.display()));
-    let args = ["--algo", "ddqn", "--env", "CartPole-v1", "--skill", &l, "--skill", &r, "--t-option", &T_OPTION.to_string(), "--domain", "lunar_lander", "--seed", &seed, "--steps", "4000", "--eval-episodes", "10", "--checkpoint-every", "100000"];
+    // Table C.3 but for two fields: its replay of 2000 transitions forgets the skill it stopped
+    // choosing once epsilon reaches its end (0), and the greedy selector collapsed to one skill
+    // (mean 9-30) in 2-3 of 6-8 nondeterministic runs at any gamma tried (0.999, 0.99, 0.95);
+    // a replay holding the whole run, with gamma 0.99, passed 20 of 20 (8 idle, 12 beside two
+    // busy loops; greedy means 100.1-500).
+    let discount = format!(r#"{{"gamma": {GAMMA}}}"#);
+    let ddqn = format!(r#"{{"gamma": {GAMMA}, "replay_buffer_size": 10000}}"#);
+    let args = ["--algo", "ddqn", "--env", "CartPole-v1", "--skill", &l, "--skill", &r, "--t-option", &T_OPTION.to_string(), "--options-json", &discount, "--ddqn-json", &ddqn, "--domain", "lunar_lander", "--seed", &seed, "--steps", "4000", "--eval-episodes", "10", "--checkpoint-every", "100000"];
     let mut c = Cluster::start(&out, LearnerArgs::new(&args), &["a", "b"], Carrier::Grpc);
     c.learner_finishes(120 * S);
     c.actors_finish(20 * S);
@@ -85,10 +94,14 @@ fn ddqn_selector_trains_over_grpc_with_option_transitions() {
 
     // Greedy selector (the learner's evaluation) against a uniformly random choice of skills
     // over the same option environments and seeds.
-    let eval: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("eval.json")).unwrap()).unwrap();
-    let greedy = eval["greedy_mean_return"].as_f64().unwrap();
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let greedy = summary["eval_mean"].as_f64().unwrap();
+    // Each evaluation episode recorded, seeded as devvfs-train-selector seeds them.
+    let recordings: Vec<&str> = summary["recordings"].as_array().unwrap().iter().map(|r| r.as_str().unwrap()).collect();
+    assert_eq!(recordings.len(), 10, "{summary}");
+    assert!(recordings[0].ends_with("recordings/eval-seed-1000000.mcap") && recordings.iter().all(|r| Path::new(r).is_file()), "{recordings:?}");
     let spec = SelectorSpec::from_json(&format!(
-        r#"{{"skills":[{{"name":"left","checkpoint":{:?}}},{{"name":"right","checkpoint":{:?}}}],"options":{{"t_option":{T_OPTION},"gamma":0.999}}}}"#,
+        r#"{{"skills":[{{"name":"left","checkpoint":{:?}}},{{"name":"right","checkpoint":{:?}}}],"options":{{"t_option":{T_OPTION},"gamma":{GAMMA}}}}}"#,
         left.display().to_string(),
         right.display().to_string()
     ))
@@ -100,16 +113,16 @@ fn ddqn_selector_trains_over_grpc_with_option_transitions() {
     let always: Vec<f64> = (0..2).map(|k| mean(&evaluate_selector(spec.maker("CartPole-v1").unwrap(), |_| Ok(k), 10, 1_000_000).unwrap())).collect();
     eprintln!(
         "selector over gRPC (seed {seed}): greedy mean {greedy:.1} ({}), random skills {random_mean:.1}, always left/right {always:?}, ingested {n:?} / steps {taus:?}, {:.1}s",
-        eval["returns"],
+        summary["eval_returns"],
         t0.elapsed().as_secs_f64()
     );
     // Measured: random skills (each option pushes one way for 2 steps) drop the pole after
     // about 17 task steps (50 episodes), always-left / always-right after about 9; holding it
     // up needs the pole-reading choice the selector must learn from Z. Greedy means measured
-    // for learner seeds 1-6 (DEVVFS_SEED): 500, 105.3, 156.8, 177.6, 186.8, 124.2 (Z reads only
-    // the pole, so a learned selector still lets the cart drift off the track after 100-200
-    // steps). 4x random (about 69) leaves room below the worst of those while failing any
-    // selector that ignores Z.
+    // for learner seeds 1-12 (DEVVFS_SEED; the runs are not deterministic): 100.1-500 (Z reads
+    // only the pole, so a learned selector still lets the cart drift off the track after
+    // 100-200 steps). 4x random (about 69) leaves room below the worst of those while failing
+    // any selector that ignores Z.
     assert!(always.iter().all(|&a| a < 30.0), "a single skill cannot balance the pole: {always:?}");
     assert!(greedy > 4.0 * random_mean, "greedy {greedy} vs random {random_mean}");
     let _ = std::fs::remove_dir_all(&out);
@@ -135,8 +148,8 @@ fn selector_run_resumes_with_its_skills() {
     // The resumed process counts only its own ingestion: options of 2 steps again.
     let (k, s): (u64, u64) = (n.iter().map(|x| x.1).sum(), taus.iter().map(|x| x.1).sum());
     assert!(k > 0 && s > k * 3 / 2, "{k} transitions over {s} task steps after the resume");
-    let eval: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("eval.json")).unwrap()).unwrap();
-    assert_eq!(eval["episodes"].as_array().map(|e| e.len()), Some(2), "{eval}");
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["eval_episodes"].as_array().map(|e| e.len()), Some(2), "{summary}");
     let _ = std::fs::remove_dir_all(&out);
 }
 

@@ -8,6 +8,7 @@ use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::Args;
 use devvfs_algos::presets::DomainPresets;
 use devvfs_algos::selector::Domain;
+use devvfs_sampling::options::OptionConfig;
 
 pub use devvfs_transport::cli::{positive_seconds, run_main};
 
@@ -66,12 +67,45 @@ pub struct SelectorArgs {
     /// The thesis's domain whose selector hyperparameters (Tables C.2/C.3, D.2/D.3, E.2/E.3) and option layer (gamma) the run takes
     #[arg(long, value_name = "DOMAIN", default_value = "lunar_lander", value_parser = domain())]
     pub domain: Domain,
+    /// Fields of the option layer's OptionConfig to override, as a JSON object: t_option (--t-option wins), gamma (the selector's discount per task step), deterministic, seed
+    #[arg(long = "options-json", value_name = "JSON")]
+    pub options_json: Option<String>,
 }
 
 impl SelectorArgs {
     /// `--t-option`, else the domain's representative horizon.
     pub fn t_option(&self) -> u32 {
         self.t_option.unwrap_or(self.domain.default_t_option())
+    }
+
+    /// The option layer: the domain's (`Domain::options` at [`SelectorArgs::t_option`]), then
+    /// `--options-json`'s fields, then `--t-option` if given; checked.
+    pub fn options(&self) -> anyhow::Result<OptionConfig> {
+        let mut options: OptionConfig = devvfs_algos::with_overrides(self.domain.options(self.t_option()), self.options_json.as_deref(), "--options-json")?;
+        if let Some(t) = self.t_option {
+            options.t_option = t;
+        }
+        options.validate()?;
+        Ok(options)
+    }
+}
+
+/// `--eval-seed S --eval-seed-step D`: the seeds of a run's recorded evaluation episodes
+/// (episode k: `S + k D`), the same for every binary that records its own (selectors, HIRO-PPO).
+#[derive(Args, Clone, Copy, Debug)]
+pub struct EvalSeedArgs {
+    /// Seed of the first evaluation episode (the next ones: + --eval-seed-step, + 2 x it, ...)
+    #[arg(long = "eval-seed", value_name = "S", default_value_t = 1_000_000)]
+    pub eval_seed: u64,
+    /// How far apart the evaluation episodes' seeds are
+    #[arg(long = "eval-seed-step", value_name = "D", default_value_t = 1)]
+    pub eval_seed_step: u64,
+}
+
+impl EvalSeedArgs {
+    /// `(first seed, step)`.
+    pub fn seeds(&self) -> (u64, u64) {
+        (self.eval_seed, self.eval_seed_step)
     }
 }
 
@@ -153,5 +187,18 @@ mod tests {
         }
         assert_eq!(count("1_000_000"), Ok(1_000_000));
         assert!(positive_count("0").is_err() && count("ten").is_err());
+    }
+}
+
+/// The environment keyword arguments of a `--env-json`-style flag (`flag`, for the error): a
+/// JSON object, or no arguments when the flag is absent. The one parser of such flags in the
+/// learner's binaries (`learner`, `devvfs-train-ppo`, `devvfs-calibrate`).
+pub fn env_kwargs(text: Option<&str>, flag: &'static str) -> Result<serde_json::Map<String, serde_json::Value>, devvfs_algos::LearnerError> {
+    const ALLOWED: &str = "a JSON object of the environment's keyword arguments";
+    let Some(text) = text else { return Ok(serde_json::Map::new()) };
+    match serde_json::from_str(text) {
+        Ok(serde_json::Value::Object(kwargs)) => Ok(kwargs),
+        Ok(other) => Err(devvfs_algos::LearnerError::Config { field: flag, value: other.to_string(), allowed: ALLOWED }),
+        Err(e) => Err(devvfs_algos::LearnerError::Config { field: flag, value: format!("{text:?}: {e}"), allowed: ALLOWED }),
     }
 }

@@ -150,7 +150,7 @@ pub struct DdqnReport {
 }
 
 impl DdqnReport {
-    /// Its metrics row (step: environment steps): the episodes, epsilon, the update's
+    /// Its metrics row (step: transitions, i.e. decisions; a flat run's environment steps): the episodes, epsilon, the update's
     /// statistics, the transitions taken and queued.
     pub fn metrics(&self) -> Row {
         let mut row = Row::new();
@@ -170,8 +170,9 @@ pub struct DdqnSchedule<'a> {
 }
 
 /// Ingests transitions and trains until `run.total_timesteps` transitions were taken or `stop`
-/// is set; with `out`, every publication's metrics go to `out/metrics/` (step: environment
-/// steps; a resumed run's rows after its checkpoint are dropped). The caller checkpoints at
+/// is set; with `out`, every publication's metrics go to `out/metrics/` (step: transitions, the
+/// budget's unit, as devvfs-train-selector counts decisions; a resumed run's rows after its
+/// checkpoint are dropped). The caller checkpoints at
 /// the end.
 pub fn run_ddqn(
     d: &mut Ddqn,
@@ -189,7 +190,7 @@ pub fn run_ddqn(
     let mut since_publish = 0u64;
     let mut last_stats = DdqnStats::default();
     let mut ingested_steps: BTreeMap<u64, u64> = BTreeMap::new();
-    let mut metrics = out.map(|out| RunMetrics::open(out, state.steps, d.state().updates)).transpose()?;
+    let mut metrics = out.map(|out| RunMetrics::open(out, d.state().steps, d.state().updates)).transpose()?;
     let mut publish = |d: &Ddqn, state: &mut RunState, returns: &mut Vec<f64>, stats: &DdqnStats, ingested_steps: &BTreeMap<u64, u64>| -> Result<()> {
         hub.publish(ddqn_snapshot(d), d.state().updates, state.steps, returns);
         returns.clear();
@@ -212,7 +213,7 @@ pub fn run_ddqn(
             stats: stats.clone(),
         };
         if let Some(m) = metrics.as_mut() {
-            m.write(r.steps, r.update, &r.metrics())?;
+            m.write(r.transitions, r.update, &r.metrics())?;
         }
         report(&r);
         Ok(())

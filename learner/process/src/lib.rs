@@ -25,6 +25,7 @@ pub mod calibrate;
 pub mod cli;
 pub mod ddqn;
 pub mod norm;
+pub mod selector_eval;
 pub mod synthetic;
 
 use norm::RoundNorm;
@@ -85,14 +86,7 @@ pub fn new_run(env_id: &str, preset: &str, seed: u64, ppo_json: Option<&str>, ru
     if ppo.rnd.is_some() {
         return Err(RuntimeError::Unsupported("RND is not distributed yet".into()));
     }
-    let env_config = match env_json {
-        None => serde_json::Value::Object(Default::default()),
-        Some(text) => match serde_json::from_str(text) {
-            Ok(v @ serde_json::Value::Object(_)) => v,
-            Ok(other) => return Err(LearnerError::Config { field: "--env-json", value: other.to_string(), allowed: "a JSON object of the environment's keyword arguments" }.into()),
-            Err(e) => return Err(LearnerError::Config { field: "--env-json", value: format!("{text:?}: {e}"), allowed: "a JSON object of the environment's keyword arguments" }.into()),
-        },
-    };
+    let env_config = serde_json::Value::Object(crate::cli::env_kwargs(env_json, "--env-json")?);
     let env = devvfs_envs::registry::make_with(env_id, &env_config)?;
     let norm = RoundNorm::for_run(&run, env.observation_space().flat_dim(), ppo.gamma);
     let learner = Ppo::new(ppo, env.observation_space().clone(), env.action_space().clone(), seed)?;

@@ -11,11 +11,12 @@
 use std::collections::BTreeMap;
 
 use devvfs_core::Rollout;
+use devvfs_algos::LearnerError;
 use devvfs_nets::RunningMeanStd;
 use devvfs_sampling::{ReturnNormalizer, RunConfig};
 use serde::{Deserialize, Serialize};
 
-use crate::{Result, RuntimeError};
+use crate::Result;
 
 /// The run's normalisers (none when the run normalises nothing).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -62,7 +63,7 @@ impl RoundNorm {
         if let Some(published) = self.published_obs() {
             for (id, r) in parts.iter_mut() {
                 if r.obs_dim != published.dim() {
-                    return Err(RuntimeError::Unsupported(format!("actor {id} sent {}-dim observations; the normaliser has {}", r.obs_dim, published.dim())));
+                    return Err(LearnerError::Rollout(format!("actor {id} sent {}-dim observations; the normaliser has {}", r.obs_dim, published.dim())).into());
                 }
                 raw.push(r.obs.clone());
                 published.normalize(&mut r.obs);
@@ -91,7 +92,7 @@ impl RewardScaler {
     fn scale_round(&mut self, parts: &mut [(u64, Rollout)]) -> Result<()> {
         let Some(steps) = parts.first().map(|(_, r)| r.num_steps) else { return Ok(()) };
         if let Some((id, r)) = parts.iter().find(|(_, r)| r.num_steps != steps) {
-            return Err(RuntimeError::Unsupported(format!("actor {id} sent {} steps where the round has {steps}", r.num_steps)));
+            return Err(LearnerError::Rollout(format!("actor {id} sent {} steps where the round has {steps}", r.num_steps)).into());
         }
         // Returns of actors that are no longer in the run go; new actors start from 0.
         self.returns.retain(|id, _| parts.iter().any(|(p, _)| p == id));

@@ -18,7 +18,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::Parser;
 use devvfs_learner::calibrate::{self, CalibrateOptions, DEFAULT_EPISODES, DEFAULT_MARGIN, T_OPTION};
-use devvfs_learner::cli::{count, positive_count};
+use devvfs_learner::cli::{count, env_kwargs, positive_count};
 
 /// Runs a trained postural skill for T_option steps over N seeded episodes and writes the next
 /// skill's start-noise ranges (the 5th-95th percentile of the handed-over offsets, widened by
@@ -59,13 +59,7 @@ struct Cli {
 
 /// The calibration to run and the kwargs file to write.
 fn check(c: Cli) -> anyhow::Result<(CalibrateOptions, PathBuf)> {
-    let env_kwargs = match c.env_json.as_deref() {
-        None => serde_json::Map::new(),
-        Some(text) => match serde_json::from_str(text).context("--env-json")? {
-            serde_json::Value::Object(m) => m,
-            other => anyhow::bail!("--env-json: expected a JSON object (got {other})"),
-        },
-    };
+    let env_kwargs = env_kwargs(c.env_json.as_deref(), "--env-json")?;
     let small = |n: u64, what: &str| u32::try_from(n).with_context(|| format!("--{what} {n} is too large"));
     let options = CalibrateOptions {
         checkpoint: c.checkpoint,

@@ -34,14 +34,14 @@ use devvfs_learner::{
     hub_config, hub_init, load_newest, new_run, run_rounds, save_checkpoint, snapshot, status_json, trim_progress, ActorLimits, RoundsEnd,
 };
 use devvfs_learner::ddqn;
-use devvfs_sampling::options::SkillSpec;
-use devvfs_algos::presets::DomainPresets;
-use devvfs_algos::selector::{evaluate_selector, greedy_q, Domain};
+use devvfs_sampling::options::{load_skills, OptionConfig, SkillSpec};
+use devvfs_algos::selector::{greedy_q, Domain};
 use devvfs_sampling::SelectorSpec;
 use devvfs_transport::grpc::serve_with_auth;
 use devvfs_transport::{AuthConfig, LearnerHub, Token};
 use clap::{Args as ClapArgs, Parser, ValueEnum};
-use devvfs_learner::cli::{count, positive_seconds, run_main, OutArg, PpoOverrides, SeedArg, SelectorArgs};
+use devvfs_learner::cli::{count, positive_seconds, run_main, EvalSeedArgs, OutArg, PpoOverrides, SeedArg, SelectorArgs};
+use devvfs_learner::selector_eval::{record_selector_eval, SelectorEval, SelectorSummary};
 use devvfs_transport::cli::ServerAuthArgs;
 
 /// Serves a PPO (or DDQN) run to actors over gRPC, loopback by default, and iceoryx2 shared
@@ -133,9 +133,11 @@ struct DdqnCli {
     /// Length of the bounded ingestion queue; a full queue makes pushes wait, so it bounds how old the ingested transitions are (8192 let CartPole's DDQN stall near 100, 256 solves it)
     #[arg(long, value_name = "N", default_value_t = 256)]
     queue_transitions: u64,
-    /// Greedy evaluation episodes of the final policy into DIR/eval.json (a selector: task returns and the skills chosen)
+    /// Greedy evaluation episodes of the final policy: a selector's are recorded (DIR/recordings/eval-seed-S.mcap) and summarised in DIR/summary.json as devvfs-train-selector does; a flat run's returns go to DIR/eval.json
     #[arg(long, value_name = "N", default_value_t = 0)]
     eval_episodes: u64,
+    #[command(flatten)]
+    eval_seeds: EvalSeedArgs,
 }
 
 /// What the command line asks for.
@@ -175,9 +177,11 @@ struct DdqnArgs {
     max_policy_lag: u64,
     queue_transitions: usize,
     eval_episodes: usize,
-    /// A selector run: `--skill NAME=DIR` (in order), `--t-option`, `--domain`.
+    eval_seeds: (u64, u64),
+    /// A selector run: `--skill NAME=DIR` (in order), the option layer (`--t-option`,
+    /// `--options-json`, the domain's), `--domain` (its DdqnConfig).
     skills: Vec<(String, PathBuf)>,
-    t_option: Option<u32>,
+    options: OptionConfig,
     domain: Domain,
 }
 
@@ -194,14 +198,14 @@ fn check(c: Cli) -> anyhow::Result<Plan> {
     if !ddqn && (!c.selector.skills.is_empty() || c.selector.t_option.is_some()) {
         bail!("--skill and --t-option make a DDQN selector run: add --algo ddqn");
     }
-    if c.selector.skills.is_empty() && c.selector.t_option.is_some() {
-        bail!("--t-option needs --skill NAME=DIR (a selector run)");
+    if c.selector.skills.is_empty() && (c.selector.t_option.is_some() || c.selector.options_json.is_some()) {
+        bail!("--t-option and --options-json need --skill NAME=DIR (a selector run)");
     }
     if c.env_json.is_some() && (ddqn || c.resume) {
         bail!("--env-json is for a new PPO run (a resumed run keeps its checkpoint's keyword arguments; DDQN runs take none yet)");
     }
-    if c.resume && !c.selector.skills.is_empty() {
-        bail!("--resume takes the skills from the checkpoint: drop --skill");
+    if c.resume && (!c.selector.skills.is_empty() || c.selector.options_json.is_some()) {
+        bail!("--resume takes the skills and options from the checkpoint: drop --skill and --options-json");
     }
     if !(0.1..=3600.0).contains(&c.actor_timeout_s) {
         bail!("--actor-timeout-s must be in 0.1..=3600");
@@ -212,6 +216,7 @@ fn check(c: Cli) -> anyhow::Result<Plan> {
         anyhow::anyhow!("{e}: pass --token-file FILE (or set DEVVFS_TOKEN), or --tls-cert FILE --tls-key FILE --tls-client-ca FILE")
     })?;
     let d = c.ddqn;
+    let options = c.selector.options()?;
     Ok(Plan::Serve(Box::new(Args {
         env: c.env,
         preset: c.preset,
@@ -240,8 +245,9 @@ fn check(c: Cli) -> anyhow::Result<Plan> {
             max_policy_lag: d.max_policy_lag,
             queue_transitions: d.queue_transitions.clamp(1, 1 << 24) as usize,
             eval_episodes: d.eval_episodes.min(10_000) as usize,
+            eval_seeds: d.eval_seeds.seeds(),
             skills: c.selector.skills.into_iter().map(|k| (k.name, k.dir)).collect(),
-            t_option: c.selector.t_option,
+            options,
             domain: c.selector.domain,
         },
     })))
@@ -296,6 +302,7 @@ fn run(a: Args) -> anyhow::Result<()> {
 /// `--algo ddqn`: serves an off-policy run over gRPC (no shared memory: the iceoryx2 carrier
 /// carries rollouts only) and trains asynchronously on the transitions actors push.
 fn run_ddqn(a: Args) -> anyhow::Result<()> {
+    let t0 = Instant::now();
     let mut selector: Option<SelectorSpec> = None;
     let (mut d, mut state) = if a.resume {
         selector = ddqn::newest_selector(&a.out)?;
@@ -315,8 +322,7 @@ fn run_ddqn(a: Args) -> anyhow::Result<()> {
             let checkpoint = std::fs::canonicalize(dir).with_context(|| format!("--skill {name}={}", dir.display()))?;
             Ok(SkillSpec { name: name.clone(), checkpoint, goal: None })
         });
-        let t_option = a.ddqn.t_option.unwrap_or(a.ddqn.domain.default_t_option());
-        let spec = SelectorSpec { skills: skills.collect::<anyhow::Result<_>>()?, options: a.ddqn.domain.options(t_option) };
+        let spec = SelectorSpec { skills: skills.collect::<anyhow::Result<_>>()?, options: a.ddqn.options.clone() };
         let run = ddqn::new_selector_run(a.env.as_deref().unwrap_or_default(), &spec, a.ddqn.domain, a.seed, a.ddqn.json.as_deref(), a.run_json.as_deref())?;
         selector = Some(spec);
         run
@@ -349,12 +355,25 @@ fn run_ddqn(a: Args) -> anyhow::Result<()> {
     if end == RoundsEnd::Done {
         hub.finish();
         if let (Some(spec), true) = (&selector, a.ddqn.eval_episodes > 0) {
+            let skills = load_skills(&spec.skills)?;
             let q = d.policy();
-            let episodes = evaluate_selector(spec.maker(&state.env_id)?, greedy_q(&q), a.ddqn.eval_episodes, 1_000_000)?;
-            let returns: Vec<f64> = episodes.iter().map(|e| e.task_return).collect();
-            let mean = returns.iter().sum::<f64>() / returns.len() as f64;
-            tracing::info!(mean, episodes = returns.len(), "greedy selector evaluation (task returns)");
-            std::fs::write(a.out.join("eval.json"), serde_json::json!({ "greedy_mean_return": mean, "returns": returns, "episodes": episodes }).to_string())?;
+            let mut greedy = greedy_q(&q);
+            let e = SelectorEval { out: &a.out, env_id: &state.env_id, skills: &skills, options: &spec.options, policy_dir: Some(&dir), episodes: a.ddqn.eval_episodes, seeds: a.ddqn.eval_seeds };
+            let (episodes, recordings) = record_selector_eval(&e, |z, _| greedy(z))?;
+            let names: Vec<(String, PathBuf)> = spec.skills.iter().map(|k| (k.name.clone(), k.checkpoint.clone())).collect();
+            let summary = SelectorSummary {
+                command: &std::env::args().collect::<Vec<_>>(),
+                env_id: &state.env_id,
+                algorithm: "ddqn",
+                plan: Vec::new(),
+                t_option: spec.options.t_option,
+                skills: &names,
+                seed: state.run.seed,
+                decisions: d.state().steps,
+                updates: d.state().updates,
+                train_wall_s: t0.elapsed().as_secs_f64(),
+            };
+            summary.write(&a.out, &episodes, a.ddqn.eval_seeds, &recordings)?;
         } else if a.ddqn.eval_episodes > 0 {
             let env_id = state.env_id.clone();
             let returns = devvfs_algos::evaluate_greedy(&d.policy(), || devvfs_envs::registry::make(&env_id), a.ddqn.eval_episodes, 10_000)?;

@@ -25,7 +25,7 @@ use clap::Parser;
 use devvfs_envs::cli::EnvArg;
 use devvfs_envs::{registry, EnvError};
 use devvfs_telemetry::record::{RecordingMeta, TaskRecording};
-use devvfs_learner::cli::{count, run_main, write_eval_summary, OutArg, RunOverrides, SeedArg};
+use devvfs_learner::cli::{count, run_main, write_eval_summary, EvalSeedArgs, OutArg, RunOverrides, SeedArg};
 use devvfs_sampling::RunConfig;
 use devvfs_algos::{with_overrides, HiroConfig, HiroPpo};
 
@@ -55,12 +55,8 @@ struct Cli {
     /// Deterministic evaluation episodes after training, each recorded (at most 10000)
     #[arg(long = "eval-episodes", value_name = "K", default_value_t = 5)]
     eval_episodes: usize,
-    /// Seed of the first evaluation episode (the next ones: + --eval-seed-step, + 2 x it, ...)
-    #[arg(long = "eval-seed", value_name = "S", default_value_t = 1_000_000)]
-    eval_seed: u64,
-    /// How far apart the evaluation episodes' seeds are
-    #[arg(long = "eval-seed-step", value_name = "D", default_value_t = 1)]
-    eval_seed_step: u64,
+    #[command(flatten)]
+    eval_seeds: EvalSeedArgs,
 }
 
 struct Args {
@@ -80,7 +76,7 @@ fn check(c: Cli) -> anyhow::Result<Args> {
     let preset = if c.preset == "humanoid" { HiroConfig::humanoid() } else { HiroConfig::lunar_lander() };
     let hiro = with_overrides(preset, c.hiro_json.as_deref(), "--hiro-json")?;
     let run = with_overrides(RunConfig { num_envs: 1, ..RunConfig::default() }, c.run.run_json.as_deref(), "--run-json")?;
-    let (eval_episodes, eval_seed, eval_seed_step) = (c.eval_episodes.min(10_000), c.eval_seed, c.eval_seed_step);
+    let (eval_episodes, (eval_seed, eval_seed_step)) = (c.eval_episodes.min(10_000), c.eval_seeds.seeds());
     Ok(Args { env: c.env.env, out: c.out.out, steps: c.steps, seed: c.seed.seed, hiro, run, eval_episodes, eval_seed, eval_seed_step })
 }
 

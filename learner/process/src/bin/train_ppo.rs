@@ -22,7 +22,7 @@ use std::time::Instant;
 
 use clap::Parser;
 use devvfs_envs::cli::EnvArg;
-use devvfs_learner::cli::{positive_count, positive_seconds, run_main, OutArg, PpoOverrides, SeedArg};
+use devvfs_learner::cli::{env_kwargs, positive_count, positive_seconds, run_main, OutArg, PpoOverrides, SeedArg};
 use devvfs_envs::{registry, Env, EnvError};
 use devvfs_algos::presets;
 use devvfs_algos::runner::{evaluate, Trainer};
@@ -165,14 +165,11 @@ fn run(args: Args, argv: &[String]) -> Result<(), TrainError> {
 
     std::fs::create_dir_all(&args.out).map_err(io_err(&args.out))?;
     let env_id = args.env.clone();
-    let parse_kwargs = |json: &Option<String>, flag: &'static str| -> Result<serde_json::Value, TrainError> {
-        match json {
-            Some(j) => serde_json::from_str(j).map_err(|source| TrainError::Json { flag, source }),
-            None => Ok(serde_json::Value::Object(Default::default())),
-        }
+    let kwargs = serde_json::Value::Object(env_kwargs(args.env_json.as_deref(), "--env-json")?);
+    let eval_kwargs = match args.eval_env_json.as_deref() {
+        Some(text) => serde_json::Value::Object(env_kwargs(Some(text), "--eval-env-json")?),
+        None => kwargs.clone(),
     };
-    let kwargs = parse_kwargs(&args.env_json, "env-json")?;
-    let eval_kwargs = if args.eval_env_json.is_some() { parse_kwargs(&args.eval_env_json, "eval-env-json")? } else { kwargs.clone() };
     let make = move || -> Result<Box<dyn Env>, EnvError> { registry::make_with(&env_id, &kwargs) };
     let eval_env_id = args.env.clone();
     let make_eval = move || -> Result<Box<dyn Env>, EnvError> { registry::make_with(&eval_env_id, &eval_kwargs) };

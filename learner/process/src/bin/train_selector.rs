@@ -24,14 +24,14 @@ use std::time::Instant;
 
 use clap::{Parser, ValueEnum};
 use devvfs_envs::cli::EnvArg;
-use devvfs_learner::cli::{positive_count, positive_seconds, run_main, write_eval_summary, OutArg, RunOverrides, SeedArg, SelectorArgs};
+use devvfs_learner::cli::{positive_count, positive_seconds, run_main, EvalSeedArgs, OutArg, RunOverrides, SeedArg, SelectorArgs};
+use devvfs_learner::selector_eval::{record_selector_eval, SelectorEval, SelectorSummary};
 use devvfs_envs::{registry, EnvError};
 use devvfs_sampling::options::{OptionConfig, OptionEnv, Skill};
 use devvfs_sampling::RunConfig;
 use devvfs_algos::presets::DomainPresets;
-use devvfs_algos::selector::{evaluate_selector, greedy_q, ppo_mode, DdqnSelector, Domain, PpoSelector, SelectorEpisode};
+use devvfs_algos::selector::{greedy_q, ppo_mode, DdqnSelector, Domain, PpoSelector, SelectorEpisode};
 use devvfs_algos::{with_overrides, DdqnConfig, PpoConfig};
-use devvfs_telemetry::record::{RecordingMeta, TaskRecording};
 
 /// Trains a VFS selector (DDQN or PPO over the frozen skills' value functions; at least one
 /// --skill) in one process; writes progress.jsonl, the final checkpoint, summary.json and the
@@ -58,18 +58,11 @@ struct Cli {
     config_json: Option<String>,
     #[command(flatten)]
     run: RunOverrides,
-    /// Fields of the option layer's OptionConfig to override, as a JSON object: t_option, gamma (the selector's discount per task step), deterministic, seed
-    #[arg(long = "options-json", value_name = "JSON")]
-    options_json: Option<String>,
     /// Greedy evaluation episodes after training (at most 10000; each is recorded)
     #[arg(long, value_name = "K", default_value_t = 5)]
     eval_episodes: usize,
-    /// Seed of the first evaluation episode (the next ones: + --eval-seed-step, + 2 x it, ...)
-    #[arg(long, value_name = "S", default_value_t = 1_000_000)]
-    eval_seed: u64,
-    /// How far apart the evaluation episodes' seeds are
-    #[arg(long, value_name = "N", default_value_t = 1)]
-    eval_seed_step: u64,
+    #[command(flatten)]
+    eval_seeds: EvalSeedArgs,
     /// Train nothing: evaluate the scripted plan NAME,NAME,... (decision k runs the k-th skill named, the last one for the rest of the episode) on the --eval-episodes episodes, recorded and summarised as a trained selector is
     #[arg(long, value_name = "NAMES", value_delimiter = ',')]
     plan: Vec<String>,
@@ -91,15 +84,14 @@ struct Args {
     out: PathBuf,
     ppo: bool,
     domain: Domain,
-    t_option: Option<u32>,
+    /// The option layer (domain, --options-json, --t-option).
+    options: OptionConfig,
     steps: Option<u64>,
     seed: u64,
     config_json: Option<String>,
     run_json: Option<String>,
-    options_json: Option<String>,
     eval_episodes: usize,
-    eval_seed: u64,
-    eval_seed_step: u64,
+    eval_seeds: (u64, u64),
     /// The scripted plan as skill indices (empty: train).
     plan: Vec<u32>,
     report_every_s: f64,
@@ -121,19 +113,17 @@ fn check(c: Cli) -> anyhow::Result<Args> {
         .collect::<anyhow::Result<Vec<u32>>>()?;
     Ok(Args {
         env: c.env.env,
+        options: c.selector.options()?,
         skills: c.selector.skills.into_iter().map(|k| (k.name, k.dir)).collect(),
         out: c.out.out,
         ppo: c.algorithm == Algorithm::Ppo,
         domain: c.selector.domain,
-        t_option: c.selector.t_option,
         steps: c.steps,
         seed: c.seed.seed,
         config_json: c.config_json,
         run_json: c.run.run_json,
-        options_json: c.options_json,
         eval_episodes: c.eval_episodes.min(10_000),
-        eval_seed: c.eval_seed,
-        eval_seed_step: c.eval_seed_step,
+        eval_seeds: c.eval_seeds.seeds(),
         plan,
         report_every_s: c.report_every_s,
     })
@@ -156,53 +146,22 @@ fn save(out: &Path, updates: u64, ck: devvfs_nets::Checkpoint) -> anyhow::Result
     Ok(dir)
 }
 
-/// The greedy evaluation: `--eval-episodes` episodes seeded `--eval-seed` + k `--eval-seed-step`,
-/// each recorded to `OUT/recordings/eval-seed-S.mcap` (returned, in order) through the option
-/// layer's own loop. `choose` sees Z(s) and the decision's index within its episode.
+/// The greedy evaluation (`--eval-episodes`, recorded: devvfs_learner::selector_eval).
 fn evaluate(
     a: &Args,
     skills: &[Skill],
-    options: &OptionConfig,
     policy_dir: Option<&Path>,
-    mut choose: impl FnMut(&[f32], usize) -> devvfs_algos::Result<u32>,
+    choose: impl FnMut(&[f32], usize) -> devvfs_algos::Result<u32>,
 ) -> anyhow::Result<(Vec<SelectorEpisode>, Vec<PathBuf>)> {
-    let mut episodes = Vec::with_capacity(a.eval_episodes);
-    let mut recordings = Vec::with_capacity(a.eval_episodes);
-    for k in 0..a.eval_episodes as u64 {
-        let seed = a.eval_seed + k * a.eval_seed_step;
-        let path = a.out.join("recordings").join(format!("eval-seed-{seed}.mcap"));
-        let mut meta = RecordingMeta::new(registry::make(&a.env)?.as_ref(), Some(seed), policy_dir);
-        meta.deterministic = options.deterministic;
-        let rec = TaskRecording::create_selector(&path, meta, skills, options.t_option)?;
-        let recorded = || -> Result<OptionEnv, EnvError> {
-            let inner = rec.wrap(registry::make(&a.env)?, skills).map_err(|e| EnvError::State(e.to_string()))?;
-            Ok(OptionEnv::new(inner, skills.to_vec(), options.clone())?)
-        };
-        let mut decision = 0;
-        let chosen = |z: &[f32]| {
-            let k = choose(z, decision)?;
-            decision += 1;
-            rec.choose(k);
-            Ok(k)
-        };
-        episodes.extend(evaluate_selector(recorded, chosen, 1, seed)?);
-        let summary = rec.finish()?;
-        println!("recording: {} ({} task steps, return {:.1})", summary.path.display(), summary.steps, summary.episode_return);
-        recordings.push(summary.path);
-    }
-    Ok((episodes, recordings))
+    let e = SelectorEval { out: &a.out, env_id: &a.env, skills, options: &a.options, policy_dir, episodes: a.eval_episodes, seeds: a.eval_seeds };
+    record_selector_eval(&e, choose)
 }
 
 fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
     use anyhow::Context;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let skills: Vec<Skill> = a.skills.iter().map(|(n, d)| Skill::load_dir(n, d, None)).collect::<Result<_, _>>()?;
-    let t_option = a.t_option.unwrap_or(a.domain.default_t_option());
-    let mut options: OptionConfig = with_overrides(a.domain.options(t_option), a.options_json.as_deref(), "--options-json")?;
-    if a.t_option.is_some() {
-        options.t_option = t_option;
-    }
-    options.validate()?;
+    let options = a.options.clone();
     let env_id = a.env.clone();
     let make = || -> Result<OptionEnv, EnvError> { Ok(OptionEnv::new(registry::make(&env_id)?, skills.clone(), options.clone())?) };
     drop(make()?);
@@ -223,7 +182,7 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
         run.total_timesteps = 0;
         let plan = a.plan.clone();
         println!("scripted plan: {} (no training)", a.plan.iter().map(|&k| a.skills[k as usize].0.as_str()).collect::<Vec<_>>().join(", "));
-        (episodes, recordings) = evaluate(&a, &skills, &options, None, |_, d| Ok(plan[d.min(plan.len() - 1)]))?;
+        (episodes, recordings) = evaluate(&a, &skills, None, |_, d| Ok(plan[d.min(plan.len() - 1)]))?;
     } else if a.ppo {
         let cfg: PpoConfig = with_overrides(a.domain.ppo(), a.config_json.as_deref(), "--config-json")?;
         let mut sel = PpoSelector::new(make, cfg, run.clone())?;
@@ -243,7 +202,7 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
         let policy = sel.ppo.policy();
         (episodes, recordings) = {
             let mut mode = ppo_mode(&policy, sel.collector.obs_norm());
-            evaluate(&a, &skills, &options, Some(&dir), |z, _| mode(z))?
+            evaluate(&a, &skills, Some(&dir), |z, _| mode(z))?
         };
     } else {
         let cfg: DdqnConfig = with_overrides(a.domain.ddqn(), a.config_json.as_deref(), "--config-json")?;
@@ -264,27 +223,22 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
         let q = sel.ddqn.policy();
         (episodes, recordings) = {
             let mut greedy = greedy_q(&q);
-            evaluate(&a, &skills, &options, Some(&dir), |z, _| greedy(z))?
+            evaluate(&a, &skills, Some(&dir), |z, _| greedy(z))?
         };
     }
-    let returns: Vec<f64> = episodes.iter().map(|e| e.task_return).collect();
-    let mean = (!returns.is_empty()).then(|| returns.iter().sum::<f64>() / returns.len() as f64);
-    println!("evaluation: {} greedy episodes, mean task return {}", returns.len(), mean.map_or("nan".into(), |m| format!("{m:.1}")));
-    let summary = serde_json::json!({
-        "command": argv,
-        "env": a.env,
-        "algorithm": if !a.plan.is_empty() { "plan" } else if a.ppo { "ppo" } else { "ddqn" },
-        "plan": a.plan.iter().map(|&k| a.skills[k as usize].0.clone()).collect::<Vec<_>>(),
-        "t_option": options.t_option,
-        "skills": a.skills.iter().map(|(n, d)| serde_json::json!({"name": n, "checkpoint": d})).collect::<Vec<_>>(),
-        "seed": a.seed,
-        "decisions": run.total_timesteps,
-        "updates": updates,
-        "train_wall_s": t0.elapsed().as_secs_f64(),
-        "eval_returns": returns,
-        "eval_mean": mean,
-    });
-    write_eval_summary(&a.out, summary, &episodes, (a.eval_seed, a.eval_seed_step), &recordings)
+    let summary = SelectorSummary {
+        command: argv,
+        env_id: &a.env,
+        algorithm: if !a.plan.is_empty() { "plan" } else if a.ppo { "ppo" } else { "ddqn" },
+        plan: a.plan.iter().map(|&k| a.skills[k as usize].0.clone()).collect(),
+        t_option: options.t_option,
+        skills: &a.skills,
+        seed: a.seed,
+        decisions: run.total_timesteps,
+        updates,
+        train_wall_s: t0.elapsed().as_secs_f64(),
+    };
+    summary.write(&a.out, &episodes, a.eval_seeds, &recordings)
 }
 
 fn main() -> ExitCode {
