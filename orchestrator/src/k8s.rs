@@ -26,7 +26,7 @@ use std::path::{Path, PathBuf};
 use serde_json::{json, Value};
 
 use crate::job::JobFolder;
-use crate::launcher::{actor_argv, main_argv, ppo_route, ArgvContext, LaunchError, Launcher, LocalLauncher, PpoRoute, RunContext, ACTOR_BIN};
+use crate::launcher::{actor_argv, distributed, main_argv, ArgvContext, LaunchError, Launcher, LocalLauncher, RunContext, ACTOR_BIN};
 use crate::plan::{Plan, RunPlan};
 
 /// The learner's gRPC port in the pod (and its Service's).
@@ -240,7 +240,7 @@ fn run_objects(plan: &Plan, run: &RunPlan, level: usize, job: &str, name: &str, 
     let resources = |cpu: &str| json!({"requests": {"cpu": cpu, "memory": opts.memory}, "limits": {"cpu": cpu, "memory": opts.memory}});
     let cores = run.resources.cores.max(1).to_string();
     let token_file = format!("{TOKEN_DIR}/token");
-    let distributed = ppo_route(run) == Some(PpoRoute::Distributed);
+    let distributed = distributed(run);
     let mut volumes = vec![json!({"name": "data", "persistentVolumeClaim": {"claimName": opts.claim}}), json!({"name": "tmp", "emptyDir": {}})];
     let mut mounts = vec![json!({"name": "data", "mountPath": DATA_ROOT}), json!({"name": "tmp", "mountPath": "/tmp"})];
     if distributed {

@@ -22,8 +22,12 @@
 //!   predecessor's final checkpoint (to its end, seconds), saves `handoff.json` in its run
 //!   folder and trains with those start-noise `ranges`; where the calibration fails it trains
 //!   from its task's own start noise and its note says why.
-//! - Selectors: in-process `devvfs-train-selector` over the final checkpoints of the skill runs
-//!   it depends on; it starts over when interrupted.
+//! - DDQN selectors (the thesis's VFS selector): the distributed runtime too, `learner --algo
+//!   ddqn --skill NAME=CHECKPOINT ...` over the final checkpoints of the skill runs it depends on
+//!   (it serves their files to its actors, which step option environments and push SMDP
+//!   transitions) and `resources.actors` actors; it records its greedy evaluation episodes as
+//!   devvfs-train-selector does and resumes from its newest checkpoint (replay included).
+//! - PPO selectors: in-process `devvfs-train-selector`; it starts over when interrupted.
 //! - HIRO-PPO baselines: in-process `devvfs-train-hiro`, which records its own evaluation
 //!   episodes like a selector; it starts over when interrupted.
 //! - Environments with keyword arguments other than the defaults have no binary yet:
@@ -103,24 +107,14 @@ pub trait Launcher: Send + Sync {
     fn start(&self, run: &RunPlan, ctx: &RunContext) -> Result<Box<dyn RunHandle>, LaunchError>;
 }
 
-/// How a PPO run is trained by [`LocalLauncher`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum PpoRoute {
-    /// `learner` + `actor` processes over gRPC.
-    Distributed,
-    /// `devvfs-train-ppo` in one process.
-    InProcess,
-}
-
-/// The route a PPO run takes (see the module docs): the distributed runtime unless it uses
-/// RND.
-pub fn ppo_route(run: &RunPlan) -> Option<PpoRoute> {
+/// Whether `run` trains over the distributed runtime (`learner` + `actor` processes over gRPC)
+/// rather than in one in-process trainer (see the module docs): PPO without RND and DDQN
+/// selectors do; PPO+RND, PPO selectors and HIRO-PPO do not yet.
+pub fn distributed(run: &RunPlan) -> bool {
     match &run.work {
-        RunWork::Ppo { ppo, .. } => {
-            let distributed = ppo.rnd.is_none();
-            Some(if distributed { PpoRoute::Distributed } else { PpoRoute::InProcess })
-        }
-        _ => None,
+        RunWork::Ppo { ppo, .. } => ppo.rnd.is_none(),
+        RunWork::Selector { learner, .. } => matches!(learner, SelectorLearner::Ddqn(_)),
+        RunWork::Hiro { .. } => false,
     }
 }
 
@@ -257,17 +251,22 @@ impl Launcher for LocalLauncher {
                         presets::NAMES.iter().map(|(e, _)| *e).collect::<Vec<_>>().join(", ")
                     ));
                 }
-                let name = if ppo_route(run) == Some(PpoRoute::Distributed) { "learner" } else { "devvfs-train-ppo" };
+                let name = if distributed(run) { "learner" } else { "devvfs-train-ppo" };
                 self.bin(&run.id, name)?;
                 if matches!(run.work, RunWork::Ppo { handoff: Some(_), .. }) {
                     self.bin(&run.id, CALIBRATE_BIN)?;
                 }
                 if name == "learner" {
-                    self.bin(&run.id, "actor")?;
+                    self.bin(&run.id, ACTOR_BIN)?;
                 }
             }
             RunWork::Selector { .. } => {
-                self.bin(&run.id, "devvfs-train-selector")?;
+                if distributed(run) {
+                    self.bin(&run.id, "learner")?;
+                    self.bin(&run.id, ACTOR_BIN)?;
+                } else {
+                    self.bin(&run.id, "devvfs-train-selector")?;
+                }
             }
             RunWork::Hiro { .. } => {
                 self.bin(&run.id, "devvfs-train-hiro")?;
@@ -285,7 +284,7 @@ impl Launcher for LocalLauncher {
         let mut h = LocalRun { run: run.id.clone(), procs: Vec::new(), logs: logs.clone(), pending_actors: None, note, started: Instant::now() };
         let main = main_argv(run, &cx)?;
         h.spawn(self.bin(id, main.bin)?, main.label, &main.args)?;
-        if ppo_route(run) == Some(PpoRoute::Distributed) {
+        if distributed(run) {
             h.pending_actors = Some((self.bin(id, ACTOR_BIN)?, run.resources.actors.max(1), ctx.run_dir.join("learner.addr")));
         }
         Ok(Box::new(h))
@@ -302,23 +301,24 @@ impl LocalLauncher {
         let id = run.id.as_str();
         let mut note = String::new();
         let mut cx = ArgvContext::new(ctx.run_dir.to_string_lossy().to_string(), "127.0.0.1:0", self.checkpoint_every);
-        let distributed = ppo_route(run) == Some(PpoRoute::Distributed);
         let join = |a: &str, b: &str| [a, b].into_iter().filter(|s| !s.is_empty()).collect::<Vec<_>>().join("; ");
+        if distributed(run) {
+            // A learner's newest checkpoint in the run folder (an interrupted start): resume.
+            let _ = std::fs::remove_file(ctx.run_dir.join("learner.addr"));
+            if let Some(ck) = final_checkpoint(&ctx.run_dir).filter(|p| p.parent().is_some_and(|d| d.ends_with("checkpoints"))) {
+                cx.resume = true;
+                note = format!("resumed from {}", ck.file_name().unwrap_or_default().to_string_lossy());
+            }
+        }
         match &run.work {
             RunWork::Ppo { env_config, train_env_config, handoff, .. } => {
                 if let Some(from) = handoff {
                     let kwargs = train_env_config.as_ref().unwrap_or(env_config);
                     let (calibrated, n) = self.calibrated_kwargs(run, from, ctx, kwargs)?;
                     cx.train_kwargs = Some(calibrated);
-                    note = n;
+                    note = join(&n, &note);
                 }
-                if distributed {
-                    let _ = std::fs::remove_file(ctx.run_dir.join("learner.addr"));
-                    if let Some(ck) = final_checkpoint(&ctx.run_dir).filter(|p| p.parent().is_some_and(|d| d.ends_with("checkpoints"))) {
-                        cx.resume = true;
-                        note = join(&note, &format!("resumed from {}", ck.file_name().unwrap_or_default().to_string_lossy()));
-                    }
-                } else if ctx.run_dir.join("checkpoint").join("meta.json").is_file() {
+                if !distributed(run) && ctx.run_dir.join("checkpoint").join("meta.json").is_file() {
                     // devvfs-train-ppo's own checkpoint/ (every --checkpoint-every-s and at its
                     // end): continue from it, else start over (its metrics start empty).
                     cx.resume = true;
@@ -327,7 +327,10 @@ impl LocalLauncher {
             }
             RunWork::Hiro { .. } => {}
             RunWork::Selector { skills, .. } => {
-                let _ = std::fs::remove_file(ctx.run_dir.join("progress.jsonl"));
+                if !cx.resume {
+                    // devvfs-train-selector starts over (a learner resuming trims its own).
+                    let _ = std::fs::remove_file(ctx.run_dir.join("progress.jsonl"));
+                }
                 for s in skills {
                     let dir = ctx.dep_dirs.get(&s.run_id).cloned().unwrap_or_default();
                     let ck = final_checkpoint(&dir).ok_or_else(|| LaunchError::NoCheckpoint { run: id.into(), dep: s.run_id.clone(), dir: dir.clone() })?;
@@ -344,7 +347,11 @@ impl LocalLauncher {
     }
 }
 
-/// The binary a distributed PPO run's actors run ([`actor_argv`]).
+/// A distributed DDQN selector's `--checkpoint-every` (updates: about one per decision once
+/// replay has `learning_starts` transitions; each checkpoint holds the replay buffer).
+pub const DDQN_CHECKPOINT_EVERY: u64 = 250;
+
+/// The binary a distributed run's actors run ([`actor_argv`]).
 pub const ACTOR_BIN: &str = "actor";
 
 /// What a run's command lines depend on besides its plan: decisions a launcher takes where
@@ -399,7 +406,7 @@ pub fn main_argv(run: &RunPlan, cx: &ArgvContext) -> Result<MainArgv, LaunchErro
             let preset = train_ppo_preset(env_id).ok_or_else(|| LaunchError::Unsupported { run: id.into(), reason: format!("{env_id} has no preset") })?;
             let kwargs = cx.train_kwargs.as_ref().unwrap_or(train_env_config.as_ref().unwrap_or(env_config));
             let env_json = if default_kwargs(env_id, kwargs) { Vec::new() } else { vec!["--env-json".to_string(), json(id, kwargs)?] };
-            if ppo_route(run) == Some(PpoRoute::Distributed) {
+            if distributed(run) {
                 let actors = run.resources.actors.max(1).to_string();
                 let mut args: Vec<String> = Vec::new();
                 if cx.resume {
@@ -424,22 +431,43 @@ pub fn main_argv(run: &RunPlan, cx: &ArgvContext) -> Result<MainArgv, LaunchErro
             }
         }
         RunWork::Selector { env_id, skills, learner, run: rc, options, t_option, .. } => {
-            let mut args = to(&["--env", env_id, "--out", out]);
+            let mut skill_args = Vec::new();
             for s in skills {
                 if s.goal.is_some() {
-                    return Err(LaunchError::Unsupported { run: id.into(), reason: format!("skill {} is goal-conditioned; devvfs-train-selector takes no goals yet", s.name) });
+                    return Err(LaunchError::Unsupported { run: id.into(), reason: format!("skill {} is goal-conditioned; the selector binaries take no goals yet", s.name) });
                 }
                 let ck = cx.skill_checkpoints.get(&s.run_id).ok_or_else(|| LaunchError::Unsupported { run: id.into(), reason: format!("no checkpoint given for skill run {}", s.run_id) })?;
-                args.extend(["--skill".into(), format!("{}={}", s.name, ck.display())]);
+                skill_args.extend(["--skill".into(), format!("{}={}", s.name, ck.display())]);
             }
-            let (algo, cfg) = match learner {
-                SelectorLearner::Ddqn(c) => ("ddqn", json(id, c)?),
-                SelectorLearner::Ppo(c) => ("ppo", json(id, c)?),
-            };
-            args.extend(["--algorithm".into(), algo.into(), "--config-json".into(), cfg, "--run-json".into(), json(id, rc)?, "--options-json".into(), json(id, options)?]);
-            args.extend(to(&["--t-option", &t_option.to_string(), "--steps", &steps, "--seed", &seed]));
-            args.extend(eval_args(run));
-            MainArgv { bin: "devvfs-train-selector", label: "train-selector", args }
+            match learner {
+                SelectorLearner::Ddqn(c) => {
+                    // The learner serves the skills' files to its actors (run artifacts), so
+                    // only it reads the skill runs' checkpoints.
+                    let actors = run.resources.actors.max(1).to_string();
+                    let mut args: Vec<String> = Vec::new();
+                    if cx.resume {
+                        args.push("--resume".into());
+                    } else {
+                        let mut per_actor = rc.clone();
+                        per_actor.num_envs = run.resources.envs_per_actor.max(1) as usize;
+                        args.extend(to(&["--algo", "ddqn", "--env", env_id, "--seed", &seed, "--t-option", &t_option.to_string()]));
+                        args.extend(skill_args);
+                        args.extend(["--ddqn-json".into(), json(id, c)?, "--run-json".into(), json(id, &per_actor)?, "--options-json".into(), json(id, options)?]);
+                    }
+                    let every = DDQN_CHECKPOINT_EVERY.to_string();
+                    args.extend(to(&["--out", out, "--steps", &steps, "--listen", &cx.listen, "--checkpoint-every", &every, "--min-actors", &actors]));
+                    args.extend(eval_args(run));
+                    MainArgv { bin: "learner", label: "learner", args }
+                }
+                SelectorLearner::Ppo(c) => {
+                    let mut args = to(&["--env", env_id, "--out", out]);
+                    args.extend(skill_args);
+                    args.extend(["--algorithm".into(), "ppo".into(), "--config-json".into(), json(id, c)?, "--run-json".into(), json(id, rc)?, "--options-json".into(), json(id, options)?]);
+                    args.extend(to(&["--t-option", &t_option.to_string(), "--steps", &steps, "--seed", &seed]));
+                    args.extend(eval_args(run));
+                    MainArgv { bin: "devvfs-train-selector", label: "train-selector", args }
+                }
+            }
         }
         RunWork::Hiro { env_id, hiro, run: rc, .. } => {
             // Starts over: the in-process trainer cannot resume (it truncates progress.jsonl).

@@ -23,7 +23,7 @@ use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 
-use crate::launcher::{actor_argv, err_tail, main_argv, ppo_route, LaunchError, Launcher, LocalLauncher, PpoRoute, RunContext, RunHandle, RunPoll, ACTOR_BIN};
+use crate::launcher::{actor_argv, err_tail, main_argv, distributed, LaunchError, Launcher, LocalLauncher, RunContext, RunHandle, RunPoll, ACTOR_BIN};
 use crate::plan::RunPlan;
 use crate::spec::SlurmSpec;
 
@@ -73,7 +73,7 @@ impl SlurmLauncher {
         let (cx, note) = self.local.prepare(run, ctx)?;
         let main = main_argv(run, &cx)?;
         let main_bin = self.local.bin_path(id, main.bin)?;
-        let actors = if ppo_route(run) == Some(PpoRoute::Distributed) { Some((self.local.bin_path(id, ACTOR_BIN)?, run.resources.actors.max(1))) } else { None };
+        let actors = if distributed(run) { Some((self.local.bin_path(id, ACTOR_BIN)?, run.resources.actors.max(1))) } else { None };
         let script = batch_script(run, &ctx.run_dir, &self.spec, (&main_bin, main.label, &main.args), actors.as_ref().map(|(b, n)| (b.as_path(), *n)));
         let path = ctx.run_dir.join(SCRIPT_FILE);
         crate::job::write_atomic(&path, script.as_bytes()).map_err(|e| LaunchError::Slurm { run: id.into(), what: format!("writing {}: {e}", path.display()) })?;
@@ -452,7 +452,7 @@ impl RunHandle for SlurmRun {
         let logs = self.ctx.run_dir.join("logs");
         let mut v: Vec<PathBuf> = self.record.earlier.iter().filter_map(|e| e.split_whitespace().next()).chain([self.record.job_id.as_str()]).map(|j| logs.join(format!("slurm-{j}.out"))).collect();
         let mut labels = vec![self.main_label().to_string()];
-        if ppo_route(&self.run) == Some(PpoRoute::Distributed) {
+        if distributed(&self.run) {
             labels.extend((0..self.run.resources.actors.max(1)).map(|i| format!("actor-{i}")));
         }
         for l in labels {

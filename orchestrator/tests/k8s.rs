@@ -182,24 +182,40 @@ fn a_selector_is_rendered_once_its_skills_have_checkpoints_and_a_learner_resumes
     let p = dir.join("level-1.yaml");
     std::fs::write(&p, &stdout).unwrap();
     let docs = documents(&p);
-    assert_eq!(docs.len(), 1, "{stdout}");
-    let job = &docs[0];
-    assert_eq!(job["kind"], "Job");
-    assert_eq!(job["metadata"]["name"], "cartpole-vfs-selector-vfs-ddqn-t25-seed-1");
+    // A DDQN selector is distributed: its learner's Service, the learner, its actors.
+    assert_eq!(docs.iter().map(|d| d["kind"].as_str().unwrap()).collect::<Vec<_>>(), ["Service", "Job", "Job"], "{stdout}");
+    let job = &docs[1];
+    assert_eq!(job["metadata"]["name"], "cartpole-vfs-selector-vfs-ddqn-t25-seed-1-learner");
     assert_eq!(job["metadata"]["labels"]["devvfs.io/level"], "1");
     assert_eq!(job["metadata"]["annotations"]["devvfs.io/depends-on"], "skill/balance/seed-1,skill/balance_myopic/seed-1");
     let c = container(job);
-    assert_eq!(c["command"], serde_json::json!(["/usr/local/bin/devvfs-train-selector"]));
+    assert_eq!(c["command"], serde_json::json!(["/usr/local/bin/learner"]));
     assert_eq!(c["resources"]["requests"]["cpu"], "2");
     let cluster = "/data/out/jobs/cartpole-vfs/runs";
-    let want = expected_main_args(&text, "selector/vfs/ddqn-t25/seed-1", |cx| {
+    let mut want = expected_main_args(&text, "selector/vfs/ddqn-t25/seed-1", |cx| {
         cx.skill_checkpoints.insert("skill/balance/seed-1".into(), format!("{cluster}/skill/balance/seed-1/checkpoints/update-00000007").into());
         cx.skill_checkpoints.insert("skill/balance_myopic/seed-1".into(), format!("{cluster}/skill/balance_myopic/seed-1/checkpoints/update-00000009").into());
     });
-    assert_eq!(strs(&c["args"]), want);
     assert!(want.contains(&format!("balance={cluster}/skill/balance/seed-1/checkpoints/update-00000007")), "{want:?}");
-    // An in-process run needs no token.
-    assert!(job["spec"]["template"]["spec"]["volumes"].as_array().unwrap().iter().all(|v| v["name"] != "token"));
+    assert!(want.windows(2).any(|w| w == ["--algo", "ddqn"]), "{want:?}");
+    want.extend(["--token-file".into(), "/etc/devvfs/token/token".into(), "--no-shm".into()]);
+    assert_eq!(strs(&c["args"]), want);
+    // Only the learner reads the skills' checkpoints (it serves their files to the actors).
+    let actors = container(&docs[2]);
+    assert_eq!(actors["command"], serde_json::json!(["/usr/local/bin/actor"]));
+    assert!(strs(&actors["args"]).iter().all(|a| !a.contains("checkpoints")), "{actors}");
+    // An interrupted selector (a checkpoint of its own) resumes with its skills and options.
+    fake_checkpoint(&jf, "selector/vfs/ddqn-t25/seed-1", 250);
+    let (code, stdout, stderr) = orchestrator(&["k8s", spec.to_str().unwrap(), "--out", "-", "--job-folder", jf.to_str().unwrap(), "--level", "1"]);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    std::fs::write(&p, &stdout).unwrap();
+    let args = strs(&container(&documents(&p)[1])["args"]);
+    assert_eq!(args[0], "--resume", "{args:?}");
+    assert!(!args.iter().any(|a| a == "--skill" || a == "--options-json"), "{args:?}");
+    assert!(args.windows(2).any(|w| w == ["--eval-episodes", "5"]), "{args:?}");
+    let _ = std::fs::remove_dir_all(jf.join("runs/selector"));
+    let (_, stdout, _) = orchestrator(&["k8s", spec.to_str().unwrap(), "--out", "-", "--job-folder", jf.to_str().unwrap(), "--level", "1"]);
+    std::fs::write(&p, &stdout).unwrap();
 
     // Level 0 again: the skill learners have checkpoints in the job folder, so they resume.
     let (code, _, stderr) = orchestrator(&["k8s", spec.to_str().unwrap(), "--out", out.to_str().unwrap(), "--job-folder", jf.to_str().unwrap(), "--level", "0"]);
@@ -211,7 +227,7 @@ fn a_selector_is_rendered_once_its_skills_have_checkpoints_and_a_learner_resumes
     let baseline = &documents(&out.join("level-0/cartpole-vfs-baseline-flat-ppo-seed-1.yaml"))[1];
     assert_ne!(strs(&container(baseline)["args"])[0], "--resume");
 
-    validate(&[p, out.join("level-0/cartpole-vfs-skill-balance-seed-1.yaml")], 4);
+    validate(&[p, out.join("level-0/cartpole-vfs-skill-balance-seed-1.yaml")], 6);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -220,9 +220,9 @@ fn slurm_launcher_on_a_real_cluster() {
         // CartPole's evaluation episodes reach the time limit (as with the local launcher).
         println!("{id}: job {jid}, {} steps, success {}", r["steps"], r["success_rate"]);
     }
-    // The distributed skills ran learner + actor in the job, the in-process ones their trainer.
+    // The skills and the DDQN selector ran learner + actor in the job.
     assert!(job.join("runs/skill/balance/seed-1/logs/actor-0.out").exists());
-    assert!(job.join("runs/selector/vfs/ddqn-t25/seed-1/logs/train-selector.out").exists());
+    assert!(job.join("runs/selector/vfs/ddqn-t25/seed-1/logs/actor-0.out").exists());
     println!("curriculum on slurm: {curriculum_s:.1}s");
 
     // 2. A node failure mid-run: the run is submitted again and resumes; then a cancel.

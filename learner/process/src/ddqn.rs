@@ -151,11 +151,13 @@ pub struct DdqnReport {
 
 impl DdqnReport {
     /// Its metrics row (step: transitions, i.e. decisions; a flat run's environment steps): the episodes, epsilon, the update's
-    /// statistics, the transitions taken and queued.
+    /// statistics, the transitions taken and queued, the task steps they span.
     pub fn metrics(&self) -> Row {
         let mut row = Row::new();
         row.episodes(self.mean_return, self.episodes).put(names::EPSILON, self.epsilon).ddqn(&self.stats);
         row.put(names::TRANSITIONS, self.transitions as f64).put(names::QUEUED, self.queued as f64);
+        // Environment steps, which a selector's options span several of per transition.
+        row.put(names::TASK_STEPS, self.steps as f64);
         row
     }
 }
