@@ -1,12 +1,12 @@
 //! Kubernetes manifests from a job spec (`orchestrator k8s`): for every run of the plan, the
 //! objects that run it on a cluster, with the command lines every launcher uses ([`main_argv`]).
 //!
-//! - A distributed PPO run: the learner as a Job (`backoffLimit: 0`, so a failed learner is
+//! - A distributed run (PPO, DDQN selectors): the learner as a Job (`backoffLimit: 0`, so a failed learner is
 //!   not started over into its own folder), a headless Service for its gRPC port, and its
 //!   actors as a Job of `resources.actors` pods (`parallelism = completions`), each pointed
 //!   at the Service's DNS name; learner and actors authenticate with the shared token of the
 //!   Secret (mounted as a file, `--token-file`).
-//! - Every other run (in-process `devvfs-train-ppo`, `-selector`, `-hiro`): one Job.
+//! - Every other run (in-process `devvfs-train-selector` for PPO selectors, `-hiro`): one Job.
 //! - Every pod mounts the job volume (a PersistentVolumeClaim, `devvfs-jobs` by default, the
 //!   orchestrator's of deploy/k8s) at `/data`: the job folder is the spec's `output`/NAME
 //!   under it, as for `orchestrator serve` in its pod. Runs of a later level read the

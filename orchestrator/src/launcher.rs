@@ -7,17 +7,14 @@
 //!
 //! [`LocalLauncher`] maps [`RunWork`] to this workspace's binaries (found in one folder, by
 //! default the orchestrator's own):
-//! - PPO without RND (observation and reward normalisation included: the learner keeps their
-//!   statistics, devvfs_learner::norm), on a Gymnasium environment (its runner preset) or a
+//! - PPO, with RND or without (observation and reward normalisation included: the learner keeps
+//!   their statistics, devvfs_learner::norm; RND's predictor and normalisers live on the
+//!   learner, which computes the intrinsic rewards from what actors send), on a Gymnasium environment (its runner preset) or a
 //!   thesis task (hard LunarLander, BipedalWalker variants, Humanoid: its skill table; keyword
 //!   arguments and a calibrated hand-off go as `--env-json` and reach every actor in its
 //!   assignment): the distributed runtime, `learner` (gRPC on 127.0.0.1:0) and
 //!   `resources.actors` `actor` processes of `resources.envs_per_actor` environments each; an
 //!   interrupted run restarts with `learner --resume` from its newest checkpoint.
-//! - PPO with RND (the learner refuses it): in-process
-//!   `devvfs-train-ppo` with `resources.actors *
-//!   envs_per_actor` environments; an interrupted run continues with `--resume` from the
-//!   `checkpoint/` it writes (every `--checkpoint-every-s` and at its end), else starts over.
 //! - A skill with a hand-off (`handoff_from`) first runs `devvfs-calibrate` on its
 //!   predecessor's final checkpoint (to its end, seconds), saves `handoff.json` in its run
 //!   folder and trains with those start-noise `ranges`; where the calibration fails it trains
@@ -108,11 +105,11 @@ pub trait Launcher: Send + Sync {
 }
 
 /// Whether `run` trains over the distributed runtime (`learner` + `actor` processes over gRPC)
-/// rather than in one in-process trainer (see the module docs): PPO without RND and DDQN
-/// selectors do; PPO+RND, PPO selectors and HIRO-PPO do not yet.
+/// rather than in one in-process trainer (see the module docs): PPO (RND included) and DDQN
+/// selectors do; PPO selectors and HIRO-PPO do not yet.
 pub fn distributed(run: &RunPlan) -> bool {
     match &run.work {
-        RunWork::Ppo { ppo, .. } => ppo.rnd.is_none(),
+        RunWork::Ppo { .. } => true,
         RunWork::Selector { learner, .. } => matches!(learner, SelectorLearner::Ddqn(_)),
         RunWork::Hiro { .. } => false,
     }
@@ -123,13 +120,14 @@ fn runner_preset(env_id: &str) -> Option<&'static str> {
     presets::NAMES.iter().find(|(e, _)| *e == env_id).map(|(_, n)| n[0])
 }
 
-/// The preset `devvfs-train-ppo` starts from for `env_id` (the run's `--ppo-json` and
-/// `--run-json` then set every field): its runner preset, else its skill table.
-fn train_ppo_preset(env_id: &str) -> Option<&'static str> {
+/// The preset the learner starts from for `env_id` (the run's `--ppo-json` and `--run-json`
+/// then set every field): its runner preset, else its skill table.
+fn ppo_preset(env_id: &str) -> Option<&'static str> {
     runner_preset(env_id).or_else(|| devvfs_envs::registry::spec(env_id).ok().and_then(|s| s.presets.skill))
 }
 
-/// The newest `checkpoints/update-N` folder under `dir`, else `checkpoint/` (train-ppo's).
+/// The newest `checkpoints/update-N` folder under `dir`, else `checkpoint/` (devvfs-train-ppo's,
+/// e.g. of a job folder written before every PPO run went over the learner).
 pub fn final_checkpoint(dir: &Path) -> Option<PathBuf> {
     let mut best: Option<(u64, PathBuf)> = None;
     if let Ok(rd) = std::fs::read_dir(dir.join("checkpoints")) {
@@ -237,27 +235,23 @@ impl Launcher for LocalLauncher {
             RunWork::Ppo { env_id, env_config, train_env_config, .. } => (env_id, train_env_config.as_ref().unwrap_or(env_config)),
             RunWork::Selector { env_id, env_config, .. } | RunWork::Hiro { env_id, env_config, .. } => (env_id, env_config),
         };
-        // The PPO binaries (devvfs-train-ppo, the learner) take the training kwargs
-        // (--env-json); the others take none yet.
+        // The learner's PPO runs take the training kwargs (--env-json); the others take none yet.
         let takes_kwargs = matches!(run.work, RunWork::Ppo { .. });
         if !takes_kwargs && !default_kwargs(env_id, env_config) {
-            return unsupported(format!("environment keyword arguments {env_config} are not passed to this run's training binaries yet (only {env_id}'s defaults; the PPO binaries take them)"));
+            return unsupported(format!("environment keyword arguments {env_config} are not passed to this run's training binaries yet (only {env_id}'s defaults; PPO runs take them)"));
         }
         match &run.work {
             RunWork::Ppo { .. } => {
-                if train_ppo_preset(env_id).is_none() {
+                if ppo_preset(env_id).is_none() {
                     return unsupported(format!(
                         "the PPO binaries build on a preset and {env_id} has none (runner presets exist for {}; skill tables for the thesis's tasks)",
                         presets::NAMES.iter().map(|(e, _)| *e).collect::<Vec<_>>().join(", ")
                     ));
                 }
-                let name = if distributed(run) { "learner" } else { "devvfs-train-ppo" };
-                self.bin(&run.id, name)?;
+                self.bin(&run.id, "learner")?;
+                self.bin(&run.id, ACTOR_BIN)?;
                 if matches!(run.work, RunWork::Ppo { handoff: Some(_), .. }) {
                     self.bin(&run.id, CALIBRATE_BIN)?;
-                }
-                if name == "learner" {
-                    self.bin(&run.id, ACTOR_BIN)?;
                 }
             }
             RunWork::Selector { .. } => {
@@ -318,12 +312,6 @@ impl LocalLauncher {
                     cx.train_kwargs = Some(calibrated);
                     note = join(&n, &note);
                 }
-                if !distributed(run) && ctx.run_dir.join("checkpoint").join("meta.json").is_file() {
-                    // devvfs-train-ppo's own checkpoint/ (every --checkpoint-every-s and at its
-                    // end): continue from it, else start over (its metrics start empty).
-                    cx.resume = true;
-                    note = join(&note, "resumed from checkpoint/");
-                }
             }
             RunWork::Hiro { .. } => {}
             RunWork::Selector { skills, .. } => {
@@ -361,15 +349,16 @@ pub const ACTOR_BIN: &str = "actor";
 pub struct ArgvContext {
     /// The run's folder as the run's processes see it (their `--out`).
     pub out: String,
-    /// Distributed PPO: the learner's `--listen`.
+    /// A distributed run: the learner's `--listen`.
     pub listen: String,
-    /// Distributed PPO: the learner's `--checkpoint-every` (updates).
+    /// Distributed PPO: the learner's `--checkpoint-every` (updates; a DDQN selector takes
+    /// [`DDQN_CHECKPOINT_EVERY`]).
     pub checkpoint_every: u64,
-    /// Distributed PPO: `learner --resume` from the newest checkpoint in `out` instead of a
-    /// fresh start; in-process PPO: `devvfs-train-ppo --resume` from `out/checkpoint/`.
+    /// A distributed run: `learner --resume` from the newest checkpoint in `out` instead of a
+    /// fresh start.
     pub resume: bool,
-    /// In-process PPO: the environment kwargs to train with instead of the run's training
-    /// kwargs (a calibrated hand-off's).
+    /// PPO: the environment kwargs to train with instead of the run's training kwargs (a
+    /// calibrated hand-off's).
     pub train_kwargs: Option<serde_json::Value>,
     /// Selectors: each skill run's checkpoint folder (as the processes see it), by run id.
     pub skill_checkpoints: BTreeMap<String, PathBuf>,
@@ -391,7 +380,7 @@ pub struct MainArgv {
     pub args: Vec<String>,
 }
 
-/// The command line of `run`'s main process (the learner of a distributed PPO run, else its
+/// The command line of `run`'s main process (the learner of a distributed run, else its
 /// in-process trainer), the one every launcher uses; see the module docs for the routes.
 pub fn main_argv(run: &RunPlan, cx: &ArgvContext) -> Result<MainArgv, LaunchError> {
     let id = run.id.as_str();
@@ -401,34 +390,24 @@ pub fn main_argv(run: &RunPlan, cx: &ArgvContext) -> Result<MainArgv, LaunchErro
     let to = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<String>>();
     Ok(match &run.work {
         RunWork::Ppo { env_id, env_config, train_env_config, ppo, run: rc, .. } => {
-            // Both binaries start from the same preset, which the run's --ppo-json and
-            // --run-json then set field by field, and train on the same keyword arguments.
-            let preset = train_ppo_preset(env_id).ok_or_else(|| LaunchError::Unsupported { run: id.into(), reason: format!("{env_id} has no preset") })?;
+            // The learner starts from the preset, which the run's --ppo-json and --run-json then
+            // set field by field.
+            let preset = ppo_preset(env_id).ok_or_else(|| LaunchError::Unsupported { run: id.into(), reason: format!("{env_id} has no preset") })?;
             let kwargs = cx.train_kwargs.as_ref().unwrap_or(train_env_config.as_ref().unwrap_or(env_config));
             let env_json = if default_kwargs(env_id, kwargs) { Vec::new() } else { vec!["--env-json".to_string(), json(id, kwargs)?] };
-            if distributed(run) {
-                let actors = run.resources.actors.max(1).to_string();
-                let mut args: Vec<String> = Vec::new();
-                if cx.resume {
-                    args.push("--resume".into());
-                } else {
-                    let mut per_actor = rc.clone();
-                    per_actor.num_envs = run.resources.envs_per_actor.max(1) as usize;
-                    args.extend(to(&["--env", env_id, "--preset", preset, "--seed", &seed]));
-                    args.extend(["--ppo-json".into(), json(id, ppo)?, "--run-json".into(), json(id, &per_actor)?]);
-                    args.extend(env_json);
-                }
-                args.extend(to(&["--out", out, "--steps", &steps, "--listen", &cx.listen, "--checkpoint-every", &cx.checkpoint_every.to_string(), "--min-actors", &actors]));
-                MainArgv { bin: "learner", label: "learner", args }
+            let actors = run.resources.actors.max(1).to_string();
+            let mut args: Vec<String> = Vec::new();
+            if cx.resume {
+                args.push("--resume".into());
             } else {
-                let mut args = to(&["--env", env_id, "--preset", preset, "--seed", &seed, "--steps", &steps, "--out", out, "--eval-episodes", "0", "--report-every-s", "2"]);
-                args.extend(["--ppo-json".into(), json(id, ppo)?, "--run-json".into(), json(id, rc)?]);
+                let mut per_actor = rc.clone();
+                per_actor.num_envs = run.resources.envs_per_actor.max(1) as usize;
+                args.extend(to(&["--env", env_id, "--preset", preset, "--seed", &seed]));
+                args.extend(["--ppo-json".into(), json(id, ppo)?, "--run-json".into(), json(id, &per_actor)?]);
                 args.extend(env_json);
-                if cx.resume {
-                    args.push("--resume".into());
-                }
-                MainArgv { bin: "devvfs-train-ppo", label: "train-ppo", args }
             }
+            args.extend(to(&["--out", out, "--steps", &steps, "--listen", &cx.listen, "--checkpoint-every", &cx.checkpoint_every.to_string(), "--min-actors", &actors]));
+            MainArgv { bin: "learner", label: "learner", args }
         }
         RunWork::Selector { env_id, skills, learner, run: rc, options, t_option, .. } => {
             let mut skill_args = Vec::new();

@@ -11,8 +11,8 @@
 //!   submitting host (the job loop follows `metrics/metrics.csv` and the checkpoints there). A
 //!   skill's hand-off calibration (seconds) runs on the submitting host before `sbatch`.
 //! - A job that ends in NODE_FAIL, BOOT_FAIL or PREEMPTED is submitted again, up to
-//!   `launcher.max_requeues` times, with the command lines built anew (`learner --resume`,
-//!   `devvfs-train-ppo --resume` from what the lost job checkpointed); the jobs are submitted
+//!   `launcher.max_requeues` times, with the command lines built anew (`learner --resume` from
+//!   what the lost job checkpointed); the jobs are submitted
 //!   with `--no-requeue`, so Slurm never reruns a script whose arguments are stale.
 //! - `RUN/slurm-job.json` names the run's current job: an orchestrator started again while that
 //!   job is still pending or running follows it instead of submitting a second one.

@@ -3,7 +3,7 @@
 //! bash (where `#SBATCH` lines are comments), exactly the command lines of the local launcher:
 //! a distributed CartPole skill with normalisation (learner + actors, the actors started once
 //! the learner wrote its address), a distributed hard-LunarLander takeoff (its skill table) and
-//! an in-process RND baseline (devvfs-train-ppo) train to their checkpoints. The live test on
+//! a distributed RND baseline train to their checkpoints. The live test on
 //! a real cluster is slurm_live.rs.
 
 mod common;
@@ -24,7 +24,7 @@ fn slurm_spec_options_and_batch_scripts_that_run_the_local_command_lines() {
                 tasks:\n  cartpole: { env: CartPole-v1 }\n  takeoff: { env: LunarLanderHard-Takeoff-v0 }\n\
                 skills:\n  dist:\n    task: cartpole\n    steps: 4096\n    resources: { actors: 2, envs_per_actor: 4, cores: 2 }\n    run: { normalize_obs: true, normalize_reward: true }\n  \
                 takeoff:\n    task: takeoff\n    steps: 4096\n\
-                baselines:\n  inproc: { kind: rnd, task: cartpole, preset: zoo, steps: 4096 }\n";
+                baselines:\n  rnd: { kind: rnd, task: cartpole, preset: zoo, steps: 4096 }\n";
     let (plan, launcher) = plan_from_text(yaml, "s.yaml", &dir).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(launcher.kind, LauncherKind::Slurm);
     assert_eq!(launcher.max_cores, 256, "kind slurm's default max_cores");
@@ -68,13 +68,12 @@ fn slurm_spec_options_and_batch_scripts_that_run_the_local_command_lines() {
                     assert!(logs_dir.join(format!("{a}.out")).exists(), "{id}: {a} did not run:\n{script}");
                 }
             }
-            "train-ppo" => assert!(!logs_dir.join("actor-0.out").exists(), "{id}"),
             other => panic!("{id}: unexpected main process {other}"),
         }
         routes.push((run.id.clone(), main.label));
     }
     let count = |label: &str| routes.iter().filter(|(_, l)| *l == label).count();
-    assert_eq!((count("learner"), count("train-ppo")), (2, 1), "{routes:?}: the skills go distributed, the RND baseline in-process");
+    assert_eq!(count("learner"), 3, "{routes:?}: the skills and the RND baseline go distributed");
     // Submitting again resumes: the learner's command line is built anew with --resume.
     let run = plan.runs.iter().find(|r| r.id.contains("dist")).unwrap();
     let ctx = RunContext { run_dir: plan.out_dir.join("runs").join(&run.id), dep_dirs: BTreeMap::new() };

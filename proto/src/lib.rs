@@ -13,4 +13,5 @@ pub mod v1 {
 /// 4: a run that normalises observations publishes its normaliser after the network's
 /// parameters (`obs_norm.mean`, `.var`, `.clip_eps`); actors act under it and send raw
 /// observations and rewards, which the learner normalises and scales.
-pub const PROTOCOL_VERSION: u32 = 4;
+/// 5: rollouts of RND runs carry the intrinsic stream (`TrajectoryChunk.intrinsic_*`).
+pub const PROTOCOL_VERSION: u32 = 5;

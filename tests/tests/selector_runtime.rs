@@ -24,7 +24,7 @@ use devvfs_sampling::SelectorSpec;
 
 const T_OPTION: u32 = 2;
 /// The selector's discount per task step (option layer and DDQN alike).
-const GAMMA: f64 = 0.99;
+const GAMMA: f64 = 0.9;
 /// Pole feature the critics read: `4 theta + theta_dot` (positive: the pole falls right).
 const POLE: [f32; 4] = [0.0, 0.0, 4.0, 1.0];
 
@@ -66,13 +66,15 @@ fn ddqn_selector_trains_over_grpc_with_option_transitions() {
     let (left, right) = (write_skill(&out, "skill-left", 0, -1.0), write_skill(&out, "skill-right", 1, 1.0));
     let seed = std::env::var("DEVVFS_SEED").unwrap_or_else(|_| "1".into());
     let (l, r) = (format!("left={}", left.display()), format!("right={}", right.display()));
-    // Table C.3 but for two fields: its replay of 2000 transitions forgets the skill it stopped
-    // choosing once epsilon reaches its end (0), and the greedy selector collapsed to one skill
-    // (mean 9-30) in 2-3 of 6-8 nondeterministic runs at any gamma tried (0.999, 0.99, 0.95);
-    // a replay holding the whole run, with gamma 0.99, passed 20 of 20 (8 idle, 12 beside two
-    // busy loops; greedy means 100.1-500).
+    // Table C.3 but for three fields, as a test of the runtime needs a selector that learns
+    // whatever the actors' timing: C.3's replay of 2000 transitions forgets the skill it
+    // stopped choosing once epsilon reaches its end (0), and the greedy selector collapsed to
+    // one skill (mean 9-30) in 2-3 of 6-8 runs at any gamma tried (0.999, 0.99, 0.95); a replay
+    // holding the whole run with gamma 0.99 still failed 1-2 of 6-10 runs beside two busy
+    // loops (learning slower under staler actors). This one (gamma 0.9, replay 10000, epsilon
+    // to 0.05) passed 25 of 25 (20 beside two busy loops, greedy means 100.7-500).
     let discount = format!(r#"{{"gamma": {GAMMA}}}"#);
-    let ddqn = format!(r#"{{"gamma": {GAMMA}, "replay_buffer_size": 10000}}"#);
+    let ddqn = format!(r#"{{"gamma": {GAMMA}, "replay_buffer_size": 10000, "epsilon_end": 0.05}}"#);
     let args = ["--algo", "ddqn", "--env", "CartPole-v1", "--skill", &l, "--skill", &r, "--t-option", &T_OPTION.to_string(), "--options-json", &discount, "--ddqn-json", &ddqn, "--domain", "lunar_lander", "--seed", &seed, "--steps", "4000", "--eval-episodes", "10", "--checkpoint-every", "100000"];
     let mut c = Cluster::start(&out, LearnerArgs::new(&args), &["a", "b"], Carrier::Grpc);
     c.learner_finishes(120 * S);
@@ -119,7 +121,7 @@ fn ddqn_selector_trains_over_grpc_with_option_transitions() {
     // Measured: random skills (each option pushes one way for 2 steps) drop the pole after
     // about 17 task steps (50 episodes), always-left / always-right after about 9; holding it
     // up needs the pole-reading choice the selector must learn from Z. Greedy means measured
-    // for learner seeds 1-12 (DEVVFS_SEED; the runs are not deterministic): 100.1-500 (Z reads
+    // for learner seeds 1-20 (DEVVFS_SEED; the runs are not deterministic): 100.7-500 (Z reads
     // only the pole, so a learned selector still lets the cart drift off the track after
     // 100-200 steps). 4x random (about 69) leaves room below the worst of those while failing
     // any selector that ignores Z.

@@ -3,7 +3,7 @@
 //! values RND needs); the distributed actor runs this same collector. Also the run settings
 //! that are not hyperparameters ([`RunConfig`]) and the checkpointable collector state.
 
-use devvfs_core::{Actions, Rollout, Space};
+use devvfs_core::{Actions, IntrinsicStream, Rollout, Space};
 use devvfs_envs::{BatchActions, Env, EnvError, VecEnv};
 use devvfs_nets::{ActorCritic, RunningMeanStd, Rng};
 use serde::{Deserialize, Serialize};
@@ -203,15 +203,10 @@ impl Collector {
         x
     }
 
-    /// `num_steps` steps of every environment under `policy` (version `version`).
+    /// `num_steps` steps of every environment under `policy` (version `version`); a policy
+    /// whose critic has a second (intrinsic, RND) value head also fills the rollout's
+    /// `intrinsic` stream: that head's values and the raw next observations.
     pub fn collect(&mut self, policy: &ActorCritic, num_steps: usize, version: u64) -> Result<Rollout> {
-        Ok(self.collect_with_intrinsic(policy, num_steps, version)?.0)
-    }
-
-    /// As [`Collector::collect`]; a policy whose critic has a second (intrinsic, RND) value
-    /// head also yields that head's values and the raw next observations, for
-    /// [`Ppo::update_with_intrinsic`].
-    pub fn collect_with_intrinsic(&mut self, policy: &ActorCritic, num_steps: usize, version: u64) -> Result<(Rollout, Option<IntrinsicStream>)> {
         let n = self.env.num_envs();
         let d = self.env.obs_dim();
         let discrete = matches!(self.env.action_space(), Space::Discrete { .. });
@@ -230,6 +225,7 @@ impl Collector {
             truncation_values: vec![0.0; total],
             last_values: Vec::new(),
             policy_version: version,
+            intrinsic: None,
         };
         let mut obs = self.normalized(&self.raw_obs);
         let mut clipped = Vec::new();
@@ -294,7 +290,8 @@ impl Collector {
         } else {
             r.last_values = last;
         }
-        Ok((r, intrinsic))
+        r.intrinsic = intrinsic;
+        Ok(r)
     }
 
     pub fn state(&self) -> CollectorState {
@@ -335,53 +332,3 @@ impl Collector {
     }
 }
 
-/// What a collector delivers for RND next to the [`Rollout`] (same time-major layout).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct IntrinsicStream {
-    /// V_int(s_t) from the critic's second head, `T * N`.
-    pub values: Vec<f32>,
-    /// V_int(s_T) of the observation after the last step, `N`.
-    pub last_values: Vec<f32>,
-    /// The raw observation after each step (the episode's final observation where it
-    /// ended), `T * N * obs_dim`: what the intrinsic reward of step t is computed on.
-    pub next_obs: Vec<f32>,
-}
-
-impl IntrinsicStream {
-    /// Checks the lengths against the rollout it came with.
-    pub fn validate(&self, rollout: &Rollout) -> Result<()> {
-        let n = rollout.len();
-        let check = |name: &str, got: usize, want: usize| {
-            if got == want {
-                Ok(())
-            } else {
-                Err(SamplingError::Rollout(format!("intrinsic {name} has {got} values, expected {want}")))
-            }
-        };
-        check("values", self.values.len(), n)?;
-        check("last_values", self.last_values.len(), rollout.num_envs)?;
-        check("next_obs", self.next_obs.len(), n * rollout.obs_dim)
-    }
-
-    /// Non-episodic GAE of the intrinsic stream: no cut and no zero bootstrap where an
-    /// episode ended (the intrinsic return runs on into the next episode, whose first
-    /// observation is the next row, as in Burda et al. and CleanRL). Returns (A, A + V).
-    pub fn gae(&self, rewards: &[f32], num_envs: usize, num_steps: usize, gamma: f64, lambda: f64) -> (Vec<f32>, Vec<f32>) {
-        let n = num_envs;
-        let mut adv = vec![0.0f32; num_steps * n];
-        let mut ret = vec![0.0f32; num_steps * n];
-        for i in 0..n {
-            let mut next_adv = 0.0f64;
-            for t in (0..num_steps).rev() {
-                let k = t * n + i;
-                let next_value = if t + 1 == num_steps { self.last_values[i] } else { self.values[k + n] } as f64;
-                let delta = rewards[k] as f64 + gamma * next_value - self.values[k] as f64;
-                let a = delta + gamma * lambda * next_adv;
-                adv[k] = a as f32;
-                ret[k] = (a + self.values[k] as f64) as f32;
-                next_adv = a;
-            }
-        }
-        (adv, ret)
-    }
-}

@@ -16,7 +16,8 @@ pub mod error;
 pub mod options;
 pub mod selector_spec;
 
-pub use collector::{Collector, CollectorState, EnvStateJson, IntrinsicStream, ReturnNormalizer, RunConfig};
+pub use collector::{Collector, CollectorState, EnvStateJson, ReturnNormalizer, RunConfig};
+pub use devvfs_core::IntrinsicStream;
 pub use episodes::EpisodeWindow;
 pub use epsilon_greedy::{act_epsilon_greedy, argmax, epsilon_greedy, q_values, step_transition};
 pub use error::{Result, SamplingError};

@@ -389,6 +389,7 @@ impl HiroPpo {
             truncation_values: vec![0.0; total],
             last_values: Vec::new(),
             policy_version: self.low.state().policy_version,
+            intrinsic: None,
         };
         // A Box action space: a Gaussian low level (its sample clipped to the bounds); a
         // Discrete one: a categorical low level over the actions.
@@ -534,6 +535,7 @@ impl HiroPpo {
             truncation_values: segs.iter().map(|s| s.truncation_value).collect(),
             last_values: vec![0.0],
             policy_version: self.high.state().policy_version,
+            intrinsic: None,
         };
         Ok((lo, hi, low_reward_sum / total as f64))
     }

@@ -464,10 +464,13 @@ impl Ppo {
     }
 
     /// One PPO update on a rollout: `ppo_epochs` passes of shuffled minibatches. A learner
-    /// with RND needs [`Ppo::update_with_intrinsic`] instead.
+    /// with RND takes the rollout's intrinsic stream (see `update_with_intrinsic`).
     pub fn update(&mut self, rollout: &Rollout) -> Result<UpdateStats> {
-        if self.rnd.is_some() {
-            return Err(LearnerError::Rollout("this learner uses RND: update it with `update_with_intrinsic` and the rollout's intrinsic stream".into()));
+        match (&self.rnd, &rollout.intrinsic) {
+            (Some(_), Some(intrinsic)) => return self.update_with_intrinsic(rollout, intrinsic),
+            (Some(_), None) => return Err(LearnerError::Rollout("this learner uses RND: the rollout needs its intrinsic stream (a collector acting with the RND learner's two-headed critic fills it)".into())),
+            (None, Some(_)) => return Err(LearnerError::Rollout("a rollout with an intrinsic stream for a learner without RND (set `rnd` in the PPO config)".into())),
+            (None, None) => {}
         }
         self.check_rollout(rollout)?;
         let (adv, ret) = rollout.gae(self.config.gamma, self.config.gae_lambda);
@@ -478,7 +481,7 @@ impl Ppo {
     /// caller, e.g. the VFS selector's SMDP GAE (`crate::selector::smdp_gae`).
     pub fn update_with_advantages(&mut self, rollout: &Rollout, adv: &[f32], ret: &[f32]) -> Result<UpdateStats> {
         if self.rnd.is_some() {
-            return Err(LearnerError::Rollout("this learner uses RND: update it with `update_with_intrinsic` and the rollout's intrinsic stream".into()));
+            return Err(LearnerError::Rollout("this learner uses RND: its updates take the rollout's own advantages (intrinsic and extrinsic), through `update`".into()));
         }
         self.check_rollout(rollout)?;
         if adv.len() != rollout.len() || ret.len() != rollout.len() {
@@ -492,7 +495,7 @@ impl Ppo {
     /// `rnd.intrinsic_gamma`), advantage `extrinsic_coef * A_ext + intrinsic_coef * A_int`,
     /// each value head regressed on its own return, and the predictor trained on
     /// `predictor_update_fraction` of every minibatch.
-    pub fn update_with_intrinsic(&mut self, rollout: &Rollout, intrinsic: &IntrinsicStream) -> Result<UpdateStats> {
+    fn update_with_intrinsic(&mut self, rollout: &Rollout, intrinsic: &IntrinsicStream) -> Result<UpdateStats> {
         self.check_rollout(rollout)?;
         intrinsic.validate(rollout)?;
         let Some(mut rnd) = self.rnd.take() else {

@@ -4,8 +4,8 @@
 //! remembers the last [`RndConfig::return_norm_memory`] rollouts.
 //!
 //! RND is a part of [`crate::Ppo`], switched on by [`crate::PpoConfig::rnd`]: the critic
-//! gets a second (intrinsic) value head, the collector delivers an [`IntrinsicStream`] next
-//! to the rollout, and [`crate::Ppo::update_with_intrinsic`] computes the intrinsic rewards,
+//! gets a second (intrinsic) value head, the collector (in-process or in an actor) fills the
+//! rollout's [`IntrinsicStream`] (`Rollout::intrinsic`), and [`crate::Ppo::update`] computes the intrinsic rewards,
 //! the two GAEs, the combined advantage `extrinsic_coef * A_ext + intrinsic_coef * A_int`,
 //! and, as a step of its own after the PPO epochs, trains the predictor on
 //! `predictor_update_fraction` of each of their minibatches (as CleanRL's `ppo_rnd_envpool.py`

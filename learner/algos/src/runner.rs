@@ -87,11 +87,8 @@ impl Trainer {
         let total = self.total_updates();
         anneal_by_updates(&mut self.ppo, total);
         let policy = self.ppo.policy();
-        let (rollout, intrinsic) = self.collector.collect_with_intrinsic(&policy, self.ppo.config.rollout_length, self.ppo.state().policy_version)?;
-        let stats = match &intrinsic {
-            Some(s) => self.ppo.update_with_intrinsic(&rollout, s)?,
-            None => self.ppo.update(&rollout)?,
-        };
+        let rollout = self.collector.collect(&policy, self.ppo.config.rollout_length, self.ppo.state().policy_version)?;
+        let stats = self.ppo.update(&rollout)?;
         let p = Progress::after_update(&self.ppo, &self.collector, stats);
         if let Some(m) = self.metrics.as_mut() {
             m.write(p.steps, p.update, &p.metrics(self.ppo.rnd().is_some()))?;

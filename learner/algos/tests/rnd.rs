@@ -113,8 +113,11 @@ fn ppo_with_rnd_trains_both_heads_and_resumes_exactly() {
         assert_eq!(a.ppo.rnd().unwrap().obs_norm, b.ppo.rnd().unwrap().obs_norm);
     }
     std::fs::remove_dir_all(&dir).ok();
-    // A plain update on an RND learner is refused, not silently half-trained.
+    // A rollout without its intrinsic stream is refused by an RND learner, not silently
+    // half-trained; the collector fills the stream for a two-headed critic.
     let policy = a.ppo.policy();
-    let r = a.collector.collect(&policy, 8, 0).unwrap();
+    let mut r = a.collector.collect(&policy, 8, a.ppo.state().policy_version).unwrap();
+    assert!(r.intrinsic.is_some());
+    r.intrinsic = None;
     assert!(a.ppo.update(&r).is_err());
 }

@@ -83,9 +83,6 @@ pub fn new_run(env_id: &str, preset: &str, seed: u64, ppo_json: Option<&str>, ru
     let run: RunConfig = with_overrides(run, run_json, "--run-json")?;
     ppo.validate()?;
     run.validate()?;
-    if ppo.rnd.is_some() {
-        return Err(RuntimeError::Unsupported("RND is not distributed yet".into()));
-    }
     let env_config = serde_json::Value::Object(crate::cli::env_kwargs(env_json, "--env-json")?);
     let env = devvfs_envs::registry::make_with(env_id, &env_config)?;
     let norm = RoundNorm::for_run(&run, env.observation_space().flat_dim(), ppo.gamma);
@@ -253,13 +250,19 @@ pub struct RoundReport {
     pub episodes: u64,
     pub wall_s: f64,
     pub stats: UpdateStats,
+    /// The run uses RND (its statistics are in `stats`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub rnd: bool,
 }
 
 impl RoundReport {
-    /// Its metrics row: the episodes, the update's statistics and the round's actors.
+    /// Its metrics row: the episodes, the update's statistics (RND's too) and the round's actors.
     pub fn metrics(&self) -> Row {
         let mut row = Row::new();
         row.episodes(self.mean_return, self.episodes).ppo("", &self.stats).put(names::ACTORS, self.actors.len() as f64);
+        if self.rnd {
+            row.rnd(&self.stats);
+        }
         row
     }
 }
@@ -312,7 +315,7 @@ pub fn run_rounds(
         state.episodes = episodes;
         state.recent_returns = recent;
         state.next_actor_id = hub.next_actor_id();
-        let r = RoundReport { update: ppo.state().updates, policy_version: ppo.state().policy_version, steps: state.steps, actors, mean_return, episodes, wall_s: t0.elapsed().as_secs_f64(), stats };
+        let r = RoundReport { update: ppo.state().updates, policy_version: ppo.state().policy_version, steps: state.steps, actors, mean_return, episodes, wall_s: t0.elapsed().as_secs_f64(), stats, rnd: ppo.rnd().is_some() };
         if let Some(m) = metrics.as_mut() {
             m.write(r.steps, r.update, &r.metrics())?;
         }

@@ -155,6 +155,7 @@ mod tests {
             truncation_values: vec![0.0; len],
             last_values: vec![0.0; num_envs],
             policy_version: 0,
+            intrinsic: None,
         }
     }
 

@@ -26,5 +26,6 @@ pub fn synthetic_rollout(obs_dim: usize, action: &Space, n: usize, rng: &mut Rng
         truncation_values: vec![0.0; n],
         last_values: vec![0.0],
         policy_version: 0,
+        intrinsic: None,
     }
 }

@@ -15,9 +15,9 @@ fn bad_command_lines_exit_2_without_panicking() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no checkpoint"));
     // Refused before anything is served (each would otherwise wait for actors forever).
-    let out = Command::new(exe).args(["--env", "MountainCar-v0", "--ppo-json", r#"{"rnd": {}}"#, "--out"]).arg(&dir).output().unwrap();
-    assert_eq!(out.status.code(), Some(1), "RND is refused: {}", String::from_utf8_lossy(&out.stderr));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("RND"), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = Command::new(exe).args(["--env", "MountainCar-v0", "--ppo-json", r#"{"rnd": {"learning_rate": -1}}"#, "--out"]).arg(&dir).output().unwrap();
+    assert_eq!(out.status.code(), Some(1), "a bad RND config is refused: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("rnd.learning_rate"), "{}", String::from_utf8_lossy(&out.stderr));
     let out = Command::new(exe).args(["--env", "Pendulum-v1", "--env-json", "[1]", "--out"]).arg(&dir).output().unwrap();
     assert_eq!(out.status.code(), Some(1), "kwargs must be an object: {}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--env-json"), "{}", String::from_utf8_lossy(&out.stderr));

@@ -27,6 +27,7 @@ pub fn one_env(rewards: &[f32], values: &[f32], term: &[bool], trunc: &[bool], t
         truncation_values: tv.to_vec(),
         last_values: vec![last],
         policy_version: 0,
+        intrinsic: None,
     }
 }
 
@@ -52,6 +53,7 @@ pub fn rollout(num_envs: usize, num_steps: usize, obs_dim: usize, version: u64) 
         truncated,
         last_values: vec![0.5; num_envs],
         policy_version: version,
+        intrinsic: None,
     }
 }
 

@@ -24,6 +24,6 @@ pub use actions::{ActionSpec, Actions};
 pub use canvas::{Canvas, Rgb};
 pub use error::{ConfigError, RolloutError};
 pub use net_config::{Activation, ActorCriticConfig, GoalConfig, NetConfig, ParamInfo};
-pub use rollout::Rollout;
+pub use rollout::{IntrinsicStream, Rollout};
 pub use space::Space;
 pub use transitions::{Transition, TransitionBatch};

@@ -34,6 +34,60 @@ pub struct Rollout {
     pub last_values: Vec<f32>,
     /// Version of the policy that acted.
     pub policy_version: u64,
+    /// RND runs (a critic with an intrinsic value head): what the learner computes intrinsic
+    /// rewards and their returns from; `None` otherwise.
+    pub intrinsic: Option<IntrinsicStream>,
+}
+
+/// What a rollout of an RND run carries besides the extrinsic one (same time-major layout).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct IntrinsicStream {
+    /// V_int(s_t) from the critic's second head, `T * N`.
+    pub values: Vec<f32>,
+    /// V_int(s_T) of the observation after the last step, `N`.
+    pub last_values: Vec<f32>,
+    /// The raw observation after each step (the episode's final observation where it
+    /// ended), `T * N * obs_dim`: what the intrinsic reward of step t is computed on.
+    pub next_obs: Vec<f32>,
+}
+
+impl IntrinsicStream {
+    /// Checks the lengths against the rollout it came with.
+    pub fn validate(&self, rollout: &Rollout) -> Result<()> {
+        let n = rollout.len();
+        let check = |name: &str, got: usize, want: usize| {
+            if got == want {
+                Ok(())
+            } else {
+                Err(RolloutError(format!("intrinsic {name} has {got} values, expected {want}")))
+            }
+        };
+        check("values", self.values.len(), n)?;
+        check("last_values", self.last_values.len(), rollout.num_envs)?;
+        check("next_obs", self.next_obs.len(), n * rollout.obs_dim)
+    }
+
+    /// Non-episodic GAE of the intrinsic stream: no cut and no zero bootstrap where an
+    /// episode ended (the intrinsic return runs on into the next episode, whose first
+    /// observation is the next row, as in Burda et al. and CleanRL). Returns (A, A + V).
+    pub fn gae(&self, rewards: &[f32], num_envs: usize, num_steps: usize, gamma: f64, lambda: f64) -> (Vec<f32>, Vec<f32>) {
+        let n = num_envs;
+        let mut adv = vec![0.0f32; num_steps * n];
+        let mut ret = vec![0.0f32; num_steps * n];
+        for i in 0..n {
+            let mut next_adv = 0.0f64;
+            for t in (0..num_steps).rev() {
+                let k = t * n + i;
+                let next_value = if t + 1 == num_steps { self.last_values[i] } else { self.values[k + n] } as f64;
+                let delta = rewards[k] as f64 + gamma * next_value - self.values[k] as f64;
+                let a = delta + gamma * lambda * next_adv;
+                adv[k] = a as f32;
+                ret[k] = (a + self.values[k] as f64) as f32;
+                next_adv = a;
+            }
+        }
+        (adv, ret)
+    }
 }
 
 impl Rollout {
@@ -70,6 +124,9 @@ impl Rollout {
         check("truncated", self.truncated.len(), n)?;
         check("truncation_values", self.truncation_values.len(), n)?;
         check("last_values", self.last_values.len(), self.num_envs)?;
+        if let Some(s) = &self.intrinsic {
+            s.validate(self)?;
+        }
         Ok(())
     }
 
@@ -111,7 +168,18 @@ impl Rollout {
             truncation_values: Vec::with_capacity(t_len * n),
             last_values: parts.iter().flat_map(|p| p.last_values.iter().copied()).collect(),
             policy_version: first.policy_version,
+            intrinsic: None,
         };
+        // Every part has the intrinsic stream or none does.
+        let streams: Vec<&IntrinsicStream> = parts.iter().filter_map(|p| p.intrinsic.as_ref()).collect();
+        if !streams.is_empty() && streams.len() != parts.len() {
+            return Err(RolloutError(format!("{} of {} rollouts carry an intrinsic stream", streams.len(), parts.len())));
+        }
+        let mut intrinsic = (!streams.is_empty()).then(|| IntrinsicStream {
+            values: Vec::with_capacity(t_len * n),
+            last_values: streams.iter().flat_map(|s| s.last_values.iter().copied()).collect(),
+            next_obs: Vec::with_capacity(t_len * n * d),
+        });
         for t in 0..t_len {
             for p in parts {
                 let (a, b) = (t * p.num_envs, (t + 1) * p.num_envs);
@@ -127,8 +195,13 @@ impl Rollout {
                 out.terminated.extend_from_slice(&p.terminated[a..b]);
                 out.truncated.extend_from_slice(&p.truncated[a..b]);
                 out.truncation_values.extend_from_slice(&p.truncation_values[a..b]);
+                if let (Some(o), Some(x)) = (intrinsic.as_mut(), p.intrinsic.as_ref()) {
+                    o.values.extend_from_slice(&x.values[a..b]);
+                    o.next_obs.extend_from_slice(&x.next_obs[a * d..b * d]);
+                }
             }
         }
+        out.intrinsic = intrinsic;
         out.validate(width, matches!(first.actions, Actions::Discrete(_)))?;
         Ok(out)
     }
@@ -193,10 +266,23 @@ mod tests {
             assert_eq!(adv[2 * t], adv_a[t]);
             assert_eq!(adv[2 * t + 1], adv_b[t]);
         }
-        let mut other = b;
+        let mut other = b.clone();
         other.policy_version = 1;
-        assert!(Rollout::concat_envs(&[a, other]).is_err());
+        assert!(Rollout::concat_envs(&[a.clone(), other]).is_err());
         assert!(Rollout::concat_envs(&[]).is_err());
+
+        // Intrinsic streams interleave the same way; all parts carry one or none does.
+        let stream = |base: f32| IntrinsicStream { values: vec![base, base + 1.0, base + 2.0], last_values: vec![base + 9.0], next_obs: (0..3 * a.obs_dim).map(|k| base + k as f32).collect() };
+        let (mut ai, mut bi) = (a.clone(), b.clone());
+        ai.intrinsic = Some(stream(0.0));
+        bi.intrinsic = Some(stream(100.0));
+        let c = Rollout::concat_envs(&[ai.clone(), bi]).unwrap();
+        let s = c.intrinsic.as_ref().unwrap();
+        assert_eq!(s.values, vec![0.0, 100.0, 1.0, 101.0, 2.0, 102.0]);
+        assert_eq!(s.last_values, vec![9.0, 109.0]);
+        let d = a.obs_dim;
+        assert_eq!(&s.next_obs[d..2 * d], &stream(100.0).next_obs[..d]);
+        assert!(Rollout::concat_envs(&[ai, b]).is_err());
     }
 
     #[test]

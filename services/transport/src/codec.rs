@@ -3,7 +3,7 @@
 //! together with every check ([`ChunkAssembler`]), weights cut into byte pieces
 //! ([`weights_to_chunks`], [`WeightsAssembler`]).
 
-use devvfs_core::Rollout;
+use devvfs_core::{IntrinsicStream, Rollout};
 use devvfs_core::{ActionSpec, Actions, ParamInfo};
 use devvfs_proto::v1::{Dtype, ParamSpec, Tensor, TrajectoryChunk, WeightsChunk};
 use prost::bytes::Bytes;
@@ -20,6 +20,9 @@ pub struct RolloutSpec {
     pub action: ActionSpec,
     /// Largest encoded chunk accepted, bytes.
     pub max_chunk_bytes: usize,
+    /// Every rollout carries the intrinsic stream (an RND run: a critic with an intrinsic
+    /// value head), and none does otherwise.
+    pub intrinsic: bool,
 }
 
 impl RolloutSpec {
@@ -126,8 +129,8 @@ pub fn rollout_to_chunks(r: &Rollout, episode_returns: &[f64], h: &ChunkHeader, 
         Actions::Discrete(_) => 1,
         Actions::Continuous(a) => a.len() / r.len().max(1),
     };
-    let per_step = n * (4 * d + 4 * width + 4 * 4 + 2) + 64;
-    let reserve = 1024 + 4 * n + 9 * episode_returns.len();
+    let per_step = n * (4 * d + 4 * width + 4 * 4 + 2) + 64 + if r.intrinsic.is_some() { n * (4 * d + 4) + 32 } else { 0 };
+    let reserve = 1024 + 8 * n + 9 * episode_returns.len();
     let steps_per_chunk = (max_chunk_bytes.saturating_sub(reserve) / per_step.max(1)).clamp(1, t_len.max(1));
     let num_chunks = t_len.div_ceil(steps_per_chunk).max(1);
     let mut out = Vec::with_capacity(num_chunks);
@@ -160,6 +163,9 @@ pub fn rollout_to_chunks(r: &Rollout, episode_returns: &[f64], h: &ChunkHeader, 
             truncation_values: Some(f32_tensor(&[tt, n], r.truncation_values.get(a..b).unwrap_or(&[]))),
             last_values: last.then(|| f32_tensor(&[n], &r.last_values)),
             episode_returns: if last { episode_returns.to_vec() } else { Vec::new() },
+            intrinsic_values: r.intrinsic.as_ref().map(|i| f32_tensor(&[tt, n], i.values.get(a..b).unwrap_or(&[]))),
+            intrinsic_next_obs: r.intrinsic.as_ref().map(|i| f32_tensor(&[tt, n, d], i.next_obs.get(a * d..b * d).unwrap_or(&[]))),
+            intrinsic_last_values: r.intrinsic.as_ref().filter(|_| last).map(|i| f32_tensor(&[n], &i.last_values)),
         });
     }
     out
@@ -177,6 +183,10 @@ pub fn check_rollout(spec: &RolloutSpec, r: &Rollout, episode_returns: &[f64]) -
             ),
         ));
     }
+    if r.intrinsic.is_some() != spec.intrinsic {
+        let want = if spec.intrinsic { "an RND run: every rollout needs its intrinsic stream" } else { "the run has no RND: a rollout carries no intrinsic stream" };
+        return Err(reject(RejectKind::BadShape, want.into()));
+    }
     let discrete = matches!(spec.action, ActionSpec::Discrete { .. });
     r.validate(spec.action_width(), discrete).map_err(|e| reject(RejectKind::BadShape, e.to_string()))?;
     if let (Actions::Discrete(a), ActionSpec::Discrete { n }) = (&r.actions, &spec.action) {
@@ -192,7 +202,11 @@ pub fn check_rollout(spec: &RolloutSpec, r: &Rollout, episode_returns: &[f64]) -
         ("truncation_values", &r.truncation_values),
         ("last_values", &r.last_values),
     ];
-    for (name, v) in floats {
+    let intrinsic: Vec<(&str, &[f32])> = match &r.intrinsic {
+        Some(i) => vec![("intrinsic_values", &i.values), ("intrinsic_next_obs", &i.next_obs), ("intrinsic_last_values", &i.last_values)],
+        None => Vec::new(),
+    };
+    for (name, v) in floats.into_iter().chain(intrinsic) {
         if let Some(k) = v.iter().position(|x| !x.is_finite()) {
             return Err(reject(RejectKind::NonFinite, format!("{name}[{k}] is {}", v[k])));
         }
@@ -273,6 +287,7 @@ impl ChunkAssembler {
                     truncation_values: Vec::with_capacity(total),
                     last_values: Vec::new(),
                     policy_version: c.policy_version,
+                    intrinsic: self.spec.intrinsic.then(|| IntrinsicStream { values: Vec::with_capacity(total), last_values: Vec::new(), next_obs: Vec::with_capacity(total * d) }),
                 });
             }
             Some((run, actor, version, seq, num_chunks)) => {
@@ -316,6 +331,16 @@ impl ChunkAssembler {
         read_bool(c.terminated.as_ref(), "terminated", &[tt, n], &mut r.terminated)?;
         read_bool(c.truncated.as_ref(), "truncated", &[tt, n], &mut r.truncated)?;
         read_f32(c.truncation_values.as_ref(), "truncation_values", &[tt, n], &mut r.truncation_values)?;
+        match r.intrinsic.as_mut() {
+            Some(i) => {
+                read_f32(c.intrinsic_values.as_ref(), "intrinsic_values", &[tt, n], &mut i.values)?;
+                read_f32(c.intrinsic_next_obs.as_ref(), "intrinsic_next_obs", &[tt, n, d], &mut i.next_obs)?;
+            }
+            None if c.intrinsic_values.is_some() || c.intrinsic_next_obs.is_some() || c.intrinsic_last_values.is_some() => {
+                return Err(reject(RejectKind::BadShape, "the run has no RND: a rollout carries no intrinsic stream".into()));
+            }
+            None => {}
+        }
         self.next_t += tt;
         self.next_index += 1;
         let num_chunks = self.header.as_ref().map(|h| h.4).unwrap_or(1);
@@ -326,6 +351,9 @@ impl ChunkAssembler {
             return Err(reject(RejectKind::Incomplete, format!("the last chunk ends at step {} of {t_len}", self.next_t)));
         }
         read_f32(c.last_values.as_ref(), "last_values", &[n], &mut r.last_values)?;
+        if let Some(i) = r.intrinsic.as_mut() {
+            read_f32(c.intrinsic_last_values.as_ref(), "intrinsic_last_values", &[n], &mut i.last_values)?;
+        }
         if c.episode_returns.len() > n * t_len {
             return Err(reject(RejectKind::BadShape, format!("{} episode returns for {} transitions", c.episode_returns.len(), n * t_len)));
         }
@@ -460,7 +488,7 @@ mod tests {
     use super::*;
 
     fn spec(n: usize, t: usize, d: usize) -> RolloutSpec {
-        RolloutSpec { num_envs: n, num_steps: t, obs_dim: d, action: ActionSpec::Discrete { n: 2 }, max_chunk_bytes: 1 << 20 }
+        RolloutSpec { num_envs: n, num_steps: t, obs_dim: d, action: ActionSpec::Discrete { n: 2 }, max_chunk_bytes: 1 << 20, intrinsic: false }
     }
 
     fn rollout(n: usize, t: usize, d: usize) -> Rollout {
@@ -490,6 +518,38 @@ mod tests {
         let (back, returns) = assemble(&spec(3, 50, 4), chunks).unwrap().unwrap();
         assert_eq!(back, r);
         assert_eq!(returns, vec![12.0, 30.5]);
+    }
+
+    /// `rollout(n, t, d)` with an RND intrinsic stream of distinct values.
+    fn with_intrinsic(mut r: Rollout) -> Rollout {
+        let (k, n, d) = (r.len(), r.num_envs, r.obs_dim);
+        r.intrinsic = Some(IntrinsicStream {
+            values: (0..k).map(|i| i as f32 * 0.5).collect(),
+            last_values: (0..n).map(|i| -(i as f32)).collect(),
+            next_obs: (0..k * d).map(|i| i as f32 * 0.25).collect(),
+        });
+        r
+    }
+
+    #[test]
+    fn intrinsic_streams_round_trip_and_must_match_the_run() {
+        let r = with_intrinsic(rollout(3, 50, 4));
+        let chunks = rollout_to_chunks(&r, &[1.0], &header(), 2048);
+        assert!(chunks.len() > 3 && chunks.iter().all(|c| c.encoded_len() <= 2048), "{} chunks", chunks.len());
+        let rnd = RolloutSpec { intrinsic: true, ..spec(3, 50, 4) };
+        let (back, _) = assemble(&rnd, chunks.clone()).unwrap().unwrap();
+        assert_eq!(back, r);
+        // A run without RND refuses the stream; an RND run refuses a rollout without it.
+        assert_eq!(assemble(&spec(3, 50, 4), chunks.clone()).unwrap_err().kind, RejectKind::BadShape);
+        assert_eq!(assemble(&rnd, rollout_to_chunks(&rollout(3, 50, 4), &[], &header(), 2048)).unwrap_err().kind, RejectKind::BadShape);
+        assert_eq!(check_rollout(&rnd, &rollout(3, 50, 4), &[]).unwrap_err().kind, RejectKind::BadShape);
+        // A missing last-values tensor, a NaN next observation.
+        let mut c = chunks.clone();
+        c.last_mut().unwrap().intrinsic_last_values = None;
+        assert!(assemble(&rnd, c).is_err());
+        let mut bad = r.clone();
+        bad.intrinsic.as_mut().unwrap().next_obs[3] = f32::NAN;
+        assert_eq!(check_rollout(&rnd, &bad, &[]).unwrap_err().kind, RejectKind::NonFinite);
     }
 
     #[test]

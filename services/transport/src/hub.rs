@@ -50,6 +50,7 @@ impl HubConfig {
             obs_dim: self.net.obs_dim,
             action: self.net.action.clone(),
             max_chunk_bytes: self.max_chunk_bytes,
+            intrinsic: self.net.value_heads > 1,
         }
     }
 }

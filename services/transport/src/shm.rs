@@ -540,7 +540,7 @@ fn decode_rollout(spec: &RolloutSpec, h: &RolloutHeader, payload: &[u8]) -> Resu
     let returns = rd.f64s(r);
     let terminated = rd.bools(k, "terminated")?;
     let truncated = rd.bools(k, "truncated")?;
-    let rollout = Rollout { num_envs: n, num_steps: t, obs_dim: d, obs, actions, log_probs, values, rewards, terminated, truncated, truncation_values, last_values, policy_version: h.policy_version };
+    let rollout = Rollout { num_envs: n, num_steps: t, obs_dim: d, obs, actions, log_probs, values, rewards, terminated, truncated, truncation_values, last_values, policy_version: h.policy_version, intrinsic: None };
     Ok((rollout, returns))
 }
 
@@ -569,7 +569,7 @@ struct ActorPorts {
 
 impl ActorPorts {
     fn open(node: &Node<ipc::Service>, prefix: &str, a: &Assignment) -> Result<Self, String> {
-        let spec = RolloutSpec { num_envs: a.num_envs, num_steps: a.rollout_length, obs_dim: a.net.obs_dim, action: a.net.action.clone(), max_chunk_bytes: a.max_chunk_bytes };
+        let spec = RolloutSpec { num_envs: a.num_envs, num_steps: a.rollout_length, obs_dim: a.net.obs_dim, action: a.net.action.clone(), max_chunk_bytes: a.max_chunk_bytes, intrinsic: false };
         let layout = Layout { prefix: prefix.to_string(), ..Layout::new(&a.run_id, &spec, 0) };
         // `open`, not `open_or_create`: only the learner creates a run's services.
         let weights = node

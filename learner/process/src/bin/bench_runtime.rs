@@ -255,6 +255,7 @@ fn trajectory_mbps(pushes: usize) -> anyhow::Result<(f64, usize)> {
         truncation_values: vec![0.0; k],
         last_values: vec![0.0; n],
         policy_version: 0,
+        intrinsic: None,
     };
     let bytes: usize = rollout_to_chunks(&r, &[], &ChunkHeader { run_id: run_id.clone(), actor_id: a.actor_id, rollout_seq: 0 }, a.max_chunk_bytes).iter().map(|c| c.encoded_len()).sum();
     let stop = AtomicBool::new(false);

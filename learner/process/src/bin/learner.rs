@@ -282,7 +282,10 @@ fn run(a: Args) -> anyhow::Result<()> {
     let cfg = hub_config(&state, ppo.config.rollout_length, ppo.net_config().clone(), a.actors);
     let hub = LearnerHub::new(cfg, snapshot(&ppo, &state.norm), hub_init(&ppo, &state));
     // Shared memory before gRPC answers anyone, so that every assignment carries the offer.
-    let serving = Serving::start(&a, &hub, !a.no_shm, &state.run_id, &state.env_id)?;
+    // Not for RND runs: the iceoryx2 layout carries no intrinsic stream (their actors push
+    // over gRPC).
+    let shm = !a.no_shm && ppo.rnd().is_none();
+    let serving = Serving::start(&a, &hub, shm, &state.run_id, &state.env_id)?;
     let mut progress = open_progress(&a.out)?;
     let end = run_rounds(&mut ppo, &mut state, &hub, Some(&a.out), a.checkpoint_every, &serving.stop, |r| {
         write_progress(&mut progress, r);
