@@ -395,19 +395,10 @@ pub fn main_argv(run: &RunPlan, cx: &ArgvContext) -> Result<MainArgv, LaunchErro
             let preset = ppo_preset(env_id).ok_or_else(|| LaunchError::Unsupported { run: id.into(), reason: format!("{env_id} has no preset") })?;
             let kwargs = cx.train_kwargs.as_ref().unwrap_or(train_env_config.as_ref().unwrap_or(env_config));
             let env_json = if default_kwargs(env_id, kwargs) { Vec::new() } else { vec!["--env-json".to_string(), json(id, kwargs)?] };
-            let actors = run.resources.actors.max(1).to_string();
-            let mut args: Vec<String> = Vec::new();
-            if cx.resume {
-                args.push("--resume".into());
-            } else {
-                let mut per_actor = rc.clone();
-                per_actor.num_envs = run.resources.envs_per_actor.max(1) as usize;
-                args.extend(to(&["--env", env_id, "--preset", preset, "--seed", &seed]));
-                args.extend(["--ppo-json".into(), json(id, ppo)?, "--run-json".into(), json(id, &per_actor)?]);
-                args.extend(env_json);
-            }
-            args.extend(to(&["--out", out, "--steps", &steps, "--listen", &cx.listen, "--checkpoint-every", &cx.checkpoint_every.to_string(), "--min-actors", &actors]));
-            MainArgv { bin: "learner", label: "learner", args }
+            let mut fresh = to(&["--env", env_id, "--preset", preset, "--seed", &seed]);
+            fresh.extend(["--ppo-json".into(), json(id, ppo)?, "--run-json".into(), json(id, &per_actor(run, rc))?]);
+            fresh.extend(env_json);
+            learner_argv(run, cx, fresh, cx.checkpoint_every, Vec::new())
         }
         RunWork::Selector { env_id, skills, learner, run: rc, options, t_option, .. } => {
             let mut skill_args = Vec::new();
@@ -422,21 +413,10 @@ pub fn main_argv(run: &RunPlan, cx: &ArgvContext) -> Result<MainArgv, LaunchErro
                 SelectorLearner::Ddqn(c) => {
                     // The learner serves the skills' files to its actors (run artifacts), so
                     // only it reads the skill runs' checkpoints.
-                    let actors = run.resources.actors.max(1).to_string();
-                    let mut args: Vec<String> = Vec::new();
-                    if cx.resume {
-                        args.push("--resume".into());
-                    } else {
-                        let mut per_actor = rc.clone();
-                        per_actor.num_envs = run.resources.envs_per_actor.max(1) as usize;
-                        args.extend(to(&["--algo", "ddqn", "--env", env_id, "--seed", &seed, "--t-option", &t_option.to_string()]));
-                        args.extend(skill_args);
-                        args.extend(["--ddqn-json".into(), json(id, c)?, "--run-json".into(), json(id, &per_actor)?, "--options-json".into(), json(id, options)?]);
-                    }
-                    let every = DDQN_CHECKPOINT_EVERY.to_string();
-                    args.extend(to(&["--out", out, "--steps", &steps, "--listen", &cx.listen, "--checkpoint-every", &every, "--min-actors", &actors]));
-                    args.extend(eval_args(run));
-                    MainArgv { bin: "learner", label: "learner", args }
+                    let mut fresh = to(&["--algo", "ddqn", "--env", env_id, "--seed", &seed, "--t-option", &t_option.to_string()]);
+                    fresh.extend(skill_args);
+                    fresh.extend(["--ddqn-json".into(), json(id, c)?, "--run-json".into(), json(id, &per_actor(run, rc))?, "--options-json".into(), json(id, options)?]);
+                    learner_argv(run, cx, fresh, DDQN_CHECKPOINT_EVERY, eval_args(run))
                 }
                 SelectorLearner::Ppo(c) => {
                     let mut args = to(&["--env", env_id, "--out", out]);
@@ -456,6 +436,22 @@ pub fn main_argv(run: &RunPlan, cx: &ArgvContext) -> Result<MainArgv, LaunchErro
             MainArgv { bin: "devvfs-train-hiro", label: "train-hiro", args }
         }
     })
+}
+
+/// A distributed run's learner: `--resume` (an interrupted run: everything else comes from its
+/// checkpoint) or the new run's flags `fresh`, then the serving flags every run's learner
+/// takes (folder, budget, address, checkpoints, actors) and `extra`.
+fn learner_argv(run: &RunPlan, cx: &ArgvContext, fresh: Vec<String>, checkpoint_every: u64, extra: Vec<String>) -> MainArgv {
+    let mut args = if cx.resume { vec!["--resume".to_string()] } else { fresh };
+    let (steps, every, actors) = (run.budget_steps.to_string(), checkpoint_every.to_string(), run.resources.actors.max(1).to_string());
+    args.extend(["--out", cx.out.as_str(), "--steps", &steps, "--listen", &cx.listen, "--checkpoint-every", &every, "--min-actors", &actors].map(String::from));
+    args.extend(extra);
+    MainArgv { bin: "learner", label: "learner", args }
+}
+
+/// The run's RunConfig as each of its actors runs it: `resources.envs_per_actor` environments.
+fn per_actor(run: &RunPlan, rc: &devvfs_sampling::RunConfig) -> devvfs_sampling::RunConfig {
+    devvfs_sampling::RunConfig { num_envs: run.resources.envs_per_actor.max(1) as usize, ..rc.clone() }
 }
 
 /// The evaluation flags of the trainers that record their own evaluation episodes (selectors,
