@@ -232,17 +232,28 @@ fn malformed_chunks_are_refused_counted_and_logged() {
             assert_eq!(ack.reason, kind as i32, "{kind:?} refused as {:?}: {}", RejectReason::try_from(ack.reason), ack.detail);
             assert!(!ack.detail.is_empty());
         }
-        // The same good rollout pushed six times at once: one is taken, none is buffered.
-        let good = chunks(RejectReason::Unspecified, &a, obs_dim, version, allowed_lag);
-        let pushes: Vec<_> = (0..6)
-            .map(|_| {
-                let (mut c, g) = (client.clone(), good.clone());
-                tokio::spawn(async move { push(&mut c, g).await })
-            })
-            .collect();
-        let mut acks = Vec::new();
-        for p in pushes {
-            acks.push(p.await.unwrap());
+        // The same good rollout pushed six times at once: one is taken, none is buffered. If the
+        // version moved on meanwhile (all six stale, as in a loaded CI run), again at the new one.
+        let mut acks: Vec<PushAck> = Vec::new();
+        for _ in 0..3 {
+            client.heartbeat(HeartbeatRequest { run_id: a.run_id.clone(), actor_id: a.actor_id }).await.expect("heartbeat");
+            let good = chunks(RejectReason::Unspecified, &a, obs_dim, version, allowed_lag);
+            let pushes: Vec<_> = (0..6)
+                .map(|_| {
+                    let (mut c, g) = (client.clone(), good.clone());
+                    tokio::spawn(async move { push(&mut c, g).await })
+                })
+                .collect();
+            acks.clear();
+            for p in pushes {
+                acks.push(p.await.unwrap());
+            }
+            let newest = acks.iter().map(|k| k.current_version).max().unwrap_or(version);
+            if acks.iter().all(|k| k.reason == RejectReason::StaleVersion as i32) && newest != version {
+                version = newest;
+                continue;
+            }
+            break;
         }
         let accepted = acks.iter().filter(|k| k.accepted).count();
         let others: Vec<i32> = acks.iter().filter(|k| !k.accepted).map(|k| k.reason).collect();
