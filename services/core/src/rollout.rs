@@ -39,6 +39,15 @@ pub struct Rollout {
     pub intrinsic: Option<IntrinsicStream>,
 }
 
+/// `name` has `want` values (a rollout array's length check).
+fn expect_len(name: &str, got: usize, want: usize) -> Result<()> {
+    if got == want {
+        Ok(())
+    } else {
+        Err(RolloutError(format!("{name} has {got} values, expected {want}")))
+    }
+}
+
 /// What a rollout of an RND run carries besides the extrinsic one (same time-major layout).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct IntrinsicStream {
@@ -55,16 +64,9 @@ impl IntrinsicStream {
     /// Checks the lengths against the rollout it came with.
     pub fn validate(&self, rollout: &Rollout) -> Result<()> {
         let n = rollout.len();
-        let check = |name: &str, got: usize, want: usize| {
-            if got == want {
-                Ok(())
-            } else {
-                Err(RolloutError(format!("intrinsic {name} has {got} values, expected {want}")))
-            }
-        };
-        check("values", self.values.len(), n)?;
-        check("last_values", self.last_values.len(), rollout.num_envs)?;
-        check("next_obs", self.next_obs.len(), n * rollout.obs_dim)
+        expect_len("intrinsic values", self.values.len(), n)?;
+        expect_len("intrinsic last_values", self.last_values.len(), rollout.num_envs)?;
+        expect_len("intrinsic next_obs", self.next_obs.len(), n * rollout.obs_dim)
     }
 
     /// Non-episodic GAE of the intrinsic stream: no cut and no zero bootstrap where an
@@ -104,26 +106,19 @@ impl Rollout {
         if n == 0 {
             return Err(RolloutError("empty rollout".into()));
         }
-        let check = |name: &str, got: usize, want: usize| {
-            if got == want {
-                Ok(())
-            } else {
-                Err(RolloutError(format!("{name} has {got} values, expected {want}")))
-            }
-        };
-        check("obs", self.obs.len(), n * self.obs_dim)?;
+        expect_len("obs", self.obs.len(), n * self.obs_dim)?;
         match (&self.actions, discrete) {
-            (Actions::Discrete(a), true) => check("actions", a.len(), n)?,
-            (Actions::Continuous(a), false) => check("actions", a.len(), n * action_width)?,
+            (Actions::Discrete(a), true) => expect_len("actions", a.len(), n)?,
+            (Actions::Continuous(a), false) => expect_len("actions", a.len(), n * action_width)?,
             _ => return Err(RolloutError("action kind does not match the policy".into())),
         }
-        check("log_probs", self.log_probs.len(), n)?;
-        check("values", self.values.len(), n)?;
-        check("rewards", self.rewards.len(), n)?;
-        check("terminated", self.terminated.len(), n)?;
-        check("truncated", self.truncated.len(), n)?;
-        check("truncation_values", self.truncation_values.len(), n)?;
-        check("last_values", self.last_values.len(), self.num_envs)?;
+        expect_len("log_probs", self.log_probs.len(), n)?;
+        expect_len("values", self.values.len(), n)?;
+        expect_len("rewards", self.rewards.len(), n)?;
+        expect_len("terminated", self.terminated.len(), n)?;
+        expect_len("truncated", self.truncated.len(), n)?;
+        expect_len("truncation_values", self.truncation_values.len(), n)?;
+        expect_len("last_values", self.last_values.len(), self.num_envs)?;
         if let Some(s) = &self.intrinsic {
             s.validate(self)?;
         }
