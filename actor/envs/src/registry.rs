@@ -150,6 +150,11 @@ const TABLE: &[EnvSpec] = &[
     crate::mujoco::humanoid_tasks::POSTURAL_TASK_SPECS[4],
     crate::mujoco::humanoid_tasks::POSTURAL_TASK_SPECS[5],
     crate::mujoco::humanoid_tasks::POSTURAL_TASK_SPECS[6],
+    // The Humanoid selector's and baselines' rise tasks (mujoco/humanoid_rise.rs).
+    crate::mujoco::humanoid_rise::RISE_TASK_SPECS[0],
+    crate::mujoco::humanoid_rise::RISE_TASK_SPECS[1],
+    crate::mujoco::humanoid_rise::RISE_TASK_SPECS[2],
+    crate::mujoco::humanoid_rise::RISE_TASK_SPECS[3],
 ];
 
 const LUNAR_SUCCESS: Option<Success> = Some(Success::FinalRewardAtLeast(100.0));

@@ -1,11 +1,12 @@
 //! The Humanoid postural-transition tasks (mujoco/humanoid_tasks.rs): every entry builds with
 //! Humanoid-v4's observation and the target's goal vector at the end; the start noise is seeded
 //! and stays in its ranges; the reward is the documented formula; a still start's reward is its
-//! posture error; the torso floor ends the episode; bad kwargs are typed errors; a state taken
+//! posture error; bridge starts lie between the start and the target, out of the floor; the
+//! torso floor ends the episode; bad kwargs are typed errors; a state taken
 //! and restored continues exactly.
 
 use devvfs_envs::mujoco::humanoid_tasks::{
-    PosturalSkill, PosturalTask, PosturalTaskConfig, GOAL_DIM, HINGES, HUMANOID_OBS_DIM, SKILL_MAX_EPISODE_STEPS,
+    lowest_geom_point, PosturalSkill, PosturalTask, PosturalTaskConfig, GOAL_DIM, HINGES, HUMANOID_OBS_DIM, SKILL_MAX_EPISODE_STEPS,
     WALK_MAX_EPISODE_STEPS,
 };
 use devvfs_envs::mujoco::postures::{self, RELEVANT_QPOS};
@@ -125,6 +126,59 @@ fn reset_noise_is_seeded_and_stays_in_its_ranges() {
 }
 
 #[test]
+fn bridge_starts_lie_between_start_and_target_and_out_of_the_floor() {
+    let (kneel, lunge) = (postures::load("kneel").unwrap(), postures::load("lunge").unwrap());
+    let hinges = &RELEVANT_QPOS[1..];
+    // Off by default: the thesis's starts, draw for draw.
+    let mut plain = task(PosturalSkill::KneelToLunge, |_| {});
+    assert_eq!(plain.config().noise.bridge_fraction, 0.0);
+    let mut bridged = task(PosturalSkill::KneelToLunge, |c| c.noise.bridge_fraction = 1.0);
+    let mut still = task(PosturalSkill::KneelToLunge, |c| {
+        c.noise.bridge_fraction = 1.0;
+        c.noise.noise_scale = 0.0;
+    });
+    let noise = bridged.config().noise.joint_noise;
+    let mut obs = vec![0f32; OBS_DIM];
+    let mut alphas = Vec::new();
+    for seed in 0..40 {
+        plain.reset(Some(seed), &mut obs).unwrap();
+        bridged.reset(Some(seed), &mut obs).unwrap();
+        still.reset(Some(seed), &mut obs).unwrap();
+        let (q, q0) = (bridged.postural_humanoid().humanoid().qpos(), still.postural_humanoid().humanoid().qpos());
+        // Each relevant hinge lies between the two postures' (within the noise); without noise,
+        // every hinge is one blend `alpha` of the way.
+        let a = (q0[16] - kneel.qpos[16]) / (lunge.qpos[16] - kneel.qpos[16]);
+        assert!((0.0..=1.0).contains(&a), "seed {seed}: alpha {a}");
+        for &i in hinges {
+            let (lo, hi) = (kneel.qpos[i].min(lunge.qpos[i]), kneel.qpos[i].max(lunge.qpos[i]));
+            assert!(q[i] >= lo - noise - 1e-12 && q[i] <= hi + noise + 1e-12, "seed {seed}: qpos[{i}] = {} outside [{lo}, {hi}]", q[i]);
+            let expected = kneel.qpos[i] + a * (lunge.qpos[i] - kneel.qpos[i]);
+            assert!((q0[i] - expected).abs() < 1e-9, "seed {seed}: qpos[{i}] is not the blend");
+        }
+        for t in [&bridged, &still] {
+            let lowest = lowest_geom_point(t.postural_humanoid().humanoid());
+            assert!(lowest > -1e-9, "seed {seed}: a limb {lowest} m into the floor");
+        }
+        alphas.push(a);
+        assert_ne!(plain.postural_humanoid().humanoid().qpos(), q);
+    }
+    // The blends cover the bridge.
+    assert!(alphas.iter().any(|&a| a < 0.2) && alphas.iter().any(|&a| a > 0.8), "{alphas:?}");
+    // Half the starts on the bridge, half at the start posture.
+    let mut half = task(PosturalSkill::KneelToLunge, |c| {
+        c.noise.bridge_fraction = 0.5;
+        c.noise.noise_scale = 0.0;
+    });
+    let on_bridge = (0..40)
+        .filter(|&seed| {
+            half.reset(Some(seed), &mut obs).unwrap();
+            half.postural_humanoid().humanoid().qpos() != kneel.qpos.as_slice()
+        })
+        .count();
+    assert!((10..=30).contains(&on_bridge), "{on_bridge} of 40 on the bridge");
+}
+
+#[test]
 fn the_reward_is_the_formula_of_qpos_qvel_and_the_action() {
     for skill in [PosturalSkill::CrawlToKneel, PosturalSkill::StandToWalk] {
         let mut t = task(skill, |_| {});
@@ -230,6 +284,7 @@ fn bad_kwargs_are_typed_errors() {
         (json!({ "ranges": { "left_knee": [1] } }), "ranges: invalid length 1"),
         (json!({ "ranges": [1, 2] }), "ranges: invalid type"),
         (json!({ "no_such": 1 }), "no keyword argument"),
+        (json!({ "bridge_fraction": 1.5 }), "bridge_fraction"),
     ] {
         let e = spec.check(&kwargs).unwrap_err();
         assert!(matches!(&e, EnvError::Config(m) if m.contains(names)), "{kwargs}: {e}");

@@ -313,6 +313,54 @@ fn pairwise_sum(n: usize, f: &impl Fn(usize) -> f64) -> f64 {
 }
 
 /// `sum(x^2)` as `np.sum(np.square(x))` computes it.
+/// The signed distance from `point` to the boundary of the convex hull of `points` (positive
+/// inside; a hull of one point or of collinear points has no inside, so the distance is
+/// negative); `None` for no points.
+pub fn support_margin(point: [f64; 2], points: &[[f64; 2]]) -> Option<f64> {
+    let hull = convex_hull(points);
+    let (first, last) = (*hull.first()?, *hull.last()?);
+    let dist = |p: [f64; 2]| ((point[0] - p[0]).powi(2) + (point[1] - p[1]).powi(2)).sqrt();
+    if hull.len() == 1 {
+        return Some(-dist(first));
+    }
+    let edges = hull.windows(2).map(|w| (w[0], w[1])).chain((hull.len() > 2).then_some((last, first)));
+    let mut nearest = f64::INFINITY;
+    let mut inside = hull.len() > 2;
+    for (a, b) in edges {
+        let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+        let (px, py) = (point[0] - a[0], point[1] - a[1]);
+        let t = ((px * ex + py * ey) / (ex * ex + ey * ey)).clamp(0.0, 1.0);
+        nearest = nearest.min(dist([a[0] + t * ex, a[1] + t * ey]));
+        // Counter-clockwise hull: inside is to the left of every edge.
+        inside &= ex * py - ey * px > 0.0;
+    }
+    Some(if inside { nearest } else { -nearest })
+}
+
+/// The convex hull of `points`, counter-clockwise, without collinear or repeated points
+/// (Andrew's monotone chain).
+fn convex_hull(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let mut p = points.to_vec();
+    p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    p.dedup();
+    if p.len() < 3 {
+        return p;
+    }
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]);
+    let mut hull: Vec<[f64; 2]> = Vec::with_capacity(2 * p.len());
+    for pass in [p.clone(), p.into_iter().rev().collect()] {
+        let floor = hull.len();
+        for q in pass {
+            while hull.len() >= floor + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0 {
+                hull.pop();
+            }
+            hull.push(q);
+        }
+        hull.pop();
+    }
+    hull
+}
+
 fn sum_of_squares(x: &[f64]) -> f64 {
     pairwise_sum(x.len(), &|i| x[i] * x[i])
 }
@@ -481,6 +529,27 @@ impl Humanoid {
     /// `ctrl_cost_weight * sum(ctrl^2)` of the current (unclipped) `data.ctrl`.
     pub fn control_cost(&self) -> f64 {
         self.config.ctrl_cost_weight * sum_of_squares(self.data.ctrl())
+    }
+
+    /// The energy of the current control, `sum(u_i^2)` over the (unclipped) `data.ctrl` (the
+    /// thesis's energy expenditure per step, 7.1.4).
+    pub fn energy(&self) -> f64 {
+        sum_of_squares(self.data.ctrl())
+    }
+
+    /// The ground contacts' points (x, y): every contact of a body geom with a plane.
+    pub fn floor_contacts(&self) -> Vec<[f64; 2]> {
+        const PLANE: i32 = 0;
+        let on_plane = |g: i32| usize::try_from(g).ok().and_then(|g| self.geom_types.get(g)) == Some(&PLANE);
+        let contacts = self.data.contact();
+        contacts.iter().filter(|c| on_plane(c.geom[0]) != on_plane(c.geom[1])).map(|c| [c.pos[0], c.pos[1]]).collect()
+    }
+
+    /// The centre-of-mass stability margin (7.1.4): the signed distance (m) from the COM's
+    /// ground projection to the nearest edge of the ground contacts' convex hull, positive
+    /// inside ([`support_margin`]); `None` in the air.
+    pub fn com_margin(&self) -> Option<f64> {
+        support_margin(self.mass_center_xy(), &self.floor_contacts())
     }
 
     /// v5's contact cost of the current `cfrc_ext`: `clip(w * sum(cfrc_ext^2), range)`

@@ -173,6 +173,12 @@ impl PosturalSkill {
 /// `root_x`, `root_y`, `root_z`, `root_roll`, `root_pitch`, `root_yaw` (rad, about the world
 /// axes), `root_vx` .. `root_vz`, `root_wx` .. `root_wz`, a hinge's name ([`HINGES`]) for its
 /// angle and the name with `_vel` for its velocity.
+///
+/// `bridge_fraction` (0 by default: the thesis's start) is the share of resets that start on
+/// the bridge to the target instead: the start posture blended `alpha ~ U(0, 1)` of the way to
+/// the target ([`Posture::blended`]), the same noise around that, lifted out of the floor where
+/// a limb would sink into it. A reverse curriculum for training only (evaluate with 0); the
+/// reason: docs/DECISIONS.md ("Bridge starts").
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct StartNoise {
@@ -181,11 +187,12 @@ pub struct StartNoise {
     pub velocity_noise: f64,
     pub noise_scale: f64,
     pub ranges: BTreeMap<String, [f64; 2]>,
+    pub bridge_fraction: f64,
 }
 
 impl Default for StartNoise {
     fn default() -> Self {
-        StartNoise { joint_noise: 0.05, height_noise: 0.01, velocity_noise: 0.1, noise_scale: 1.0, ranges: BTreeMap::new() }
+        StartNoise { joint_noise: 0.05, height_noise: 0.01, velocity_noise: 0.1, noise_scale: 1.0, ranges: BTreeMap::new(), bridge_fraction: 0.0 }
     }
 }
 
@@ -245,6 +252,9 @@ impl StartNoise {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(EnvError::Config(format!("{name} is {v}; it must be a finite number >= 0")));
             }
+        }
+        if !(0.0..=1.0).contains(&self.bridge_fraction) {
+            return Err(EnvError::Config(format!("bridge_fraction is {}; it must be a probability in [0, 1]", self.bridge_fraction)));
         }
         for (name, &[low, high]) in &self.ranges {
             if coordinate(name).is_none() {
@@ -345,18 +355,72 @@ impl PosturalTaskConfig {
     }
 }
 
+/// The height (m) of the body's lowest point: the minimum over its geoms (the floor plane
+/// excluded) of a sphere's or capsule's bottom; other shapes count by their largest size.
+pub fn lowest_geom_point(humanoid: &Humanoid) -> f64 {
+    const PLANE: i32 = 0;
+    const CAPSULE: i32 = 3;
+    let (types, sizes, xpos, xmat) = (humanoid.geom_types(), humanoid.geom_sizes(), humanoid.geom_xpos(), humanoid.geom_xmat());
+    let bottom = |g: usize| match types[g] {
+        CAPSULE => xpos[g][2] - sizes[g][1] * xmat[g][8].abs() - sizes[g][0],
+        _ => xpos[g][2] - sizes[g].iter().fold(0.0f64, |m, v| m.max(*v)),
+    };
+    (0..types.len()).filter(|&g| types[g] != PLANE).map(bottom).fold(f64::INFINITY, f64::min)
+}
+
 /// `postures::load`'s error as the environment's.
-fn load_posture(name: &str) -> Result<Posture, EnvError> {
+pub(crate) fn load_posture(name: &str) -> Result<Posture, EnvError> {
     postures::load(name).map_err(|e| EnvError::Config(e.to_string()))
 }
 
+/// What follows Humanoid-v4's 376 values in a task's observation.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ObsTail {
+    /// Nothing (the rise tasks' selector and baselines).
+    Nothing,
+    /// A fixed goal vector (a skill's target, for Table E.1's goal branch).
+    Goal(Vec<f32>),
+    /// The joint error ([`Posture::relevant_distance`]) to each posture, at every step (the
+    /// intermediate-goals baseline's augmented observation).
+    JointErrors(Vec<Posture>),
+}
+
+impl ObsTail {
+    pub fn len(&self) -> usize {
+        match self {
+            ObsTail::Nothing => 0,
+            ObsTail::Goal(goal) => goal.len(),
+            ObsTail::JointErrors(postures) => postures.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Writes the tail at `qpos` into `out` ([`ObsTail::len`] values).
+    fn write(&self, qpos: &[f64], out: &mut [f32]) {
+        match self {
+            ObsTail::Nothing => {}
+            ObsTail::Goal(goal) => out.copy_from_slice(goal),
+            ObsTail::JointErrors(postures) => {
+                for (o, p) in out.iter_mut().zip(postures) {
+                    *o = p.relevant_distance(qpos) as f32;
+                }
+            }
+        }
+    }
+}
+
 /// Humanoid-v4 under a task's id, reset to a noisy start posture, its observation followed by
-/// the goal vector (the environment underneath a [`PosturalTask`]).
+/// an [`ObsTail`] (the environment underneath a [`PosturalTask`] and the rise tasks).
 pub struct PosturalHumanoid {
     id: &'static str,
     humanoid: Humanoid,
     start: Posture,
-    goal: [f32; GOAL_DIM],
+    /// The target posture, for bridge starts ([`StartNoise::bridge_fraction`]).
+    target: Posture,
+    tail: ObsTail,
     noise: StartNoise,
     rng: NumpyRng,
     observation_space: Space,
@@ -366,12 +430,12 @@ pub struct PosturalHumanoid {
 
 impl PosturalHumanoid {
     /// `ctrl_cost_weight` is w_u (Humanoid-v4's control cost is the task's).
-    pub fn new(id: &'static str, start: Posture, target: &Posture, noise: StartNoise, ctrl_cost_weight: f64) -> Result<Self, EnvError> {
+    pub fn new(id: &'static str, start: Posture, target: &Posture, tail: ObsTail, noise: StartNoise, ctrl_cost_weight: f64) -> Result<Self, EnvError> {
         noise.validate()?;
         let humanoid = Humanoid::new(HumanoidConfig { ctrl_cost_weight, terminate_when_unhealthy: false, ..HumanoidConfig::v4() })?;
-        let observation_space = Space::uniform_box(HUMANOID_OBS_DIM + GOAL_DIM, f32::NEG_INFINITY, f32::INFINITY);
-        let goal = target.goal_vector().map(|v| v as f32);
-        Ok(PosturalHumanoid { id, humanoid, start, goal, noise, rng: NumpyRng::from_seed(0), observation_space, diverged: false })
+        let observation_space = Space::uniform_box(HUMANOID_OBS_DIM + tail.len(), f32::NEG_INFINITY, f32::INFINITY);
+        let target = target.clone();
+        Ok(PosturalHumanoid { id, humanoid, start, target, tail, noise, rng: NumpyRng::from_seed(0), observation_space, diverged: false })
     }
 
     pub fn humanoid(&self) -> &Humanoid {
@@ -382,8 +446,8 @@ impl PosturalHumanoid {
         &self.start
     }
 
-    pub fn goal(&self) -> &[f32; GOAL_DIM] {
-        &self.goal
+    pub fn tail(&self) -> &ObsTail {
+        &self.tail
     }
 
     /// Whether the last step diverged (see the field).
@@ -391,8 +455,8 @@ impl PosturalHumanoid {
         self.diverged
     }
 
-    fn write_goal(&self, obs: &mut [f32]) {
-        obs[HUMANOID_OBS_DIM..].copy_from_slice(&self.goal);
+    fn write_tail(&self, obs: &mut [f32]) {
+        self.tail.write(self.humanoid.qpos(), &mut obs[HUMANOID_OBS_DIM..]);
     }
 }
 
@@ -411,9 +475,20 @@ impl Env for PosturalHumanoid {
 
     fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<(), EnvError> {
         begin_reset(&self.observation_space, obs, &mut self.rng, seed)?;
-        let (qpos, qvel) = self.noise.sample(&self.start, &mut self.rng);
+        // The bridge's draws only where it is on, so the thesis's starts keep their stream.
+        let on_bridge = self.noise.bridge_fraction > 0.0 && self.rng.uniform(0.0, 1.0) < self.noise.bridge_fraction;
+        let bridge = on_bridge.then(|| {
+            let alpha = self.rng.uniform(0.0, 1.0);
+            self.start.blended(&self.target, alpha)
+        });
+        let (mut qpos, qvel) = self.noise.sample(bridge.as_ref().unwrap_or(&self.start), &mut self.rng);
         self.humanoid.reset_to(&qpos, &qvel, &mut obs[..HUMANOID_OBS_DIM])?;
-        self.write_goal(obs);
+        let sunk = -lowest_geom_point(&self.humanoid);
+        if bridge.is_some() && sunk > 0.0 {
+            qpos[2] += sunk;
+            self.humanoid.reset_to(&qpos, &qvel, &mut obs[..HUMANOID_OBS_DIM])?;
+        }
+        self.write_tail(obs);
         self.diverged = false;
         Ok(())
     }
@@ -428,7 +503,7 @@ impl Env for PosturalHumanoid {
         let timestep = self.humanoid.model().opt().timestep;
         let finite = self.humanoid.qpos().iter().chain(self.humanoid.qvel()).all(|v| v.is_finite());
         self.diverged = !finite || (advanced - self.humanoid.dt()).abs() > timestep / 2.0;
-        self.write_goal(obs);
+        self.write_tail(obs);
         Ok(step)
     }
 
@@ -453,7 +528,7 @@ impl Env for PosturalHumanoid {
         let inner = SimState { env_id: self.humanoid.id().to_string(), ..state.clone() };
         self.humanoid.set_state(&inner, &mut obs[..HUMANOID_OBS_DIM])?;
         self.rng = NumpyRng::from_state(state.rng);
-        self.write_goal(obs);
+        self.write_tail(obs);
         self.diverged = false;
         Ok(())
     }
@@ -508,7 +583,8 @@ impl PosturalTask {
         config.validate()?;
         let (start, target) = skill.postures();
         let (start, target) = (load_posture(start)?, load_posture(target)?);
-        let env = PosturalHumanoid::new(skill.id(), start, &target, config.noise.clone(), config.ctrl_cost_weight)?;
+        let goal = ObsTail::Goal(target.goal_vector().map(|v| v as f32).to_vec());
+        let env = PosturalHumanoid::new(skill.id(), start, &target, goal, config.noise.clone(), config.ctrl_cost_weight)?;
         Ok(PosturalTask { skill, config, env, target, progress: Progress::default() })
     }
 

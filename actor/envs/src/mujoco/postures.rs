@@ -353,6 +353,21 @@ impl Posture {
         (qpos, qvel)
     }
 
+    /// The state `alpha` of the way from this posture to `target` (0: this one, 1: the target):
+    /// root position and hinges interpolated linearly, the root quaternion normalised-linearly
+    /// (along the shorter arc), velocities zero. Named `self.name->target.name`.
+    pub fn blended(&self, target: &Posture, alpha: f64) -> Posture {
+        let mut qpos: Vec<f64> = self.qpos.iter().zip(&target.qpos).map(|(a, b)| a + alpha * (b - a)).collect();
+        let dot: f64 = self.qpos[3..7].iter().zip(&target.qpos[3..7]).map(|(a, b)| a * b).sum();
+        let sign = if dot < 0.0 { -1.0 } else { 1.0 };
+        for i in 3..7 {
+            qpos[i] = self.qpos[i] + alpha * (sign * target.qpos[i] - self.qpos[i]);
+        }
+        let norm = qpos[3..7].iter().map(|v| v * v).sum::<f64>().sqrt();
+        qpos[3..7].iter_mut().for_each(|v| *v /= norm);
+        Posture { name: format!("{}->{}", self.name, target.name), qpos, qvel: vec![0.0; self.qvel.len()], ..self.clone() }
+    }
+
     /// The posture's picture: side, front and top views (each `panel` px square, 6 px apart)
     /// of the geom projection, [`Humanoid::render_view`].
     pub fn picture(&self, panel: usize) -> Result<Canvas, PostureError> {
