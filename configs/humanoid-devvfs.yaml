@@ -35,6 +35,13 @@ tasks:
   kneel_to_lunge: {env: Humanoid-KneelToLunge-v0}
   lunge_to_stand: {env: Humanoid-LungeToStand-v0}
   stand_to_walk: {env: Humanoid-StandToWalk-v0}
+  # The selector's task and the baselines' (section 7.1.3-7.1.4; actor/envs/src/mujoco/humanoid_rise.rs,
+  # docs/DECISIONS.md "Humanoid rise tasks"): start crawling, reward only at torso z >= 1.2 m
+  # (plus a forward-velocity bonus there), 1000 steps. `success` is the target-height rate.
+  rise: {env: Humanoid-Rise-Selector-v0}
+  rise_sparse: {env: Humanoid-Rise-Sparse-v0}
+  rise_goals: {env: Humanoid-Rise-IntermediateGoals-v0}
+  rise_distance: {env: Humanoid-Rise-Distance-v0}
 
 # Table E.1 (the tasks' default preset): base MLP [256] + goal MLP [32], tanh, actor 1e-4,
 # critic 1e-3, rollout 1024, 5 epochs. Observation and reward normalisation on (docs/DECISIONS.md).
@@ -100,32 +107,62 @@ skills:
       - {table: "7.2", row: Stand to walk, steps: 10000000, metric: joint_error, value: 0.42, sd: 0.03}
       - {table: "7.2", row: Stand to walk, steps: 10000000, metric: joint_velocity, value: 26.78, sd: 4.41}
 
-# Issue 13 (not built yet, so kept as comments): the get-up selector task (start crawling, reward
-# only when the torso is at z >= 1.2 m), the VFS selectors over the chain skills (Table 7.4,
-# T_option = 150) and the baselines of section 7.1.4 (Tables E.4 PPO, E.5 RND, E.6 HIRO-PPO).
-#
-# tasks:
-#   get_up: {env: Humanoid-v5, initial_state: crawl, reward: sparse_height}
-#   get_up_goals: {env: Humanoid-v5, initial_state: crawl, reward: intermediate_goals}
-#   get_up_distance: {env: Humanoid-v5, initial_state: crawl}
-#
-# selectors:
-#   vfs_ddqn:
-#     task: get_up
-#     skills: [crawl_to_kneel, kneel_to_lunge, lunge_to_stand, stand_to_walk]
-#     algorithm: ddqn         # Table E.3
-#     t_option: 150
-#     steps: 1250000
-#   vfs_ppo:
-#     task: get_up
-#     skills: [crawl_to_kneel, kneel_to_lunge, lunge_to_stand, stand_to_walk]
-#     algorithm: ppo          # Table E.2
-#     t_option: 150
-#     steps: 2500000
-#
-# baselines:
-#   sparse: {kind: ppo, task: get_up, steps: 10000000}
-#   intermediate_goals: {kind: ppo, task: get_up_goals, steps: 10000000}
-#   distance: {kind: ppo, task: get_up_distance, steps: 10000000}
-#   rnd: {kind: rnd, task: get_up, steps: 10000000}
-#   hiro: {kind: hiro, task: get_up_distance, steps: 10000000}
+# The VFS selectors over the four chain skills (Table 7.4, T_option = 150; Tables E.3 / E.2).
+# Budgets in decisions: the thesis's 1.25M and 2.5M selector steps over 150 steps per option. The
+# option layer appends each skill's goal vector to the task's observation before its critic and
+# actor read it.
+selectors:
+  vfs_ddqn:
+    task: rise
+    skills: [crawl_to_kneel, kneel_to_lunge, lunge_to_stand, stand_to_walk]
+    algorithm: ddqn
+    t_option: 150
+    steps: 8334
+    reference:
+      - {table: "7.4", row: DDQN, steps: 1250000, value: 0.933, sd: 0.094}
+      - {table: "7.4", row: DDQN, steps: 1250000, metric: forward_motion, value: 0.86, sd: 0.02}
+  vfs_ppo:
+    task: rise
+    skills: [crawl_to_kneel, kneel_to_lunge, lunge_to_stand, stand_to_walk]
+    algorithm: ppo
+    t_option: 150
+    steps: 16667
+    reference:
+      - {table: "7.4", row: PPO, steps: 2500000, value: 0.911, sd: 0.12}
+      - {table: "7.4", row: PPO, steps: 2500000, metric: forward_motion, value: 0.81, sd: 0.03}
+
+# The baselines of section 7.1.4 from the crawl: flat PPO (Table E.4, the rise tasks' default
+# preset) on the sparse, intermediate-goals and distance rewards, RND (E.5) on the sparse reward,
+# HIRO-PPO (E.6) on the distance reward (the thesis's best of the three). The thesis's curves run
+# to 40M steps; 10M each here (about 2 h per run at 1,400 env steps/s on 2 cores, 15 runs with 3
+# seeds). The thesis reports their average torso height (7.2.4, text only).
+baselines:
+  sparse:
+    kind: ppo
+    task: rise_sparse
+    steps: 10000000
+    run: {normalize_obs: true}
+    reference: {table: "7.2.4", row: Flat PPO + sparse reward, steps: 40000000, metric: torso_height, value: 0.2}
+  goals:
+    kind: ppo
+    task: rise_goals
+    steps: 10000000
+    run: {normalize_obs: true}
+    reference: {table: "7.2.4", row: Flat PPO + intermediate goals, steps: 40000000, metric: torso_height, value: 0.6}
+  distance:
+    kind: ppo
+    task: rise_distance
+    steps: 10000000
+    run: {normalize_obs: true, normalize_reward: true}
+    reference: {table: "7.2.4", row: Flat PPO + distance reward, steps: 40000000, metric: torso_height, value: 0.6}
+  rnd:
+    kind: rnd
+    task: rise_sparse
+    steps: 10000000
+    run: {normalize_obs: true}
+    reference: {table: "7.2.4", row: Flat PPO + RND, steps: 40000000, metric: torso_height, value: 0.3}
+  hiro:
+    kind: hiro
+    task: rise_distance
+    steps: 10000000
+    reference: {table: "7.2.4", row: HIRO-PPO (distance), steps: 40000000, metric: torso_height, value: 0.6}

@@ -403,11 +403,11 @@ pub fn main_argv(run: &RunPlan, cx: &ArgvContext) -> Result<MainArgv, LaunchErro
         RunWork::Selector { env_id, skills, learner, run: rc, options, t_option, .. } => {
             let mut skill_args = Vec::new();
             for s in skills {
-                if s.goal.is_some() {
-                    return Err(LaunchError::Unsupported { run: id.into(), reason: format!("skill {} is goal-conditioned; the selector binaries take no goals yet", s.name) });
-                }
                 let ck = cx.skill_checkpoints.get(&s.run_id).ok_or_else(|| LaunchError::Unsupported { run: id.into(), reason: format!("no checkpoint given for skill run {}", s.run_id) })?;
                 skill_args.extend(["--skill".into(), format!("{}={}", s.name, ck.display())]);
+                if let Some(goal) = &s.goal {
+                    skill_args.extend(["--skill-goal".into(), format!("{}={}", s.name, json(id, goal)?)]);
+                }
             }
             match learner {
                 SelectorLearner::Ddqn(c) => {

@@ -62,6 +62,9 @@ struct Episode {
     /// The last step's `joint_error` and `joint_velocity_l1` info (Humanoid postural tasks).
     joint_error: Option<f64>,
     joint_velocity: Option<f64>,
+    /// The last step's `forward_motion` info and the mean `torso_height` (Humanoid rise tasks).
+    forward_motion: Option<f64>,
+    torso_height: Option<f64>,
     truncated: bool,
     /// The lander's (x, y) from the observation (LunarLander), from the start on.
     xy: Vec<(f64, f64)>,
@@ -82,6 +85,8 @@ impl Episode {
             Metric::Progress => self.progress,
             Metric::JointError => self.joint_error,
             Metric::JointVelocity => self.joint_velocity,
+            Metric::ForwardMotion => self.forward_motion,
+            Metric::TorsoHeight => self.torso_height,
         }
     }
 
@@ -187,6 +192,8 @@ fn episode(path: &Path, run: &RunPlan, domain: Option<Domain>) -> Result<Episode
         progress: rec.steps.last().and_then(|s| info(s, "progress")),
         joint_error: rec.steps.last().and_then(|s| info(s, "joint_error")),
         joint_velocity: rec.steps.last().and_then(|s| info(s, "joint_velocity_l1")),
+        forward_motion: rec.steps.last().and_then(|s| info(s, "forward_motion")),
+        torso_height: mean(&rec.steps.iter().filter_map(|s| info(s, "torso_height")).collect::<Vec<_>>()),
         truncated: rec.summary.truncated && !rec.summary.terminated,
         xy,
         skills: rec.steps.iter().map(|s| s.skill).collect(),
@@ -278,6 +285,8 @@ fn metric_title(m: Metric) -> &'static str {
         Metric::Progress => "mean sequence progress",
         Metric::JointError => "terminal joint error: distance to the target over torso height and the 11 leg and abdomen hinges",
         Metric::JointVelocity => "terminal joint velocity: L1 of the 17 hinge velocities",
+        Metric::ForwardMotion => "forward-motion rate: episodes that moved 1 m forward after reaching 1.2 m, over all episodes",
+        Metric::TorsoHeight => "average torso height per episode (m)",
     }
 }
 
@@ -357,6 +366,8 @@ fn table(out: &mut String, groups: &[Group], title: &str, rows: &[(&Group, Optio
         Metric::Progress => "mean sequence progress",
         Metric::JointError => "terminal joint error",
         Metric::JointVelocity => "terminal joint velocity (L1)",
+        Metric::ForwardMotion => "forward-motion rate",
+        Metric::TorsoHeight => "average torso height (m)",
     };
     let _ = writeln!(out, "### {title}\n");
     let _ = writeln!(out, "| row | our runs | seeds done | steps (ours) | steps (thesis) | ours: {what}, mean ± sd (n) | sd of seed means (ddof 0 / 1) | thesis | mean return | mean length |");

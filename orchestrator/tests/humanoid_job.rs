@@ -1,7 +1,9 @@
 //! Two Humanoid postural skills through `orchestrator submit` and the real binaries: the second
 //! runs after the first's hand-off calibration (`handoff_from`: devvfs-calibrate, its
 //! `handoff.json` saved in the run folder and used as the training start noise), and
-//! `orchestrator report` shows Table 7.2's joint error and velocity beside the thesis's.
+//! `orchestrator report` shows Table 7.2's joint error and velocity beside the thesis's; a DDQN
+//! selector runs both (goal-conditioned) skills as options on the rise task, and the report shows
+//! its target-height and forward-motion rates (Table 7.4) and a baseline's average torso height.
 
 mod common;
 
@@ -17,6 +19,8 @@ launcher: {kind: local, max_cores: 1}
 tasks:
   crawl_to_kneel: {env: Humanoid-CrawlToKneel-v0, config: {min_torso_height: 0}}
   kneel_to_lunge: {env: Humanoid-KneelToLunge-v0}
+  rise: {env: Humanoid-Rise-Selector-v0}
+  rise_sparse: {env: Humanoid-Rise-Sparse-v0}
 skills:
   crawl_to_kneel:
     task: crawl_to_kneel
@@ -31,6 +35,22 @@ skills:
     after: [crawl_to_kneel]
     handoff_from: crawl_to_kneel
     reference: {table: \"7.2\", row: Kneel to lunge, steps: 10000000, metric: joint_error, value: 0.24, sd: 0.03}
+selectors:
+  vfs:
+    task: rise
+    skills: [crawl_to_kneel, kneel_to_lunge]
+    algorithm: ddqn
+    t_option: 150
+    steps: 14
+    reference:
+      - {table: \"7.4\", row: DDQN, steps: 1250000, value: 0.933, sd: 0.094}
+      - {table: \"7.4\", row: DDQN, steps: 1250000, metric: forward_motion, value: 0.86, sd: 0.02}
+baselines:
+  sparse:
+    kind: ppo
+    task: rise_sparse
+    steps: 1024
+    reference: {table: \"7.2.4\", row: Flat PPO + sparse reward, steps: 40000000, metric: torso_height, value: 0.2}
 ";
 
 #[test]
@@ -60,5 +80,16 @@ fn a_calibrated_hand_off_feeds_the_next_skill_and_the_report_shows_the_skill_met
     assert!(md.contains("### Table 7.2: Humanoid chain skills (terminal joint velocity"), "{md}");
     let row = md.lines().find(|l| l.starts_with("| Kneel to lunge |")).unwrap_or_else(|| panic!("{md}"));
     assert!(row.contains("(n=1)") && row.contains("0.24 ± 0.03"), "{row}");
+    // The selector ran the goal-conditioned skills as options on the rise task (its learner
+    // and actor append each skill's goal), and Table 7.4 shows both of its rates.
+    let sel = job.join("runs/selector/vfs/ddqn-t150/seed-1");
+    let sel_summary = read_json(&sel.join("summary.json")).unwrap();
+    let taus: u64 = sel_summary["eval_episodes"][0]["taus"].as_array().unwrap().iter().map(|t| t.as_u64().unwrap()).sum();
+    assert_eq!(taus, 1000, "a whole rise episode of options: {sel_summary}");
+    assert!(md.contains("### Table 7.4") && md.contains("forward-motion rate"), "{md}");
+    let ddqn = md.lines().filter(|l| l.starts_with("| DDQN |")).count();
+    assert_eq!(ddqn, 2, "target-height and forward-motion rows: {md}");
+    let sparse = md.lines().find(|l| l.starts_with("| Flat PPO + sparse reward |")).unwrap_or_else(|| panic!("{md}"));
+    assert!(sparse.contains("(n=1)") && sparse.contains("0.20"), "average torso height beside the thesis's 0.2 m: {sparse}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -184,6 +184,13 @@ pub fn goal_dim(id: &str) -> usize {
     crate::mujoco::humanoid_tasks::goal_dim(id)
 }
 
+/// The goal vector at the end of `id`'s observations ([`goal_dim`] values: a Humanoid postural
+/// task's target posture), which a skill trained there needs appended when it runs as an
+/// option on another task; `None` for an environment without one.
+pub fn goal_vector(id: &str) -> Result<Option<Vec<f32>>, EnvError> {
+    crate::mujoco::humanoid_tasks::goal_vector(id)
+}
+
 /// `gym.make(id)` with Gymnasium's default arguments.
 pub fn make(id: &str) -> Result<Box<dyn Env>, EnvError> {
     spec(id)?.make(&Value::Null)

@@ -8,7 +8,7 @@ use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::Args;
 use devvfs_algos::presets::DomainPresets;
 use devvfs_algos::selector::Domain;
-use devvfs_sampling::options::OptionConfig;
+use devvfs_sampling::options::{OptionConfig, SkillSpec};
 
 pub use devvfs_transport::cli::{positive_seconds, run_main};
 
@@ -55,12 +55,22 @@ pub struct SkillArg {
     pub dir: PathBuf,
 }
 
+/// A goal-conditioned skill's goal vector: `NAME=[v1, v2, ...]`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SkillGoalArg {
+    pub name: String,
+    pub goal: Vec<f32>,
+}
+
 /// `--skill NAME=DIR ... [--t-option N] [--domain D]`: a VFS selector over frozen skills.
 #[derive(Args, Clone, Debug)]
 pub struct SelectorArgs {
     /// A frozen skill, NAME=DIR with DIR a PPO checkpoint directory (model.safetensors + meta.json, e.g. a learner's checkpoints/update-N/); repeat for each skill: skill k (in the order given) is the selector's action k
     #[arg(long = "skill", value_name = "NAME=DIR", value_parser = skill)]
     pub skills: Vec<SkillArg>,
+    /// The goal vector of a goal-conditioned skill, NAME=[v1, v2, ...] (a JSON array), appended to the task observation before the skill's networks read it (a Humanoid postural skill's: its target posture's 12 relevant values, the orchestrator passes them); once per such skill
+    #[arg(long = "skill-goal", value_name = "NAME=JSON", value_parser = skill_goal)]
+    pub skill_goals: Vec<SkillGoalArg>,
     /// T_option: task steps a chosen skill acts before the selector chooses again (default: the domain's representative horizon: lunar_lander 100, bipedal_walker 200, humanoid 150)
     #[arg(long, value_name = "N")]
     pub t_option: Option<u32>,
@@ -73,6 +83,22 @@ pub struct SelectorArgs {
 }
 
 impl SelectorArgs {
+    /// The skills in `--skill` order, each with its `--skill-goal` if given; a goal for no
+    /// skill, or two for one, is an error.
+    pub fn skill_specs(&self) -> anyhow::Result<Vec<SkillSpec>> {
+        for (i, g) in self.skill_goals.iter().enumerate() {
+            if !self.skills.iter().any(|k| k.name == g.name) {
+                let names: Vec<&str> = self.skills.iter().map(|k| k.name.as_str()).collect();
+                anyhow::bail!("--skill-goal {}: no --skill of that name (the skills: {})", g.name, names.join(", "));
+            }
+            if self.skill_goals[..i].iter().any(|h| h.name == g.name) {
+                anyhow::bail!("--skill-goal {} is given twice", g.name);
+            }
+        }
+        let goal = |name: &str| self.skill_goals.iter().find(|g| g.name == name).map(|g| g.goal.clone());
+        Ok(self.skills.iter().map(|k| SkillSpec { name: k.name.clone(), checkpoint: k.dir.clone(), goal: goal(&k.name) }).collect())
+    }
+
     /// `--t-option`, else the domain's representative horizon.
     pub fn t_option(&self) -> u32 {
         self.t_option.unwrap_or(self.domain.default_t_option())
@@ -115,6 +141,16 @@ pub fn skill(s: &str) -> Result<SkillArg, String> {
         Some((name, dir)) if !name.is_empty() && !dir.is_empty() => Ok(SkillArg { name: name.into(), dir: dir.into() }),
         _ => Err(format!("{s:?}: expected NAME=DIR")),
     }
+}
+
+/// A value parser for `NAME=[v1, v2, ...]`: finite values, at least one.
+pub fn skill_goal(s: &str) -> Result<SkillGoalArg, String> {
+    let (name, json) = s.split_once('=').filter(|(n, _)| !n.is_empty()).ok_or_else(|| format!("{s:?}: expected NAME=[v1, v2, ...]"))?;
+    let goal: Vec<f32> = serde_json::from_str(json).map_err(|e| format!("{s:?}: the goal must be a JSON array of numbers ({e})"))?;
+    if goal.is_empty() || goal.iter().any(|v| !v.is_finite()) {
+        return Err(format!("{s:?}: the goal must hold at least one value, each finite"));
+    }
+    Ok(SkillGoalArg { name: name.into(), goal })
 }
 
 /// A value parser for the thesis's domains (`lunar_lander`, `bipedal_walker`, `humanoid`).

@@ -25,5 +25,13 @@ fn bad_command_lines_exit_2_without_panicking() {
     assert_eq!(out.status.code(), Some(1), "the environment checks its kwargs: {}", String::from_utf8_lossy(&out.stderr));
     let out = Command::new(exe).args(["--resume", "--env-json", "{}", "--out"]).arg(&dir).output().unwrap();
     assert_eq!(out.status.code(), Some(2), "--env-json with --resume: {}", String::from_utf8_lossy(&out.stderr));
+    // A skill's goal must be a JSON array of finite numbers, and name a --skill.
+    let selector = ["--algo", "ddqn", "--env", "CartPole-v1", "--skill", "a=/nowhere"];
+    let out = Command::new(exe).args(selector).args(["--skill-goal", "a=[1, \"x\"]", "--out"]).arg(&dir).output().unwrap();
+    assert_eq!(out.status.code(), Some(2), "a goal that is not numbers: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("JSON array of numbers"), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = Command::new(exe).args(selector).args(["--skill-goal", "b=[1]", "--out"]).arg(&dir).output().unwrap();
+    assert_ne!(out.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--skill-goal b: no --skill of that name (the skills: a)"), "{}", String::from_utf8_lossy(&out.stderr));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -1,6 +1,8 @@
 //! `devvfs-train-selector --plan`: the scripted selector runs the named skills in order (the
 //! last for the rest of the episode), trains nothing, and is summarised and recorded like a
-//! trained selector; a plan naming no --skill is refused with the skills' names.
+//! trained selector; a plan naming no --skill is refused with the skills' names; goal-conditioned
+//! Humanoid skills (the committed checkpoints) run as options on the rise task with their goals
+//! appended (`--skill-goal`).
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -51,5 +53,45 @@ fn a_scripted_plan_runs_its_skills_in_order_and_trains_nothing() {
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("\"c\"") && err.contains("a, b"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The repository's committed Humanoid skills (results/humanoid): crawl-to-kneel (in-process
+/// checkpoint) and kneel-to-lunge (a learner's), each goal-conditioned (Table E.1).
+#[test]
+fn goal_conditioned_humanoid_skills_run_as_options_with_their_goals() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let skills = [
+        ("c2k", "Humanoid-CrawlToKneel-v0", root.join("results/humanoid/crawl_to_kneel_noterm_s1/checkpoint")),
+        ("k2l", "Humanoid-KneelToLunge-v0", root.join("results/humanoid/kneel_to_lunge_s1/checkpoints/update-00009766")),
+    ];
+    let dir = std::env::temp_dir().join(format!("devvfs-train-selector-goals-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let run = |with_goals: bool| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_devvfs-train-selector"));
+        c.args(["--env", "Humanoid-Rise-Selector-v0", "--domain", "humanoid", "--t-option", "150", "--plan", "c2k,k2l", "--eval-episodes", "1", "--out"]).arg(&dir);
+        for (name, env, ck) in &skills {
+            c.arg("--skill").arg(format!("{name}={}", ck.display()));
+            if with_goals {
+                let goal = devvfs_envs::registry::goal_vector(env).unwrap().unwrap();
+                c.arg("--skill-goal").arg(format!("{name}={}", serde_json::to_string(&goal).unwrap()));
+            }
+        }
+        c.output().unwrap()
+    };
+    let o = run(true);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    let e = &s["eval_episodes"][0];
+    let chosen: Vec<u64> = e["skills"].as_array().unwrap().iter().map(|k| k.as_u64().unwrap()).collect();
+    // 1000 task steps: 7 decisions of T_option 150, crawl-to-kneel first, then kneel-to-lunge.
+    assert_eq!(chosen, vec![0, 1, 1, 1, 1, 1, 1], "{e}");
+    let taus: Vec<u64> = e["taus"].as_array().unwrap().iter().map(|t| t.as_u64().unwrap()).collect();
+    assert_eq!((taus.iter().sum::<u64>(), e["truncated"].as_bool()), (1000, Some(true)), "{e}");
+    // Without its goal the skill's network gets the rise task's 376 values, not its 388.
+    let o = run(false);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("388") && err.contains("376"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -23,10 +23,19 @@ fn resolve_resources(own: PartialResources, top: &PartialResources, default_envs
 }
 
 /// Whether a skill trained on `skill`'s task can act in `selector`'s: the same observation and
-/// action spaces (read from the environments the registry builds); else why not.
+/// action spaces (read from the environments the registry builds), a goal-conditioned skill's
+/// observation without its goal vector (the option layer appends it to the selector task's);
+/// else why not.
 fn same_spaces(skill: &TaskSpec, selector: &TaskSpec) -> Result<(), String> {
     let spaces = |t: &TaskSpec| make_env(&t.env_id, &t.env_config).map(|e| (e.observation_space().clone(), e.action_space().clone())).map_err(|e| e.to_string());
     let ((so, sa), (to, ta)) = (spaces(skill)?, spaces(selector)?);
+    let so = match (so, registry::goal_dim(&skill.env_id)) {
+        (devvfs_core::Space::Box { low, high }, goal) if goal > 0 && goal < low.len() => {
+            let n = low.len() - goal;
+            devvfs_core::Space::Box { low: low[..n].to_vec(), high: high[..n].to_vec() }
+        }
+        (so, _) => so,
+    };
     for (what, a, b) in [("observation", &so, &to), ("action", &sa, &ta)] {
         if a != b {
             let (da, db) = (describe(a), describe(b));
@@ -198,12 +207,18 @@ impl Ck {
             _ => None,
         };
         let reference = self.references(f.get("reference"), &f.p("reference"));
+        // What the skill needs appended when it runs as an option on a selector's task.
+        let goal = registry::goal_vector(&env_id).unwrap_or_else(|e| {
+            self.err(v.mark, &path, format!("{env_id}'s goal vector: {e}"));
+            ok = false;
+            None
+        });
         (ok).then_some(())?;
         let train_env_config = match train_env_config {
             Some(c) => Some(c?),
             None => None,
         };
-        Some(SkillEntry { name: k.name.clone(), task: task.name.clone(), env_id, env_config: env_config?, train_env_config, after, handoff_from: handoff_from?, steps: steps?, resources, ppo: ppo?, run: run?, goal: None, reference: reference? })
+        Some(SkillEntry { name: k.name.clone(), task: task.name.clone(), env_id, env_config: env_config?, train_env_config, after, handoff_from: handoff_from?, steps: steps?, resources, ppo: ppo?, run: run?, goal, reference: reference? })
     }
 
     /// The task's kwargs with the skill's `reward_weights` and `init_noise` applied.

@@ -129,7 +129,9 @@ pub fn is_slurm_time(t: &str) -> bool {
 /// What a thesis number measures: the success rate of the evaluation episodes, the mean
 /// sequence progress (the final x over the course's length, BipedalWalker's Table 6.3), or a
 /// Humanoid skill's terminal joint error or joint velocity (the last step's `joint_error` and
-/// `joint_velocity_l1` info, Tables 7.1-7.2).
+/// `joint_velocity_l1` info, Tables 7.1-7.2), the Humanoid rise tasks' forward-motion rate (the
+/// last step's `forward_motion` info, Table 7.4) or average torso height (the mean of the
+/// episode's `torso_height` info, 7.2.4).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Metric {
@@ -138,10 +140,12 @@ pub enum Metric {
     Progress,
     JointError,
     JointVelocity,
+    ForwardMotion,
+    TorsoHeight,
 }
 
 impl Metric {
-    pub const ALL: [Metric; 4] = [Metric::Success, Metric::Progress, Metric::JointError, Metric::JointVelocity];
+    pub const ALL: [Metric; 6] = [Metric::Success, Metric::Progress, Metric::JointError, Metric::JointVelocity, Metric::ForwardMotion, Metric::TorsoHeight];
 
     pub fn as_str(self) -> &'static str {
         match self {
@@ -149,6 +153,8 @@ impl Metric {
             Metric::Progress => "progress",
             Metric::JointError => "joint_error",
             Metric::JointVelocity => "joint_velocity",
+            Metric::ForwardMotion => "forward_motion",
+            Metric::TorsoHeight => "torso_height",
         }
     }
 }
@@ -212,6 +218,9 @@ pub struct SkillEntry {
     pub resources: Resources,
     pub ppo: PpoConfig,
     pub run: RunConfig,
+    /// The goal vector the skill's networks read after the observation (its task's,
+    /// `registry::goal_vector`: a Humanoid postural task's target), appended when it runs as a
+    /// selector's option; none for other tasks.
     pub goal: Option<Vec<f32>>,
     /// The thesis's numbers for this entry's runs (`orchestrator report`).
     pub reference: Vec<Reference>,

@@ -583,7 +583,7 @@ impl PosturalTask {
         config.validate()?;
         let (start, target) = skill.postures();
         let (start, target) = (load_posture(start)?, load_posture(target)?);
-        let goal = ObsTail::Goal(target.goal_vector().map(|v| v as f32).to_vec());
+        let goal = ObsTail::Goal(goal_of(&target));
         let env = PosturalHumanoid::new(skill.id(), start, &target, goal, config.noise.clone(), config.ctrl_cost_weight)?;
         Ok(PosturalTask { skill, config, env, target, progress: Progress::default() })
     }
@@ -735,6 +735,19 @@ pub fn goal_dim(env_id: &str) -> usize {
     } else {
         0
     }
+}
+
+/// The goal vector of `env_id`'s observations: its target posture's [`RELEVANT_QPOS`] values
+/// ([`Posture::goal_vector`]) for these tasks, else `None`.
+pub fn goal_vector(env_id: &str) -> Result<Option<Vec<f32>>, EnvError> {
+    match PosturalSkill::from_id(env_id) {
+        Some(skill) => Ok(Some(goal_of(&load_posture(skill.postures().1)?))),
+        None => Ok(None),
+    }
+}
+
+fn goal_of(target: &Posture) -> Vec<f32> {
+    target.goal_vector().map(|v| v as f32).to_vec()
 }
 
 /// The kwargs that weight the reward (a skill's `reward_weights`).

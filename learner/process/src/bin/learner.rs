@@ -180,7 +180,7 @@ struct DdqnArgs {
     eval_seeds: (u64, u64),
     /// A selector run: `--skill NAME=DIR` (in order), the option layer (`--t-option`,
     /// `--options-json`, the domain's), `--domain` (its DdqnConfig).
-    skills: Vec<(String, PathBuf)>,
+    skills: Vec<SkillSpec>,
     options: OptionConfig,
     domain: Domain,
 }
@@ -246,7 +246,7 @@ fn check(c: Cli) -> anyhow::Result<Plan> {
             queue_transitions: d.queue_transitions.clamp(1, 1 << 24) as usize,
             eval_episodes: d.eval_episodes.min(10_000) as usize,
             eval_seeds: d.eval_seeds.seeds(),
-            skills: c.selector.skills.into_iter().map(|k| (k.name, k.dir)).collect(),
+            skills: c.selector.skill_specs()?,
             options,
             domain: c.selector.domain,
         },
@@ -320,10 +320,10 @@ fn run_ddqn(a: Args) -> anyhow::Result<()> {
         }
         (d, state)
     } else if !a.ddqn.skills.is_empty() {
-        let skills = a.ddqn.skills.iter().map(|(name, dir)| {
+        let skills = a.ddqn.skills.iter().map(|k| {
             // Absolute, so that actors started elsewhere on this filesystem find them.
-            let checkpoint = std::fs::canonicalize(dir).with_context(|| format!("--skill {name}={}", dir.display()))?;
-            Ok(SkillSpec { name: name.clone(), checkpoint, goal: None })
+            let checkpoint = std::fs::canonicalize(&k.checkpoint).with_context(|| format!("--skill {}={}", k.name, k.checkpoint.display()))?;
+            Ok(SkillSpec { checkpoint, ..k.clone() })
         });
         let spec = SelectorSpec { skills: skills.collect::<anyhow::Result<_>>()?, options: a.ddqn.options.clone() };
         let run = ddqn::new_selector_run(a.env.as_deref().unwrap_or_default(), &spec, a.ddqn.domain, a.seed, a.ddqn.json.as_deref(), a.run_json.as_deref())?;

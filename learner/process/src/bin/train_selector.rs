@@ -27,7 +27,7 @@ use devvfs_envs::cli::EnvArg;
 use devvfs_learner::cli::{positive_count, positive_seconds, run_main, EvalSeedArgs, OutArg, RunOverrides, SeedArg, SelectorArgs};
 use devvfs_learner::selector_eval::{record_selector_eval, SelectorEval, SelectorSummary};
 use devvfs_envs::{registry, EnvError};
-use devvfs_sampling::options::{OptionConfig, OptionEnv, Skill};
+use devvfs_sampling::options::{load_skills, OptionConfig, OptionEnv, Skill, SkillSpec};
 use devvfs_sampling::RunConfig;
 use devvfs_algos::presets::DomainPresets;
 use devvfs_algos::selector::{greedy_q, ppo_mode, DdqnSelector, Domain, PpoSelector, SelectorEpisode};
@@ -80,7 +80,7 @@ enum Algorithm {
 #[derive(Debug)]
 struct Args {
     env: String,
-    skills: Vec<(String, PathBuf)>,
+    skills: Vec<SkillSpec>,
     out: PathBuf,
     ppo: bool,
     domain: Domain,
@@ -114,7 +114,7 @@ fn check(c: Cli) -> anyhow::Result<Args> {
     Ok(Args {
         env: c.env.env,
         options: c.selector.options()?,
-        skills: c.selector.skills.into_iter().map(|k| (k.name, k.dir)).collect(),
+        skills: c.selector.skill_specs()?,
         out: c.out.out,
         ppo: c.algorithm == Algorithm::Ppo,
         domain: c.selector.domain,
@@ -160,7 +160,7 @@ fn evaluate(
 fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
     use anyhow::Context;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let skills: Vec<Skill> = a.skills.iter().map(|(n, d)| Skill::load_dir(n, d, None)).collect::<Result<_, _>>()?;
+    let skills = load_skills(&a.skills)?;
     let options = a.options.clone();
     let env_id = a.env.clone();
     let make = || -> Result<OptionEnv, EnvError> { Ok(OptionEnv::new(registry::make(&env_id)?, skills.clone(), options.clone())?) };
@@ -181,7 +181,7 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
         updates = 0;
         run.total_timesteps = 0;
         let plan = a.plan.clone();
-        println!("scripted plan: {} (no training)", a.plan.iter().map(|&k| a.skills[k as usize].0.as_str()).collect::<Vec<_>>().join(", "));
+        println!("scripted plan: {} (no training)", a.plan.iter().map(|&k| a.skills[k as usize].name.as_str()).collect::<Vec<_>>().join(", "));
         (episodes, recordings) = evaluate(&a, &skills, None, |_, d| Ok(plan[d.min(plan.len() - 1)]))?;
     } else if a.ppo {
         let cfg: PpoConfig = with_overrides(a.domain.ppo(), a.config_json.as_deref(), "--config-json")?;
@@ -230,9 +230,9 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
         command: argv,
         env_id: &a.env,
         algorithm: if !a.plan.is_empty() { "plan" } else if a.ppo { "ppo" } else { "ddqn" },
-        plan: a.plan.iter().map(|&k| a.skills[k as usize].0.clone()).collect(),
+        plan: a.plan.iter().map(|&k| a.skills[k as usize].name.clone()).collect(),
         t_option: options.t_option,
-        skills: &a.skills,
+        skills: &a.skills.iter().map(|k| (k.name.clone(), k.checkpoint.clone())).collect::<Vec<_>>(),
         seed: a.seed,
         decisions: run.total_timesteps,
         updates,
