@@ -65,6 +65,11 @@ struct Episode {
     /// The last step's `forward_motion` info and the mean `torso_height` (Humanoid rise tasks).
     forward_motion: Option<f64>,
     torso_height: Option<f64>,
+    /// Per step (Humanoid rise tasks): the torso's height, the COM stability margin (NaN in the
+    /// air) and the energy sum u^2.
+    torso: Vec<f64>,
+    com_margin: Vec<f64>,
+    energy: Vec<f64>,
     truncated: bool,
     /// The lander's (x, y) from the observation (LunarLander), from the start on.
     xy: Vec<(f64, f64)>,
@@ -194,6 +199,9 @@ fn episode(path: &Path, run: &RunPlan, domain: Option<Domain>) -> Result<Episode
         joint_velocity: rec.steps.last().and_then(|s| info(s, "joint_velocity_l1")),
         forward_motion: rec.steps.last().and_then(|s| info(s, "forward_motion")),
         torso_height: mean(&rec.steps.iter().filter_map(|s| info(s, "torso_height")).collect::<Vec<_>>()),
+        torso: rec.steps.iter().filter_map(|s| info(s, "torso_height")).collect(),
+        com_margin: rec.steps.iter().filter_map(|s| Some(if info(s, "airborne")? == 1.0 { f64::NAN } else { info(s, "com_margin")? })).collect(),
+        energy: rec.steps.iter().filter_map(|s| info(s, "energy")).collect(),
         truncated: rec.summary.truncated && !rec.summary.terminated,
         xy,
         skills: rec.steps.iter().map(|s| s.skill).collect(),
@@ -499,6 +507,8 @@ fn thesis_figure(domain: Option<Domain>, kind: &str) -> Option<&'static str> {
         (Domain::BipedalWalker, "vfs") => "6.4",
         (Domain::BipedalWalker, "handover") => "6.5",
         (Domain::BipedalWalker, "comparison") => "6.6",
+        (Domain::Humanoid, "heights") => "7.5",
+        (Domain::Humanoid, "energy") => "B.1",
         _ => return None,
     })
 }
@@ -572,19 +582,134 @@ fn figures_for(domain: Option<Domain>, groups: &[&Group]) -> Vec<Fig> {
             out.push(fig(domain, "comparison", "our approach and the baselines", format!("One evaluation episode per row (our selector, then each baseline), {FILM_FRAMES} frames from start to end."), filmstrip_rows("our approach and the baselines", &rows, evenly)));
         }
     }
+    let rise = |g: &&Group| g.episodes().any(|e| !e.torso.is_empty());
+    if domain == Some(Domain::Humanoid) && selectors.iter().chain(&baselines).any(rise) {
+        let heights: Vec<&Group> = selectors.iter().copied().filter(rise).collect();
+        if !heights.is_empty() {
+            out.push(fig(domain, "heights", "torso height coloured by the active skill", "Per selector condition: left, the mean torso height (m) over the evaluation episodes that reached 1.2 m (every seed's), coloured by the skill most of them run at that step, with a band of one sd; right, each episode that did not, coloured by its skills (crawl-to-kneel red, kneel-to-lunge orange, lunge-to-stand green, stand-to-walk blue). Dashed grey: the 1.2 m target.".into(), Ok(skill_heights(&heights))));
+        }
+        let methods: Vec<&Group> = selectors.iter().take(1).chain(&baselines).copied().filter(rise).collect();
+        let series = [
+            ("torso", "torso height in evaluation episodes", "torso height (m) per step of every evaluation episode (faint) and their mean (bold), one panel per method (our first selector, then each baseline); the thesis shows these per baseline in Figures 7.8-7.12. Dashed grey: the 1.2 m target.", Series::Torso),
+            ("com-margin", "COM stability margin in evaluation episodes", "the signed distance (m) from the COM's ground projection to the nearest edge of the ground contacts' convex hull (positive: inside the support), per step, faint per episode and bold their mean; steps in the air are left out. The thesis shows it per baseline in Figures 7.8-7.12.", Series::ComMargin),
+            ("energy", "energy per step", "sum u_i^2 of the action per step, faint per evaluation episode and bold their mean, one panel per method.", Series::Energy),
+        ];
+        for (kind, what, caption, which) in series {
+            out.push(fig(domain, kind, what, caption.to_string(), Ok(series_figure(what, &methods, which))));
+        }
+    }
     // in the thesis's order (figure-5.2.png, figure-5.3.png, ...)
     out.sort_by(|a, b| a.file.cmp(&b.file));
     out
 }
 
+/// A per-step series of a Humanoid rise episode.
+#[derive(Clone, Copy)]
+enum Series {
+    Torso,
+    ComMargin,
+    Energy,
+}
+
+impl Series {
+    fn of(self, e: &Episode) -> &[f64] {
+        match self {
+            Series::Torso => &e.torso,
+            Series::ComMargin => &e.com_margin,
+            Series::Energy => &e.energy,
+        }
+    }
+}
+
+/// The mean and sd over `episodes` of `series` at each step (steps numbered from 1; NaN values
+/// and ended episodes left out).
+fn mean_series(episodes: &[&Episode], series: Series) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let len = episodes.iter().map(|e| series.of(e).len()).max().unwrap_or(0);
+    let (mut xs, mut m, mut s) = (Vec::new(), Vec::new(), Vec::new());
+    for t in 0..len {
+        let v: Vec<f64> = episodes.iter().filter_map(|e| series.of(e).get(t).copied()).filter(|x| x.is_finite()).collect();
+        if let (Some(mu), Some(sigma)) = (mean(&v), sd(&v, 0)) {
+            xs.push((t + 1) as f64);
+            m.push(mu);
+            s.push(sigma);
+        }
+    }
+    (xs, m, s)
+}
+
+/// A horizontal dashed grey line at `y` over `[0, len]` (the 1.2 m target).
+fn target_line(y: f64, len: usize) -> Vec<Line> {
+    let dash = 20.0;
+    (0..(len as f64 / (2.0 * dash)).ceil() as usize).map(|i| Line::new(vec![(2.0 * dash * i as f64, y), (2.0 * dash * i as f64 + dash, y)], [150, 150, 150], 1.5)).collect()
+}
+
+/// Figure 7.5: per selector condition, the successes' mean torso height and the failures.
+fn skill_heights(selectors: &[&Group]) -> Canvas {
+    let mut names = Vec::new();
+    let mut panels = Vec::new();
+    for g in selectors {
+        let n = skill_names(g);
+        if names.is_empty() {
+            names = n.clone();
+        }
+        let (wins, losses): (Vec<&Episode>, Vec<&Episode>) = g.episodes().partition(|e| e.success == Some(true));
+        let len = g.episodes().map(|e| e.torso.len()).max().unwrap_or(0);
+        let (xs, m, sd) = mean_series(&wins, Series::Torso);
+        let skills: Vec<Option<u32>> = (0..xs.len()).map(|t| mode(wins.iter().filter_map(|e| e.skills.get(t).copied().flatten()))).collect();
+        let mut lines = target_line(1.2, len);
+        lines.push(skill_line(xs.iter().copied().zip(m.iter().copied()).collect(), &skills, n.len(), 1.0, 3.0));
+        let band = Band { x: xs.clone(), lo: m.iter().zip(&sd).map(|(a, b)| a - b).collect(), hi: m.iter().zip(&sd).map(|(a, b)| a + b).collect(), color: [220, 220, 220] };
+        panels.push(Panel { title: format!("{}: {} reached 1.2 m", g.label(), wins.len()), y_range: Some((0.0, 1.6)), bands: vec![band], lines, empty_text: Some("none reached 1.2 m".into()), ..Panel::default() });
+        let mut lines = target_line(1.2, len);
+        for e in &losses {
+            let pts = e.torso.iter().enumerate().map(|(t, &z)| ((t + 1) as f64, z)).collect();
+            lines.push(skill_line(pts, &e.skills, n.len(), 0.8, 1.5));
+        }
+        panels.push(Panel { title: format!("{}: {} did not", g.label(), losses.len()), y_range: Some((0.0, 1.6)), lines, empty_text: Some("every episode reached 1.2 m".into()), ..Panel::default() });
+    }
+    figures::draw_figure(&Figure { title: "torso height (m) over the episode (task steps), coloured by the active skill".into(), panels, cols: 2, panel_size: (440, 300), legend: skill_legend(&names) })
+}
+
+/// The most frequent value (the smallest among ties).
+fn mode(values: impl Iterator<Item = u32>) -> Option<u32> {
+    let mut votes: BTreeMap<u32, usize> = BTreeMap::new();
+    for v in values {
+        *votes.entry(v).or_default() += 1;
+    }
+    votes.into_iter().max_by_key(|&(k, n)| (n, std::cmp::Reverse(k))).map(|(k, _)| k)
+}
+
+/// One panel per method: `series` of every evaluation episode (faint) and their mean (bold).
+fn series_figure(title: &str, methods: &[&Group], series: Series) -> Canvas {
+    let mut panels = Vec::new();
+    for (i, g) in methods.iter().enumerate() {
+        let color = COLORS[i % COLORS.len()];
+        let eps: Vec<&Episode> = g.episodes().collect();
+        let len = eps.iter().map(|e| series.of(e).len()).max().unwrap_or(0);
+        let mut lines = if matches!(series, Series::Torso) { target_line(1.2, len) } else { Vec::new() };
+        for e in &eps {
+            let pts = series.of(e).iter().enumerate().filter(|(_, v)| v.is_finite()).map(|(t, &v)| ((t + 1) as f64, v)).collect();
+            lines.push(Line::new(pts, figures::faint(color, 0.3), 1.0));
+        }
+        let (xs, m, _) = mean_series(&eps, series);
+        lines.push(Line::new(xs.into_iter().zip(m).collect(), color, 2.5));
+        let y_range = matches!(series, Series::Torso).then_some((0.0, 1.6));
+        panels.push(Panel { title: g.label(), y_range, lines, note: Some(format!("{} episodes", eps.len())), empty_text: Some("no evaluation yet".into()), ..Panel::default() });
+    }
+    let cols = methods.len().clamp(1, 3);
+    figures::draw_figure(&Figure { title: format!("{title} (task steps)"), panels, cols, panel_size: (440, 280), legend: Vec::new() })
+}
+
 /// The colour of skill `k` of `n`: the thesis's LunarLander takeoff blue, center green, land
-/// red; BipedalWalker's grass blue, stairs orange; matplotlib's cycle beyond.
+/// red; BipedalWalker's grass blue, stairs orange; the Humanoid chain's (4 skills, L781)
+/// crawl-to-kneel red, kneel-to-lunge orange, lunge-to-stand green, stand-to-walk blue;
+/// matplotlib's cycle beyond.
 fn skill_color(k: usize, n: usize) -> Rgb {
     match (n, k) {
-        (2, 0) | (3, 0) => COLORS[0],
-        (2, 1) => COLORS[1],
-        (3, 1) => COLORS[2],
-        (3, 2) => COLORS[3],
+        (2, 0) | (3, 0) | (4, 3) => COLORS[0],
+        (2, 1) | (4, 1) => COLORS[1],
+        (3, 1) | (4, 2) => COLORS[2],
+        (3, 2) | (4, 0) => COLORS[3],
         _ => COLORS[k % COLORS.len()],
     }
 }
@@ -623,13 +748,7 @@ fn mean_path(episodes: &[&Episode]) -> (Vec<(f64, f64)>, Vec<Option<u32>>) {
         let n = pts.len().max(1) as f64;
         path.push((pts.iter().map(|p| p.0).sum::<f64>() / n, pts.iter().map(|p| p.1).sum::<f64>() / n));
         // xy[t] is the position after step t (xy[0] the start): the skill of step t acts into it
-        let mut votes: BTreeMap<u32, usize> = BTreeMap::new();
-        for e in episodes {
-            if let Some(Some(k)) = e.skills.get(t.min(e.skills.len().saturating_sub(1))) {
-                *votes.entry(*k).or_default() += 1;
-            }
-        }
-        skills.push(votes.into_iter().max_by_key(|&(k, n)| (n, std::cmp::Reverse(k))).map(|(k, _)| k));
+        skills.push(mode(episodes.iter().filter_map(|e| e.skills.get(t.min(e.skills.len().saturating_sub(1))).copied().flatten())));
     }
     (path, skills)
 }
