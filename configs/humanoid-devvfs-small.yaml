@@ -4,6 +4,8 @@
 # run (Table E.1, normalised, one environment, 2 cores busy), so 3 x (4 x 200k + 3 x 160k) = 3.84M
 # steps on 2 runs at a time take about 36 minutes, plus evaluation and calibration (seconds each).
 # The skills will not reach the thesis's errors at this budget; the job shows the whole pipeline.
+# The selectors (100 decisions each) and baselines (50k steps each) after them are a check of the
+# pipeline to the report, not yet timed as a whole.
 #   orchestrator submit configs/humanoid-devvfs-small.yaml && orchestrator report out/jobs/humanoid-devvfs-small
 name: humanoid-devvfs-small
 description: Humanoid developmental skills (Tables 7.1-7.2, E.1) at a small budget
@@ -27,6 +29,13 @@ tasks:
   kneel_to_lunge: {env: Humanoid-KneelToLunge-v0}
   lunge_to_stand: {env: Humanoid-LungeToStand-v0}
   stand_to_walk: {env: Humanoid-StandToWalk-v0}
+  # The selector's task and the baselines' (section 7.1.3-7.1.4; actor/envs/src/mujoco/humanoid_rise.rs,
+  # docs/DECISIONS.md "Humanoid rise tasks"): start crawling, reward only at torso z >= 1.2 m
+  # (plus a forward-velocity bonus there), 1000 steps. `success` is the target-height rate.
+  rise: {env: Humanoid-Rise-Selector-v0}
+  rise_sparse: {env: Humanoid-Rise-Sparse-v0}
+  rise_goals: {env: Humanoid-Rise-IntermediateGoals-v0}
+  rise_distance: {env: Humanoid-Rise-Distance-v0}
 
 # Table E.1 (the tasks' default preset): base MLP [256] + goal MLP [32], tanh, actor 1e-4,
 # critic 1e-3, rollout 1024, 5 epochs. Observation and reward normalisation on (docs/DECISIONS.md).
@@ -91,3 +100,73 @@ skills:
     reference:
       - {table: "7.2", row: Stand to walk, steps: 10000000, metric: joint_error, value: 0.42, sd: 0.03}
       - {table: "7.2", row: Stand to walk, steps: 10000000, metric: joint_velocity, value: 26.78, sd: 4.41}
+
+# The VFS selectors over the four chain skills (Table 7.4, T_option = 150; Tables E.3 / E.2).
+# Budgets in decisions: 100 here (15,000 task steps; the full job's 8,334 and 16,667 are the thesis's
+# 1.25M and 2.5M selector steps over 150 steps per option). The
+# option layer appends each skill's goal vector to the task's observation before its critic and
+# actor read it.
+selectors:
+  vfs_ddqn:
+    task: rise
+    skills: [crawl_to_kneel, kneel_to_lunge, lunge_to_stand, stand_to_walk]
+    algorithm: ddqn
+    t_option: 150
+    steps: 100
+    reference:
+      - {table: "7.4", row: DDQN, steps: 1250000, value: 0.933, sd: 0.094}
+      - {table: "7.4", row: DDQN, steps: 1250000, metric: forward_motion, value: 0.86, sd: 0.02}
+  vfs_ppo:
+    task: rise
+    skills: [crawl_to_kneel, kneel_to_lunge, lunge_to_stand, stand_to_walk]
+    algorithm: ppo
+    t_option: 150
+    steps: 100
+    reference:
+      - {table: "7.4", row: PPO, steps: 2500000, value: 0.911, sd: 0.12}
+      - {table: "7.4", row: PPO, steps: 2500000, metric: forward_motion, value: 0.81, sd: 0.03}
+  # Beyond the thesis (issue 13): the DDQN selector on the rise task's 376-value state instead
+  # of Z(s), the same skills and budget: what Value Function Spaces buy.
+  state_ddqn:
+    task: rise
+    skills: [crawl_to_kneel, kneel_to_lunge, lunge_to_stand, stand_to_walk]
+    algorithm: ddqn
+    t_option: 150
+    steps: 100
+    observation: state
+
+# The baselines of section 7.1.4 from the crawl: flat PPO (Table E.4, the rise tasks' default
+# preset) on the sparse, intermediate-goals and distance rewards, RND (E.5) on the sparse reward,
+# HIRO-PPO (E.6) on the distance reward (the thesis's best of the three). The thesis's curves run
+# to 40M steps; 10M each here (about 2 h per run at 1,400 env steps/s on 2 cores, 15 runs with 3
+# seeds; the small job runs 50k each). The thesis reports their average torso height (7.2.4, text only).
+baselines:
+  sparse:
+    kind: ppo
+    task: rise_sparse
+    steps: 50000
+    run: {normalize_obs: true}
+    reference: {table: "7.2.4", row: Flat PPO + sparse reward, steps: 40000000, metric: torso_height, value: 0.2}
+  goals:
+    kind: ppo
+    task: rise_goals
+    steps: 50000
+    run: {normalize_obs: true}
+    reference: {table: "7.2.4", row: Flat PPO + intermediate goals, steps: 40000000, metric: torso_height, value: 0.6}
+  distance:
+    kind: ppo
+    task: rise_distance
+    steps: 50000
+    run: {normalize_obs: true, normalize_reward: true}
+    reference: {table: "7.2.4", row: Flat PPO + distance reward, steps: 40000000, metric: torso_height, value: 0.6}
+  rnd:
+    kind: rnd
+    task: rise_sparse
+    steps: 50000
+    run: {normalize_obs: true}
+    reference: {table: "7.2.4", row: Flat PPO + RND, steps: 40000000, metric: torso_height, value: 0.3}
+  hiro:
+    kind: hiro
+    task: rise_distance
+    steps: 50000
+    reference: {table: "7.2.4", row: HIRO-PPO (distance), steps: 40000000, metric: torso_height, value: 0.6}

@@ -130,6 +130,15 @@ selectors:
     reference:
       - {table: "7.4", row: PPO, steps: 2500000, value: 0.911, sd: 0.12}
       - {table: "7.4", row: PPO, steps: 2500000, metric: forward_motion, value: 0.81, sd: 0.03}
+  # Beyond the thesis (issue 13): the DDQN selector on the rise task's 376-value state instead
+  # of Z(s), the same skills and budget: what Value Function Spaces buy.
+  state_ddqn:
+    task: rise
+    skills: [crawl_to_kneel, kneel_to_lunge, lunge_to_stand, stand_to_walk]
+    algorithm: ddqn
+    t_option: 150
+    steps: 8334
+    observation: state
 
 # The baselines of section 7.1.4 from the crawl: flat PPO (Table E.4, the rise tasks' default
 # preset) on the sparse, intermediate-goals and distance rewards, RND (E.5) on the sparse reward,

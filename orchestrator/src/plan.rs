@@ -324,7 +324,7 @@ impl Plan {
                             .map(|name| SelectorSkill { name: name.clone(), run_id: skill_run_id(name, seed), goal: spec.skill(name).and_then(|s| s.goal.clone()) })
                             .collect();
                         let run = RunConfig { seed, total_timesteps: sel.steps, num_envs: sel.resources.num_envs(), ..sel.run.clone() };
-                        let options = OptionConfig { t_option, gamma, deterministic: sel.deterministic_skills, seed };
+                        let options = OptionConfig { t_option, gamma, deterministic: sel.deterministic_skills, seed, observation: sel.observation };
                         runs.push(RunPlan {
                             id: selector_run_id(&sel.name, algorithm, t_option, seed),
                             kind: RunKind::Selector,

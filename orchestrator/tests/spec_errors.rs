@@ -219,7 +219,10 @@ fn the_thesis_humanoid_curriculum_validates_at_both_budgets() {
         assert_eq!((s.seeds.len(), s.eval_episodes), (3, 5));
         for k in &s.skills {
             assert_eq!(k.ppo.network.goal.as_ref().map(|g| (g.dim, g.hidden.clone())), Some((12, vec![32])), "{}: Table E.1", k.name);
-            assert!(k.run.normalize_obs && k.run.normalize_reward && k.goal.is_none(), "{}", k.name);
+            assert!(k.run.normalize_obs && k.run.normalize_reward, "{}", k.name);
+            // As an option, each skill gets its target posture's goal vector appended.
+            let goal = devvfs_envs::registry::goal_vector(&k.env_id).unwrap();
+            assert!(goal.as_ref().is_some_and(|g| g.len() == 12) && k.goal == goal, "{}", k.name);
             assert_eq!(k.steps, if k.name.starts_with("p") { prone } else { chain }, "{}", k.name);
             assert_eq!(k.reference.len(), 2, "{}: joint error and velocity", k.name);
         }
@@ -229,8 +232,13 @@ fn the_thesis_humanoid_curriculum_validates_at_both_budgets() {
         }
         let r = &s.skill("crawl_to_kneel").unwrap().reference;
         assert_eq!((r[0].table.as_str(), r[0].metric, r[0].value, r[1].metric, r[1].value), ("7.2", devvfs_orchestrator::spec::Metric::JointError, Some(0.43), devvfs_orchestrator::spec::Metric::JointVelocity, Some(0.99)));
+        // The selectors (Table 7.4 and the Z(s) ablation) and the five baselines on the rise tasks.
+        let selectors: Vec<(&str, &str)> = s.selectors.iter().map(|x| (x.name.as_str(), x.env_id.as_str())).collect();
+        assert_eq!(selectors, [("vfs_ddqn", "Humanoid-Rise-Selector-v0"), ("vfs_ppo", "Humanoid-Rise-Selector-v0"), ("state_ddqn", "Humanoid-Rise-Selector-v0")]);
+        assert_eq!(s.selectors[2].observation, devvfs_sampling::options::SelectorObservation::State);
+        assert_eq!(s.baselines.len(), 5);
         let plan = devvfs_orchestrator::plan::Plan::from_spec(&s);
-        assert_eq!(plan.runs.len(), 21);
+        assert_eq!(plan.runs.len(), 21 + 3 * 3 + 5 * 3);
     }
 }
 
@@ -307,7 +315,7 @@ fn selector_skill_spaces_references_evaluation_and_hiro_are_checked() {
         (replace("    steps: 2000\n", "    steps: 2000\n    reference: {table: \"5.1\"}\n"), vec!["bad.yaml:12:16: skills.balance.reference: missing field `row` (the row's name in the thesis's table)"]),
         (replace("    steps: 2000\n", "    steps: 2000\n    reference: {table: 5.1, row: a}\n"), vec!["skills.balance.reference.table: expected a string (got"]),
         (replace("    steps: 100\n", "    steps: 100\n    reference: [{table: \"5.2\", row: a, metric: sucess}, {table: \"5.3\", row: b, sd: -1}]\n"), vec![
-            "selectors.vfs.reference[0].metric: expected one of `success`, `progress`, `joint_error`, `joint_velocity` (got \"sucess\"); did you mean `success`?",
+            "selectors.vfs.reference[0].metric: expected one of `success`, `progress`, `joint_error`, `joint_velocity`, `forward_motion`, `torso_height` (got \"sucess\"); did you mean `success`?",
             "selectors.vfs.reference[1].sd: expected a finite number >= 0",
         ]),
         (replace("seeds: [1, 2]\n", "seeds: [1, 2]\neval_episodes: 5000\n"), vec!["bad.yaml:3:16: eval_episodes: expected an integer in 0..=1000 (got"]),

@@ -109,6 +109,27 @@ pub struct OptionConfig {
     /// Seed of the skills' sampling stream (used only when not deterministic).
     #[serde(default)]
     pub seed: u64,
+    /// What the selector observes: Z(s) (the thesis's), or the task's own state (the ablation
+    /// issue 13 asks for: the same selector without Value Function Spaces).
+    #[serde(default, skip_serializing_if = "SelectorObservation::is_vfs")]
+    pub observation: SelectorObservation,
+}
+
+/// The selector's observation (see [`OptionConfig::observation`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SelectorObservation {
+    /// Z(s): each skill's value of the task state.
+    #[default]
+    Vfs,
+    /// The task environment's observation s itself.
+    State,
+}
+
+impl SelectorObservation {
+    pub fn is_vfs(&self) -> bool {
+        *self == SelectorObservation::Vfs
+    }
 }
 
 fn yes() -> bool {
@@ -118,7 +139,7 @@ fn yes() -> bool {
 impl OptionConfig {
     /// Deterministic skills, seed 0.
     pub fn new(t_option: u32, gamma: f64) -> Self {
-        OptionConfig { t_option, gamma, deterministic: true, seed: 0 }
+        OptionConfig { t_option, gamma, deterministic: true, seed: 0, observation: SelectorObservation::Vfs }
     }
 
     pub fn validate(&self) -> Result<(), OptionError> {
@@ -495,13 +516,17 @@ impl OptionEnv {
         }
         let k = skills.len();
         let raw = vec![0.0; inner.observation_space().flat_dim()];
+        let observation_space = match config.observation {
+            SelectorObservation::Vfs => Space::uniform_box(k, f32::NEG_INFINITY, f32::INFINITY),
+            SelectorObservation::State => inner.observation_space().clone(),
+        };
         Ok(OptionEnv {
             id: format!("Options({})", inner.id()),
             rng: Rng::derive(config.seed, 0x4f50_5449),
             inner,
             skills,
             config,
-            observation_space: Space::uniform_box(k, f32::NEG_INFINITY, f32::INFINITY),
+            observation_space,
             action_space: Space::Discrete { n: k as u32 },
             raw,
             last: OptionOutcome::default(),
@@ -541,14 +566,21 @@ impl OptionEnv {
 
     /// Z(s) for an arbitrary task observation `task_obs`, into `out` (K values).
     pub fn values(&mut self, task_obs: &[f32], out: &mut [f32]) -> Result<(), EnvError> {
-        check_obs_buffer(&self.observation_space, out)?;
+        if out.len() != self.skills.len() {
+            return Err(EnvError::State(format!("Z(s) has {} values, the buffer {}", self.skills.len(), out.len())));
+        }
         for (z, s) in out.iter_mut().zip(&mut self.skills) {
             *z = s.value(task_obs).map_err(|e| skill_error(s, e))?;
         }
         Ok(())
     }
 
+    /// The selector's observation of the current task state: Z(s), or s itself.
     fn write_values(&mut self, out: &mut [f32]) -> Result<(), EnvError> {
+        if self.config.observation == SelectorObservation::State {
+            out.copy_from_slice(&self.raw);
+            return Ok(());
+        }
         for (z, s) in out.iter_mut().zip(&mut self.skills) {
             *z = s.value(&self.raw).map_err(|e| skill_error(s, e))?;
         }

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use devvfs_envs::{Action, Env, EnvError, TimeLimit};
-use devvfs_sampling::options::{option_tau, OptionConfig, OptionEnv, Skill};
+use devvfs_sampling::options::{option_tau, OptionConfig, OptionEnv, SelectorObservation, Skill};
 use devvfs_sampling::RunConfig;
 use devvfs_algos::presets::DomainPresets;
 use devvfs_algos::selector::{evaluate_selector, greedy_q, ppo_mode, DdqnSelector, Domain, PpoSelector, SelectorEpisode};
@@ -271,6 +271,32 @@ fn options_run_the_skills_for_t_option_steps() {
     other.reset(Some(7), &mut z).unwrap();
     other.set_state(&st, &mut z).unwrap();
     assert_eq!(run(&mut other), first);
+}
+
+/// The ablation's selector observes the task's state instead of Z(s); the options themselves
+/// are the same.
+#[test]
+fn a_state_observing_selector_sees_the_task_state() {
+    let fx = Fixture::new("state-obs");
+    let state = OptionConfig { observation: SelectorObservation::State, ..options() };
+    let (mut vfs, mut raw) = (fx.env(&options()).unwrap(), fx.env(&state).unwrap());
+    assert_eq!(raw.observation_space(), make_task().observation_space());
+    assert_eq!(vfs.observation_space().flat_dim(), 2);
+    let (mut z, mut s) = (vec![0.0f32; 2], vec![0.0f32; raw.observation_space().flat_dim()]);
+    vfs.reset(Some(1000), &mut z).unwrap();
+    raw.reset(Some(1000), &mut s).unwrap();
+    assert_eq!(s, raw.task_obs());
+    let mut expected = vec![0.0f32; 2];
+    raw.values(&s, &mut expected).unwrap();
+    assert_eq!(z, expected, "Z(s) is still there for the recordings");
+    let (a, b) = (vfs.step(Action::Discrete(0), &mut z).unwrap(), raw.step(Action::Discrete(0), &mut s).unwrap());
+    assert_eq!((a.reward, a.terminated, vfs.last_tau()), (b.reward, b.terminated, raw.last_tau()));
+    assert_eq!(s, raw.task_obs());
+    // JSON without the field is the thesis's VFS; `state` names the ablation.
+    let parsed: OptionConfig = serde_json::from_str(&serde_json::to_string(&options()).unwrap()).unwrap();
+    assert_eq!(parsed.observation, SelectorObservation::Vfs);
+    assert!(!serde_json::to_string(&options()).unwrap().contains("observation"));
+    assert!(serde_json::to_string(&state).unwrap().contains("\"observation\":\"state\""));
 }
 
 /// Skills that do not fit the task, and bad checkpoints, are errors naming both sides.

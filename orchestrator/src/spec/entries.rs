@@ -5,6 +5,7 @@ use std::collections::{BTreeMap, HashSet};
 
 use devvfs_algos::presets::{self, DomainPresets};
 use devvfs_algos::PpoConfig;
+use devvfs_sampling::options::SelectorObservation;
 use devvfs_sampling::RunConfig;
 
 use super::yaml::{Key, Mark, Node, Value};
@@ -12,8 +13,8 @@ use super::*;
 
 const SKILL_KEYS: [&str; 15] =
     ["task", "description", "after", "handoff_from", "algorithm", "preset", "steps", "ppo", "run", "reward_weights", "init_noise", "train_config", "goal", "resources", "reference"];
-const SELECTOR_KEYS: [&str; 15] =
-    ["task", "description", "skills", "algorithm", "algorithms", "t_option", "t_options", "steps", "domain", "ddqn", "ppo", "run", "deterministic_skills", "resources", "reference"];
+const SELECTOR_KEYS: [&str; 16] =
+    ["task", "description", "skills", "algorithm", "algorithms", "t_option", "t_options", "steps", "domain", "ddqn", "ppo", "run", "deterministic_skills", "observation", "resources", "reference"];
 const BASELINE_KEYS: [&str; 10] = ["kind", "task", "description", "preset", "steps", "ppo", "hiro", "run", "resources", "reference"];
 
 fn resolve_resources(own: PartialResources, top: &PartialResources, default_envs: usize) -> Resources {
@@ -455,6 +456,10 @@ impl Ck {
             Some(n) => self.boolean(n, &f.p("deterministic_skills")),
             None => Some(true),
         };
+        let observation = match f.get("observation") {
+            Some(n) => self.choice(n, &f.p("observation"), &["vfs", "state"]).map(|o| if o == "state" { SelectorObservation::State } else { SelectorObservation::Vfs }),
+            None => Some(SelectorObservation::Vfs),
+        };
         let run = self.run_config(&f, &RunConfig::default(), &resources, v.mark);
         let (domain, algorithms) = (domain?, algorithms?);
         for (key, algo) in [("ddqn", SelectorAlgorithm::Ddqn), ("ppo", SelectorAlgorithm::Ppo)] {
@@ -493,6 +498,7 @@ impl Ck {
             ppo: ppo?,
             run: run?,
             deterministic_skills: deterministic_skills?,
+            observation: observation?,
             reference: reference?,
         })
     }

@@ -13,6 +13,7 @@ use devvfs_envs::registry;
 use devvfs_envs::spec::{DefaultPresets, Domain};
 use devvfs_algos::presets;
 use devvfs_algos::{DdqnConfig, HiroConfig, LearnerError, PpoConfig};
+use devvfs_sampling::options::SelectorObservation;
 use devvfs_sampling::RunConfig;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
@@ -242,6 +243,9 @@ pub struct SelectorEntry {
     pub ppo: PpoConfig,
     pub run: RunConfig,
     pub deterministic_skills: bool,
+    /// What the selector observes: Z(s) (`vfs`, the thesis's) or the task's state (`state`,
+    /// the ablation without Value Function Spaces).
+    pub observation: SelectorObservation,
     /// The thesis's numbers for this entry's runs (`orchestrator report`).
     pub reference: Vec<Reference>,
 }
