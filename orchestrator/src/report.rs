@@ -118,6 +118,8 @@ struct RunData<'a> {
     /// Environment steps: the run's own (selectors: their task steps).
     steps: Option<u64>,
     episodes: Vec<Episode>,
+    /// Humanoid runs: (step, mean torso height) over training, from metrics.csv.
+    torso_curve: Vec<(f64, f64)>,
 }
 
 /// The runs of one entry and condition across seeds (`RunPlan::condition`).
@@ -233,7 +235,13 @@ fn load<'a>(job: &Path, plan: &'a Plan, warnings: &mut Vec<String>) -> Vec<Group
                 Err(e) => warnings.push(format!("{}: {e}", r.id)),
             }
         }
-        let data = RunData { plan: r, state: st.map(|s| s.state), message: st.map(|s| s.message.clone()).unwrap_or_default(), done, steps, episodes };
+        let csv = dir.join(devvfs_algos::metrics::METRICS_DIR).join(devvfs_telemetry::metrics::CSV_FILE);
+        let torso_curve = if domain == Some(Domain::Humanoid) && csv.is_file() {
+            devvfs_telemetry::metrics::metric_series(&csv, devvfs_algos::metrics::names::TORSO_HEIGHT).unwrap_or_default()
+        } else {
+            Vec::new()
+        };
+        let data = RunData { plan: r, state: st.map(|s| s.state), message: st.map(|s| s.message.clone()).unwrap_or_default(), done, steps, episodes, torso_curve };
         match groups.iter_mut().find(|g| g.key == r.condition()) {
             Some(g) => g.runs.push(data),
             None => groups.push(Group { key: r.condition().to_string(), runs: vec![data] }),
@@ -508,6 +516,7 @@ fn thesis_figure(domain: Option<Domain>, kind: &str) -> Option<&'static str> {
         (Domain::BipedalWalker, "handover") => "6.5",
         (Domain::BipedalWalker, "comparison") => "6.6",
         (Domain::Humanoid, "heights") => "7.5",
+        (Domain::Humanoid, "curves") => "7.7",
         (Domain::Humanoid, "energy") => "B.1",
         _ => return None,
     })
@@ -589,6 +598,9 @@ fn figures_for(domain: Option<Domain>, groups: &[&Group]) -> Vec<Fig> {
             out.push(fig(domain, "heights", "torso height coloured by the active skill", "Per selector condition: left, the mean torso height (m) over the evaluation episodes that reached 1.2 m (every seed's), coloured by the skill most of them run at that step, with a band of one sd; right, each episode that did not, coloured by its skills (crawl-to-kneel red, kneel-to-lunge orange, lunge-to-stand green, stand-to-walk blue). Dashed grey: the 1.2 m target.".into(), Ok(skill_heights(&heights))));
         }
         let methods: Vec<&Group> = selectors.iter().take(1).chain(&baselines).copied().filter(rise).collect();
+        if baselines.iter().any(|g| g.runs.iter().any(|r| !r.torso_curve.is_empty())) {
+            out.push(fig(domain, "curves", "average torso height over training", "Each baseline's mean torso height (m) over its training steps (`charts/torso_height`, the mean over each update's steps), faint per seed and bold the mean over seeds; each selector as a cross at its pretraining cost (its skills' steps plus its own task steps) and its evaluation episodes' mean torso height. Dashed grey: the 1.2 m target.".into(), Ok(torso_curves(groups, &baselines, &selectors))));
+        }
         let series = [
             ("torso", "torso height in evaluation episodes", "torso height (m) per step of every evaluation episode (faint) and their mean (bold), one panel per method (our first selector, then each baseline); the thesis shows these per baseline in Figures 7.8-7.12. Dashed grey: the 1.2 m target.", Series::Torso),
             ("com-margin", "COM stability margin in evaluation episodes", "the signed distance (m) from the COM's ground projection to the nearest edge of the ground contacts' convex hull (positive: inside the support), per step, faint per episode and bold their mean; steps in the air are left out. The thesis shows it per baseline in Figures 7.8-7.12.", Series::ComMargin),
@@ -637,10 +649,10 @@ fn mean_series(episodes: &[&Episode], series: Series) -> (Vec<f64>, Vec<f64>, Ve
     (xs, m, s)
 }
 
-/// A horizontal dashed grey line at `y` over `[0, len]` (the 1.2 m target).
-fn target_line(y: f64, len: usize) -> Vec<Line> {
-    let dash = 20.0;
-    (0..(len as f64 / (2.0 * dash)).ceil() as usize).map(|i| Line::new(vec![(2.0 * dash * i as f64, y), (2.0 * dash * i as f64 + dash, y)], [150, 150, 150], 1.5)).collect()
+/// A horizontal dashed grey line at `y` over `[0, len]` (the 1.2 m target), in 25 dashes.
+fn target_line(y: f64, len: f64) -> Vec<Line> {
+    let dash = len / 50.0;
+    (0..25).map(|i| Line::new(vec![(2.0 * dash * i as f64, y), (2.0 * dash * i as f64 + dash, y)], [150, 150, 150], 1.5)).collect()
 }
 
 /// Figure 7.5: per selector condition, the successes' mean torso height and the failures.
@@ -656,11 +668,11 @@ fn skill_heights(selectors: &[&Group]) -> Canvas {
         let len = g.episodes().map(|e| e.torso.len()).max().unwrap_or(0);
         let (xs, m, sd) = mean_series(&wins, Series::Torso);
         let skills: Vec<Option<u32>> = (0..xs.len()).map(|t| mode(wins.iter().filter_map(|e| e.skills.get(t).copied().flatten()))).collect();
-        let mut lines = target_line(1.2, len);
+        let mut lines = target_line(1.2, len as f64);
         lines.push(skill_line(xs.iter().copied().zip(m.iter().copied()).collect(), &skills, n.len(), 1.0, 3.0));
         let band = Band { x: xs.clone(), lo: m.iter().zip(&sd).map(|(a, b)| a - b).collect(), hi: m.iter().zip(&sd).map(|(a, b)| a + b).collect(), color: [220, 220, 220] };
         panels.push(Panel { title: format!("{}: {} reached 1.2 m", g.label(), wins.len()), y_range: Some((0.0, 1.6)), bands: vec![band], lines, empty_text: Some("none reached 1.2 m".into()), ..Panel::default() });
-        let mut lines = target_line(1.2, len);
+        let mut lines = target_line(1.2, len as f64);
         for e in &losses {
             let pts = e.torso.iter().enumerate().map(|(t, &z)| ((t + 1) as f64, z)).collect();
             lines.push(skill_line(pts, &e.skills, n.len(), 0.8, 1.5));
@@ -668,6 +680,49 @@ fn skill_heights(selectors: &[&Group]) -> Canvas {
         panels.push(Panel { title: format!("{}: {} did not", g.label(), losses.len()), y_range: Some((0.0, 1.6)), lines, empty_text: Some("every episode reached 1.2 m".into()), ..Panel::default() });
     }
     figures::draw_figure(&Figure { title: "torso height (m) over the episode (task steps), coloured by the active skill".into(), panels, cols: 2, panel_size: (440, 300), legend: skill_legend(&names) })
+}
+
+/// Figure 7.7: the baselines' torso height over training and the selectors at their cost.
+fn torso_curves(groups: &[&Group], baselines: &[&Group], selectors: &[&Group]) -> Canvas {
+    let mut lines = Vec::new();
+    let mut legend = Vec::new();
+    let mut x_max: f64 = 1.0;
+    for (i, g) in baselines.iter().enumerate() {
+        let color = COLORS[i % COLORS.len()];
+        let curves: Vec<&Vec<(f64, f64)>> = g.runs.iter().map(|r| &r.torso_curve).filter(|c| !c.is_empty()).collect();
+        for c in &curves {
+            lines.push(Line::new(c.to_vec(), figures::faint(color, 0.3), 1.0));
+            x_max = x_max.max(c.last().map_or(0.0, |p| p.0));
+        }
+        // The mean over seeds at each row (the runs update on the same schedule).
+        let len = curves.iter().map(|c| c.len()).min().unwrap_or(0);
+        let mean_curve: Vec<(f64, f64)> = (0..len).map(|t| (curves[0][t].0, curves.iter().map(|c| c[t].1).sum::<f64>() / curves.len() as f64)).collect();
+        lines.push(Line::new(mean_curve, color, 2.5));
+        legend.push((g.label(), color));
+    }
+    let all: Vec<&Group> = groups.to_vec();
+    let mut points = Vec::new();
+    for (i, g) in selectors.iter().enumerate() {
+        let color = COLORS[(baselines.len() + i) % COLORS.len()];
+        let z = mean(&g.episodes().filter_map(|e| e.torso_height).collect::<Vec<_>>());
+        let cost = mean(&g.runs.iter().filter(|r| r.done.is_some()).map(|r| {
+            let skills: u64 = r.plan.depends_on.iter().filter_map(|d| all.iter().flat_map(|h| h.runs.iter()).find(|x| &x.plan.id == d).and_then(|x| x.steps)).sum();
+            (skills + r.steps.unwrap_or(0)) as f64
+        }).collect::<Vec<_>>());
+        if let (Some(z), Some(x)) = (z, cost) {
+            points.push((x, z, color));
+            x_max = x_max.max(x);
+            legend.push((g.label(), color));
+        }
+    }
+    for (x, z, color) in points {
+        let (dx, dz) = (0.015 * x_max, 0.04);
+        lines.push(Line::new(vec![(x - dx, z - dz), (x + dx, z + dz)], color, 3.0));
+        lines.push(Line::new(vec![(x - dx, z + dz), (x + dx, z - dz)], color, 3.0));
+    }
+    lines.splice(0..0, target_line(1.2, x_max));
+    let panel = Panel { title: "average torso height (m) over training steps".into(), x_range: Some((0.0, x_max * 1.05)), y_range: Some((0.0, 1.6)), lines, empty_text: Some("no training metrics yet".into()), ..Panel::default() };
+    figures::draw_figure(&Figure { title: "learning curves: average torso height per update".into(), panels: vec![panel], cols: 1, panel_size: (760, 380), legend })
 }
 
 /// The most frequent value (the smallest among ties).
@@ -686,7 +741,7 @@ fn series_figure(title: &str, methods: &[&Group], series: Series) -> Canvas {
         let color = COLORS[i % COLORS.len()];
         let eps: Vec<&Episode> = g.episodes().collect();
         let len = eps.iter().map(|e| series.of(e).len()).max().unwrap_or(0);
-        let mut lines = if matches!(series, Series::Torso) { target_line(1.2, len) } else { Vec::new() };
+        let mut lines = if matches!(series, Series::Torso) { target_line(1.2, len as f64) } else { Vec::new() };
         for e in &eps {
             let pts = series.of(e).iter().enumerate().filter(|(_, v)| v.is_finite()).map(|(t, &v)| ((t + 1) as f64, v)).collect();
             lines.push(Line::new(pts, figures::faint(color, 0.3), 1.0));

@@ -25,6 +25,9 @@ pub mod names {
     pub const EPISODIC_RETURN: &str = "charts/episodic_return";
     /// Training episodes finished so far.
     pub const EPISODES: &str = "charts/episodes";
+    /// Humanoid runs: the mean torso height (m) over the update's steps (Humanoid-v4's first
+    /// observation value, raw): the thesis's "average torso height over training" (7.2.4).
+    pub const TORSO_HEIGHT: &str = "charts/torso_height";
     /// Updates so far.
     pub const UPDATES: &str = "charts/updates";
     /// Steps per second since the writer opened (CleanRL's `charts/SPS`).

@@ -253,6 +253,9 @@ pub struct RoundReport {
     /// The run uses RND (its statistics are in `stats`).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub rnd: bool,
+    /// Humanoid runs: the round's mean torso height ([`names::TORSO_HEIGHT`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub torso_height: Option<f64>,
 }
 
 impl RoundReport {
@@ -263,8 +266,24 @@ impl RoundReport {
         if self.rnd {
             row.rnd(&self.stats);
         }
+        if let Some(z) = self.torso_height {
+            row.put(names::TORSO_HEIGHT, z);
+        }
         row
     }
+}
+
+/// The mean of the first observation value over every step of `parts` (raw observations):
+/// on the Humanoid, whose first observation is the torso's height, the round's mean height.
+fn mean_first_obs(parts: &[(u64, Rollout)]) -> Option<f64> {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for (_, r) in parts {
+        for row in r.obs.chunks_exact(r.obs_dim.max(1)) {
+            sum += row[0] as f64;
+            n += 1;
+        }
+    }
+    (n > 0).then(|| sum / n as f64)
 }
 
 /// How the rounds ended.
@@ -291,6 +310,7 @@ pub fn run_rounds(
 ) -> Result<RoundsEnd> {
     let t0 = Instant::now();
     let mut metrics = out.map(|out| RunMetrics::open(out, state.steps, ppo.state().updates)).transpose()?;
+    let humanoid = devvfs_envs::registry::spec(&state.env_id).is_ok_and(|s| s.domain == Some(devvfs_envs::spec::Domain::Humanoid));
     while state.steps < state.run.total_timesteps {
         // One span per round: collecting for `version`, then the update that publishes version + 1.
         let span = tracing::info_span!("round", run = %state.run_id, version = ppo.state().policy_version);
@@ -301,6 +321,7 @@ pub fn run_rounds(
         let actors: Vec<u64> = round.rollouts.iter().map(|(id, _)| *id).collect();
         tracing::debug!(?actors, "round complete; updating");
         let mut parts = round.rollouts;
+        let torso_height = humanoid.then(|| mean_first_obs(&parts)).flatten();
         let raw_obs = state.norm.prepare(&mut parts)?;
         let parts: Vec<Rollout> = parts.into_iter().map(|(_, r)| r).collect();
         let batch = Rollout::concat_envs(&parts)?;
@@ -315,7 +336,7 @@ pub fn run_rounds(
         state.episodes = episodes;
         state.recent_returns = recent;
         state.next_actor_id = hub.next_actor_id();
-        let r = RoundReport { update: ppo.state().updates, policy_version: ppo.state().policy_version, steps: state.steps, actors, mean_return, episodes, wall_s: t0.elapsed().as_secs_f64(), stats, rnd: ppo.rnd().is_some() };
+        let r = RoundReport { update: ppo.state().updates, policy_version: ppo.state().policy_version, steps: state.steps, actors, mean_return, episodes, wall_s: t0.elapsed().as_secs_f64(), stats, rnd: ppo.rnd().is_some(), torso_height };
         if let Some(m) = metrics.as_mut() {
             m.write(r.steps, r.update, &r.metrics())?;
         }
