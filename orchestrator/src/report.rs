@@ -70,6 +70,8 @@ struct Episode {
     torso: Vec<f64>,
     com_margin: Vec<f64>,
     energy: Vec<f64>,
+    /// Per step (Humanoid postural tasks): the left and the right foot on the floor.
+    feet: Vec<[bool; 2]>,
     truncated: bool,
     /// The lander's (x, y) from the observation (LunarLander), from the start on.
     xy: Vec<(f64, f64)>,
@@ -204,6 +206,7 @@ fn episode(path: &Path, run: &RunPlan, domain: Option<Domain>) -> Result<Episode
         torso: rec.steps.iter().filter_map(|s| info(s, "torso_height")).collect(),
         com_margin: rec.steps.iter().filter_map(|s| Some(if info(s, "airborne")? == 1.0 { f64::NAN } else { info(s, "com_margin")? })).collect(),
         energy: rec.steps.iter().filter_map(|s| info(s, "energy")).collect(),
+        feet: rec.steps.iter().filter_map(|s| Some([info(s, "left_foot_contact")? == 1.0, info(s, "right_foot_contact")? == 1.0])).collect(),
         truncated: rec.summary.truncated && !rec.summary.terminated,
         xy,
         skills: rec.steps.iter().map(|s| s.skill).collect(),
@@ -289,10 +292,53 @@ fn table_title(id: &str) -> &'static str {
     }
 }
 
-/// What Table 7.3 (stand-to-walk's gait) would need and the recordings lack.
-const GAIT_MISSING: &str = "### Table 7.3: stand-to-walk gait\n\nNot computed: the evaluation recordings carry no foot contacts. \
-    The task's info has none, and Humanoid-v4's observation holds the feet's contact forces (`cfrc_ext`) as zeros, as Gymnasium's v4 does. \
-    Contact fraction, contact duration and strides per foot need a per-step contact flag for each foot in the info (e.g. `left_foot_contact`, `right_foot_contact` from MuJoCo's contact list).";
+/// Table 7.3 (stand-to-walk's gait) when no recording carries foot contacts.
+const GAIT_MISSING: &str = "Not computed: no evaluation recording carries foot contacts (`left_foot_contact` and \
+    `right_foot_contact` in the task's info, written since 2026-12-24; older recordings lack them).";
+
+/// The thesis's Table 7.3: (metric, left foot, right foot), each mean and sd.
+const GAIT_THESIS: [(&str, (f64, f64), (f64, f64)); 3] =
+    [("contact fraction", (0.49, 0.03), (0.44, 0.02)), ("contact duration (ours: steps; the thesis gives no unit)", (3.45, 0.06), (3.04, 0.11)), ("number of strides", (25.6, 0.5), (26.0, 0.6))];
+
+/// One foot's gait over an episode: the share of steps in contact, the mean length (steps) of
+/// its contact spells, and its touchdowns (a step in contact after one without).
+fn gait(contacts: impl Iterator<Item = bool>) -> [f64; 3] {
+    let (mut steps, mut touching, mut spells, mut strides, mut previous) = (0usize, 0usize, 0usize, 0usize, None);
+    for c in contacts {
+        steps += 1;
+        if c {
+            touching += 1;
+            if previous != Some(true) {
+                spells += 1;
+            }
+            if previous == Some(false) {
+                strides += 1;
+            }
+        }
+        previous = Some(c);
+    }
+    [touching as f64 / steps.max(1) as f64, if spells > 0 { touching as f64 / spells as f64 } else { 0.0 }, strides as f64]
+}
+
+/// Table 7.3 from the stand-to-walk groups' evaluation episodes (mean ± sd over episodes).
+fn gait_table(out: &mut String, walkers: &[&Group]) {
+    let _ = writeln!(out, "### Table 7.3: stand-to-walk gait\n");
+    let episodes: Vec<&Episode> = walkers.iter().flat_map(|g| g.episodes()).filter(|e| !e.feet.is_empty()).collect();
+    if episodes.is_empty() {
+        let _ = writeln!(out, "{GAIT_MISSING}\n");
+        return;
+    }
+    let stats: Vec<[[f64; 3]; 2]> = episodes.iter().map(|e| [0, 1].map(|k| gait(e.feet.iter().map(|f| f[k])))).collect();
+    let _ = writeln!(out, "| metric | left foot (ours) | right foot (ours) | left foot (thesis) | right foot (thesis) |\n|---|---|---|---|---|");
+    for (m, (name, left, right)) in GAIT_THESIS.iter().enumerate() {
+        let ours = |k: usize| {
+            let v: Vec<f64> = stats.iter().map(|s| s[k][m]).collect();
+            format!("{:.2} ± {:.2} (n={})", mean(&v).unwrap_or(f64::NAN), sd(&v, 0).unwrap_or(f64::NAN), v.len())
+        };
+        let _ = writeln!(out, "| {name} | {} | {} | {:.2} ± {:.2} | {:.2} ± {:.2} |", ours(0), ours(1), left.0, left.1, right.0, right.1);
+    }
+    out.push('\n');
+}
 
 /// A metric in words, for table headings.
 fn metric_title(m: Metric) -> &'static str {
@@ -447,8 +493,9 @@ pub fn write_report(job: &Path, out_dir: &Path) -> Result<ReportSummary, ReportE
         let part = if several { format!(" ({})", metric_title(*metric)) } else { String::new() };
         table(&mut md, &groups, &format!("Table {id}{}{t}{part}", if t.is_empty() { "" } else { ": " }), rows, *metric);
     }
-    if groups.iter().any(|g| g.first().work.env_id() == devvfs_envs::mujoco::humanoid_tasks::PosturalSkill::StandToWalk.id()) {
-        let _ = writeln!(md, "{GAIT_MISSING}\n");
+    let walkers: Vec<&Group> = groups.iter().filter(|g| g.first().work.env_id() == devvfs_envs::mujoco::humanoid_tasks::PosturalSkill::StandToWalk.id()).collect();
+    if !walkers.is_empty() {
+        gait_table(&mut md, &walkers);
     }
     for (kind, name) in [(RunKind::Skill, "Skills"), (RunKind::Selector, "Selectors"), (RunKind::Baseline, "Baselines")] {
         let rows: Vec<(&Group, Option<&Reference>)> = groups.iter().filter(|g| g.kind() == kind && g.first().reference.is_empty()).map(|g| (g, None)).collect();
@@ -1125,4 +1172,18 @@ fn handover(g: &Group) -> Result<Canvas, String> {
     let name = e.skill_names.get(new).cloned().unwrap_or_else(|| format!("skill {new}"));
     let frames = film(e, &steps)?;
     Ok(figures::labelled_rows("a skill hand-over", &[(format!("{}: {name} takes over at step {switch} (V = its normalised value)", g.label()), frames)]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::gait;
+
+    #[test]
+    fn gait_counts_contact_share_spells_and_touchdowns() {
+        let c = [true, true, false, false, true, true, true, false, true];
+        let [fraction, duration, strides] = gait(c.into_iter());
+        assert_eq!((fraction, duration, strides), (6.0 / 9.0, 2.0, 2.0));
+        assert_eq!(gait([false, false].into_iter()), [0.0, 0.0, 0.0]);
+        assert_eq!(gait(std::iter::empty()), [0.0, 0.0, 0.0]);
+    }
 }

@@ -19,9 +19,13 @@ launcher: {kind: local, max_cores: 1}
 tasks:
   crawl_to_kneel: {env: Humanoid-CrawlToKneel-v0, config: {min_torso_height: 0}}
   kneel_to_lunge: {env: Humanoid-KneelToLunge-v0}
+  stand_to_walk: {env: Humanoid-StandToWalk-v0}
   rise: {env: Humanoid-Rise-Selector-v0}
   rise_sparse: {env: Humanoid-Rise-Sparse-v0}
 skills:
+  stand_to_walk:
+    task: stand_to_walk
+    steps: 1024
   crawl_to_kneel:
     task: crawl_to_kneel
     steps: 1024
@@ -91,6 +95,9 @@ fn a_calibrated_hand_off_feeds_the_next_skill_and_the_report_shows_the_skill_met
     assert_eq!(ddqn, 2, "target-height and forward-motion rows: {md}");
     let sparse = md.lines().find(|l| l.starts_with("| Flat PPO + sparse reward |")).unwrap_or_else(|| panic!("{md}"));
     assert!(sparse.contains("(n=1)") && sparse.contains("0.20"), "average torso height beside the thesis's 0.2 m: {sparse}");
+    // Table 7.3 from stand-to-walk's foot contacts, beside the thesis's.
+    let contact = md.lines().find(|l| l.starts_with("| contact fraction |")).unwrap_or_else(|| panic!("{md}"));
+    assert!(contact.contains("(n=1)") && contact.contains("0.49 ± 0.03"), "{contact}");
     // Humanoid runs log their mean torso height over training (the raw first observation).
     let (cols, rows) = devvfs_telemetry::metrics::read_csv(&job.join("runs/baseline/sparse/seed-1/metrics/metrics.csv")).unwrap();
     let z = cols.iter().position(|c| c == "charts/torso_height").unwrap_or_else(|| panic!("{cols:?}"));

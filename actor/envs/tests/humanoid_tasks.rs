@@ -179,6 +179,21 @@ fn bridge_starts_lie_between_start_and_target_and_out_of_the_floor() {
 }
 
 #[test]
+fn foot_contacts_show_in_the_info() {
+    let mut obs = vec![0f32; OBS_DIM];
+    // Standing, both feet are on the floor; lifted half a metre, neither is.
+    for (lift, expected) in [(0.0, 1.0), (0.5, 0.0)] {
+        let mut walk = task(PosturalSkill::StandToWalk, |c| {
+            (c.noise.joint_noise, c.noise.height_noise, c.noise.velocity_noise) = (0.0, 0.0, 0.0);
+            c.noise.ranges = BTreeMap::from([("root_z".to_string(), [lift, lift])]);
+        });
+        walk.reset(Some(0), &mut obs).unwrap();
+        walk.step(Action::Continuous(&[0.0; 17]), &mut obs).unwrap();
+        assert_eq!((info(&walk, "left_foot_contact"), info(&walk, "right_foot_contact")), (expected, expected), "lifted {lift} m");
+    }
+}
+
+#[test]
 fn the_reward_is_the_formula_of_qpos_qvel_and_the_action() {
     for skill in [PosturalSkill::CrawlToKneel, PosturalSkill::StandToWalk] {
         let mut t = task(skill, |_| {});

@@ -545,6 +545,25 @@ impl Humanoid {
         contacts.iter().filter(|c| on_plane(c.geom[0]) != on_plane(c.geom[1])).map(|c| [c.pos[0], c.pos[1]]).collect()
     }
 
+    /// Whether the `left_foot` and the `right_foot` geom touch a plane (the gait's contacts,
+    /// Table 7.3).
+    pub fn foot_contacts(&self) -> [bool; 2] {
+        const PLANE: i32 = 0;
+        let id = |name: &str| self.geom_names.iter().position(|n| n == name).map(|g| g as i32);
+        let feet = [id("left_foot"), id("right_foot")];
+        let on_plane = |g: i32| usize::try_from(g).ok().and_then(|g| self.geom_types.get(g)) == Some(&PLANE);
+        let mut touching = [false; 2];
+        for c in self.data.contact() {
+            for (k, foot) in feet.iter().enumerate() {
+                let pair = [c.geom[0], c.geom[1]];
+                if let Some(f) = foot {
+                    touching[k] |= (pair[0] == *f && on_plane(pair[1])) || (pair[1] == *f && on_plane(pair[0]));
+                }
+            }
+        }
+        touching
+    }
+
     /// The centre-of-mass stability margin (7.1.4): the signed distance (m) from the COM's
     /// ground projection to the nearest edge of the ground contacts' convex hull, positive
     /// inside ([`support_margin`]); `None` in the air.

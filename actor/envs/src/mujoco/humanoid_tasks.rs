@@ -690,10 +690,12 @@ impl TaskLayer for PosturalTask {
     /// `success` (the rule, at this state), `fell`, `diverged`, `joint_error` (the 12 relevant
     /// values' distance to the target: Tables 7.1-7.2's terminal joint error at the last step),
     /// `joint_velocity_l1` (L1 of the 17 hinge velocities: their terminal joint velocity),
-    /// `distance_walked`, `torso_height`, and the reward's terms.
+    /// `distance_walked`, `torso_height`, `left_foot_contact` and `right_foot_contact` (1 when
+    /// the foot touches the floor: Table 7.3's gait), and the reward's terms.
     fn task_info(&self) -> Vec<(&'static str, f64)> {
         let t = self.terms();
         let h = self.env.humanoid();
+        let feet = h.foot_contacts();
         vec![
             ("success", bit(self.succeeds())),
             ("fell", bit(self.progress.fell)),
@@ -702,6 +704,8 @@ impl TaskLayer for PosturalTask {
             ("joint_velocity_l1", h.qvel()[ROOT_VELOCITIES.len()..].iter().map(|v| v.abs()).sum()),
             ("distance_walked", self.distance_walked()),
             ("torso_height", h.torso_height()),
+            ("left_foot_contact", bit(feet[0])),
+            ("right_foot_contact", bit(feet[1])),
             ("height_error", t.height_error),
             ("hinge_error_l1", t.hinge_error_l1),
             ("speed", t.speed),
