@@ -85,6 +85,8 @@ skills:
     run: {normalize_obs: true, normalize_reward: true}
     after: [crawl_to_kneel]
     handoff_from: crawl_to_kneel
+    # Seed 1 is trained (docs/RESULTS.md, bridge starts, 2.15M steps): evaluated, not retrained.
+    pretrained: {1: ../results/humanoid/kneel_to_lunge_bridge_s1/checkpoints/update-00002097}
     reference:
       - {table: "7.2", row: Kneel to lunge, steps: 10000000, metric: joint_error, value: 0.24, sd: 0.03}
       - {table: "7.2", row: Kneel to lunge, steps: 10000000, metric: joint_velocity, value: 4.99, sd: 8.3}

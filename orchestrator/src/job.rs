@@ -343,6 +343,15 @@ fn evaluation(run: &RunPlan, checkpoint: &Path, run_dir: &Path, record: bool) ->
     (recordings, crate::success::rate(env_id, &ends))
 }
 
+/// The environment steps a checkpoint was trained for, from its meta.json (a learner's
+/// `runner.distributed.steps` or an in-process trainer's `runner.collector.steps`); 0 when it
+/// says none.
+fn checkpoint_steps(dir: &Path) -> u64 {
+    let meta: Option<serde_json::Value> = std::fs::read(dir.join("meta.json")).ok().and_then(|b| serde_json::from_slice(&b).ok());
+    let runner = meta.as_ref().map(|m| &m["runner"]);
+    runner.and_then(|r| r["distributed"]["steps"].as_u64().or_else(|| r["collector"]["steps"].as_u64())).unwrap_or(0)
+}
+
 /// Records deterministic evaluation episode `episode` of a finished PPO run's policy
 /// (`recordings/eval-seed-S.mcap`, S = [`crate::plan::eval_seed`]).
 fn record_eval(run: &RunPlan, checkpoint: &Path, run_dir: &Path, episode: u32) -> Option<PathBuf> {
@@ -566,6 +575,36 @@ pub fn run_job(plan: &Plan, spec_text: &str, launcher: &dyn Launcher, opts: &Job
                 let dir = folder.run_dir(&r.id);
                 std::fs::create_dir_all(&dir).map_err(io_err(&dir))?;
                 write_json(&dir.join("run.json"), r)?;
+                if let RunWork::Ppo { pretrained: Some(ck), .. } = &r.work {
+                    // Nothing to train: evaluate the given checkpoint and mark the run done.
+                    let st = &mut status.runs[k];
+                    let (recordings, success) = evaluation(r, ck, &dir, opts.record_eval);
+                    let steps = checkpoint_steps(ck);
+                    let marker = DoneMarker {
+                        fingerprint: r.fingerprint.clone(),
+                        steps,
+                        checkpoint: ck.clone(),
+                        recording: recordings.first().cloned(),
+                        recordings,
+                        finished_unix_s: unix_now(),
+                        success_rate: success.map(|s| s.0),
+                        success_episodes: success.map_or(0, |s| s.1),
+                    };
+                    match write_json(&dir.join("done.json"), &marker) {
+                        Ok(()) => {
+                            (st.state, st.steps, st.success_rate) = (RunState::Done, steps, marker.success_rate);
+                            st.message = format!("pretrained: {} ({steps} steps)", ck.display());
+                            finished.insert(r.id.clone());
+                        }
+                        Err(e) => {
+                            st.state = RunState::Failed;
+                            st.message = format!("writing done.json: {e}");
+                        }
+                    }
+                    set_state(r, st);
+                    changed = true;
+                    continue;
+                }
                 let dep_dirs: BTreeMap<String, PathBuf> = r.depends_on.iter().map(|d| (d.clone(), folder.run_dir(d))).collect();
                 let ctx = RunContext { run_dir: dir.clone(), dep_dirs };
                 let st = &mut status.runs[k];

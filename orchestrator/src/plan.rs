@@ -106,6 +106,10 @@ pub enum RunWork {
         /// (a skill's `handoff_from`).
         #[serde(default, skip_serializing_if = "Option::is_none")]
         handoff: Option<Handoff>,
+        /// A trained checkpoint to evaluate instead of training (a skill's `pretrained` for
+        /// this seed): the run trains nothing and depends on nothing.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        pretrained: Option<std::path::PathBuf>,
     },
     /// HIRO-PPO baseline.
     Hiro { env_id: String, env_config: serde_json::Value, hiro: HiroConfig, run: RunConfig },
@@ -285,10 +289,12 @@ impl Plan {
             for &i in &order {
                 let s = &spec.skills[i];
                 let run = RunConfig { seed, total_timesteps: s.steps, num_envs: s.resources.num_envs(), ..s.run.clone() };
+                let pretrained = s.pretrained.get(&seed).cloned();
+                let trains = pretrained.is_none();
                 runs.push(RunPlan {
                     id: skill_run_id(&s.name, seed),
                     kind: RunKind::Skill,
-                    depends_on: s.after.iter().map(|d| skill_run_id(d, seed)).collect(),
+                    depends_on: if trains { s.after.iter().map(|d| skill_run_id(d, seed)).collect() } else { Vec::new() },
                     resources: s.resources,
                     seed,
                     budget_steps: s.steps,
@@ -298,7 +304,8 @@ impl Plan {
                         train_env_config: s.train_env_config.clone(),
                         ppo: s.ppo.clone(),
                         run,
-                        handoff: s.handoff_from.as_deref().and_then(|h| spec.skill(h)).map(|h| Handoff { run_id: skill_run_id(&h.name, seed), env_id: h.env_id.clone(), env_config: h.env_config.clone() }),
+                        handoff: s.handoff_from.as_deref().filter(|_| trains).and_then(|h| spec.skill(h)).map(|h| Handoff { run_id: skill_run_id(&h.name, seed), env_id: h.env_id.clone(), env_config: h.env_config.clone() }),
+                        pretrained,
                     },
                     fingerprint: String::new(),
                     eval_episodes: spec.eval_episodes,
@@ -345,7 +352,7 @@ impl Plan {
             for &seed in &spec.seeds {
                 let run = RunConfig { seed, total_timesteps: b.steps, num_envs: b.resources.num_envs(), ..b.run.clone() };
                 let work = match &b.algo {
-                    BaselineAlgo::Ppo(ppo) => RunWork::Ppo { env_id: b.env_id.clone(), env_config: b.env_config.clone(), train_env_config: None, ppo: ppo.clone(), run, handoff: None },
+                    BaselineAlgo::Ppo(ppo) => RunWork::Ppo { env_id: b.env_id.clone(), env_config: b.env_config.clone(), train_env_config: None, ppo: ppo.clone(), run, handoff: None, pretrained: None },
                     BaselineAlgo::Hiro(hiro) => RunWork::Hiro { env_id: b.env_id.clone(), env_config: b.env_config.clone(), hiro: hiro.clone(), run },
                 };
                 runs.push(RunPlan {

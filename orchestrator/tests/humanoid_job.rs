@@ -3,7 +3,8 @@
 //! `handoff.json` saved in the run folder and used as the training start noise), and
 //! `orchestrator report` shows Table 7.2's joint error and velocity beside the thesis's; a DDQN
 //! selector runs both (goal-conditioned) skills as options on the rise task, and the report shows
-//! its target-height and forward-motion rates (Table 7.4) and a baseline's average torso height.
+//! its target-height and forward-motion rates (Table 7.4) and a baseline's average torso height;
+//! a `pretrained` skill takes the repository's trained checkpoint instead of training.
 
 mod common;
 
@@ -26,6 +27,12 @@ skills:
   stand_to_walk:
     task: stand_to_walk
     steps: 1024
+  lunge_pretrained:
+    task: kneel_to_lunge
+    steps: 10000000
+    after: [crawl_to_kneel]
+    handoff_from: crawl_to_kneel
+    pretrained: {1: RESULTS/humanoid/kneel_to_lunge_bridge_s1/checkpoints/update-00002097}
   crawl_to_kneel:
     task: crawl_to_kneel
     steps: 1024
@@ -61,7 +68,8 @@ baselines:
 fn a_calibrated_hand_off_feeds_the_next_skill_and_the_report_shows_the_skill_metrics() {
     let dir = test_dir("orch-humanoid");
     let out = dir.join("jobs");
-    let s = spec(&dir, "humanoid", SPEC, &out);
+    let results = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../results");
+    let s = spec(&dir, "humanoid", &SPEC.replace("RESULTS", &results.display().to_string()), &out);
     let mut orch = Proc::spawn("orchestrator", "submit", &["submit", s.to_str().unwrap(), "--foreground"], &dir);
     let st = orch.wait_exit(300 * S).expect("the Humanoid job finishes");
     assert!(st.success(), "submit: {st:?}\n{}", logs(&dir, "submit"));
@@ -77,6 +85,13 @@ fn a_calibrated_hand_off_feeds_the_next_skill_and_the_report_shows_the_skill_met
         assert!(lo <= 0.0 && 0.0 <= hi, "{name}: the band contains the posture");
     }
     assert!(next.join("handoff.calibration.json").is_file());
+    // A pretrained skill (the repository's kneel-to-lunge) trains nothing, waits for nothing,
+    // and is evaluated from its task's start: it reaches the lunge.
+    let pre = job.join("runs/skill/lunge_pretrained/seed-1");
+    let done = read_json(&pre.join("done.json")).unwrap();
+    assert!(done["checkpoint"].as_str().unwrap().ends_with("update-00002097"), "{done}");
+    assert_eq!((done["steps"].as_u64(), done["success_rate"].as_f64()), (Some(2_147_328), Some(1.0)), "{done}");
+    assert!(!pre.join("handoff.json").exists() && !pre.join("metrics").exists(), "no calibration, no training");
     let report = dir.join("report");
     let summary = devvfs_orchestrator::report::write_report(&job, &report).unwrap();
     let md = std::fs::read_to_string(&summary.markdown).unwrap();

@@ -276,6 +276,20 @@ skills:
     assert!(got.iter().any(|g| g.contains("skills.a.preset: preset E.1 is the goal-conditioned Humanoid skill: Humanoid-v5's observation has no goal vector")), "{got:#?}");
     let got = errors(&replace("    steps: 2000\n", "    steps: 2000\n    goal: [1.0]\n"));
     assert!(got.iter().any(|g| g.contains("skills.balance.goal: CartPole-v1's observation has no goal vector")), "{got:#?}");
+    // A pretrained seed: a checkpoint directory instead of training; no dependency, no hand-off.
+    let ck = format!("{}/../results/humanoid/kneel_to_lunge_bridge_s1/checkpoints/update-00002097", env!("CARGO_MANIFEST_DIR"));
+    let pre = text.replace("    handoff_from: a\n", &format!("    handoff_from: a\n    pretrained: {{1: {ck}}}\n"));
+    let s = parse_str(&pre, "h.yaml").unwrap_or_else(|e| panic!("{e}"));
+    let b = &devvfs_orchestrator::plan::Plan::from_spec(&s).runs[1];
+    assert!(b.depends_on.is_empty(), "{:?}", b.depends_on);
+    match &b.work {
+        devvfs_orchestrator::plan::RunWork::Ppo { handoff: None, pretrained: Some(p), .. } => assert_eq!(p, &std::fs::canonicalize(&ck).unwrap()),
+        w => panic!("{w:?}"),
+    }
+    let got = errors(&text.replace("    handoff_from: a\n", "    handoff_from: a\n    pretrained: {one: /tmp}\n"));
+    assert!(got.iter().any(|g| g.contains("skills.b.pretrained.one: expected a seed (an integer)")), "{got:#?}");
+    let got = errors(&text.replace("    handoff_from: a\n", "    handoff_from: a\n    pretrained: {1: /nowhere/at/all}\n"));
+    assert!(got.iter().any(|g| g.contains("skills.b.pretrained.1: /nowhere/at/all holds no checkpoint (missing model.safetensors, meta.json)")), "{got:#?}");
 }
 
 /// The LunarLander programme: skills on their own hard tasks feed selectors on the selector

@@ -11,8 +11,8 @@ use devvfs_sampling::RunConfig;
 use super::yaml::{Key, Mark, Node, Value};
 use super::*;
 
-const SKILL_KEYS: [&str; 15] =
-    ["task", "description", "after", "handoff_from", "algorithm", "preset", "steps", "ppo", "run", "reward_weights", "init_noise", "train_config", "goal", "resources", "reference"];
+const SKILL_KEYS: [&str; 16] =
+    ["task", "description", "after", "handoff_from", "algorithm", "preset", "steps", "ppo", "run", "reward_weights", "init_noise", "train_config", "goal", "pretrained", "resources", "reference"];
 const SELECTOR_KEYS: [&str; 16] =
     ["task", "description", "skills", "algorithm", "algorithms", "t_option", "t_options", "steps", "domain", "ddqn", "ppo", "run", "deterministic_skills", "observation", "resources", "reference"];
 const BASELINE_KEYS: [&str; 10] = ["kind", "task", "description", "preset", "steps", "ppo", "hiro", "run", "resources", "reference"];
@@ -136,6 +136,39 @@ impl Ck {
 
     /// A skill's `handoff_from`: a skill it runs `after`, both on Humanoid postural tasks
     /// (`Some(None)` never; `None` after reporting).
+    /// A skill's `pretrained`: a mapping from seeds to checkpoint directories (a relative one
+    /// from the spec file's folder), each holding a PPO checkpoint's files; kept absolute.
+    fn pretrained(&mut self, n: &Node, path: &str) -> Option<BTreeMap<u64, PathBuf>> {
+        let Value::Map(items) = &n.value else {
+            self.expected(n, path, "a mapping from seeds to checkpoint directories (e.g. {1: results/skill/checkpoint})");
+            return None;
+        };
+        let mut out = BTreeMap::new();
+        let mut ok = true;
+        for (k, v) in items {
+            let here = format!("{path}.{}", k.name);
+            let Ok(seed) = k.name.parse::<u64>() else {
+                self.err(k.mark, &here, format!("expected a seed (an integer), got {:?}", k.name));
+                ok = false;
+                continue;
+            };
+            let Some(written) = self.string(v, &here).map(PathBuf::from) else {
+                ok = false;
+                continue;
+            };
+            let base = Path::new(&self.file).parent().unwrap_or(Path::new(""));
+            let dir = std::fs::canonicalize(base.join(&written)).unwrap_or_else(|_| base.join(&written));
+            let missing: Vec<&str> = ["model.safetensors", "meta.json"].into_iter().filter(|f| !dir.join(f).is_file()).collect();
+            if !missing.is_empty() {
+                self.err(v.mark, &here, format!("{} holds no checkpoint (missing {})", dir.display(), missing.join(", ")));
+                ok = false;
+                continue;
+            }
+            out.insert(seed, dir);
+        }
+        ok.then_some(out)
+    }
+
     fn handoff_from(&mut self, n: &Node, path: &str, after: &[String], tasks: &Option<BTreeMap<String, TaskSpec>>, skills: Option<&Node>, own: Option<&TaskSpec>) -> Option<Option<String>> {
         let name = self.string(n, path)?;
         if !after.contains(&name) {
@@ -208,6 +241,10 @@ impl Ck {
             _ => None,
         };
         let reference = self.references(f.get("reference"), &f.p("reference"));
+        let pretrained = match f.get("pretrained") {
+            Some(n) => self.pretrained(n, &f.p("pretrained")),
+            None => Some(BTreeMap::new()),
+        };
         // What the skill needs appended when it runs as an option on a selector's task.
         let goal = registry::goal_vector(&env_id).unwrap_or_else(|e| {
             self.err(v.mark, &path, format!("{env_id}'s goal vector: {e}"));
@@ -219,7 +256,7 @@ impl Ck {
             Some(c) => Some(c?),
             None => None,
         };
-        Some(SkillEntry { name: k.name.clone(), task: task.name.clone(), env_id, env_config: env_config?, train_env_config, after, handoff_from: handoff_from?, steps: steps?, resources, ppo: ppo?, run: run?, goal, reference: reference? })
+        Some(SkillEntry { name: k.name.clone(), task: task.name.clone(), env_id, env_config: env_config?, train_env_config, after, handoff_from: handoff_from?, steps: steps?, resources, ppo: ppo?, run: run?, goal, pretrained: pretrained?, reference: reference? })
     }
 
     /// The task's kwargs with the skill's `reward_weights` and `init_noise` applied.

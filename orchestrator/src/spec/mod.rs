@@ -223,6 +223,10 @@ pub struct SkillEntry {
     /// `registry::goal_vector`: a Humanoid postural task's target), appended when it runs as a
     /// selector's option; none for other tasks.
     pub goal: Option<Vec<f32>>,
+    /// Trained checkpoints to use instead of training, by seed (`pretrained: {1: DIR}`): the
+    /// skill run of such a seed evaluates DIR and is done, without its `after` runs.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub pretrained: BTreeMap<u64, PathBuf>,
     /// The thesis's numbers for this entry's runs (`orchestrator report`).
     pub reference: Vec<Reference>,
 }
