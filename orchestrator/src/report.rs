@@ -564,6 +564,7 @@ fn thesis_figure(domain: Option<Domain>, kind: &str) -> Option<&'static str> {
         (Domain::BipedalWalker, "comparison") => "6.6",
         (Domain::Humanoid, "heights") => "7.5",
         (Domain::Humanoid, "curves") => "7.7",
+        (Domain::Humanoid, "filmstrips") => "7.6",
         (Domain::Humanoid, "energy") => "B.1",
         _ => return None,
     })
@@ -643,6 +644,9 @@ fn figures_for(domain: Option<Domain>, groups: &[&Group]) -> Vec<Fig> {
         let heights: Vec<&Group> = selectors.iter().copied().filter(rise).collect();
         if !heights.is_empty() {
             out.push(fig(domain, "heights", "torso height coloured by the active skill", "Per selector condition: left, the mean torso height (m) over the evaluation episodes that reached 1.2 m (every seed's), coloured by the skill most of them run at that step, with a band of one sd; right, each episode that did not, coloured by its skills (crawl-to-kneel red, kneel-to-lunge orange, lunge-to-stand green, stand-to-walk blue). Dashed grey: the 1.2 m target.".into(), Ok(skill_heights(&heights))));
+        }
+        if !heights.is_empty() {
+            out.push(fig(domain, "filmstrips", "selector episodes framed by the active skill", format!("Per selector condition, a successful evaluation episode (one that reached 1.2 m) if there is one, else the first, and the first failure: {FILM_FRAMES} frames from start to end, each framed in the colour of the skill acting (crawl-to-kneel red, kneel-to-lunge orange, lunge-to-stand green, stand-to-walk blue)."), selector_films(&heights)));
         }
         let methods: Vec<&Group> = selectors.iter().take(1).chain(&baselines).copied().filter(rise).collect();
         if baselines.iter().any(|g| g.runs.iter().any(|r| !r.torso_curve.is_empty())) {
@@ -1116,6 +1120,26 @@ fn representative<'a>(g: &'a Group) -> Option<&'a Episode> {
 }
 
 /// The pictures of `e` at its `steps`, each labelled, shrunk for a filmstrip.
+/// `film`, each frame framed in the colour of the skill acting at its step (selector episodes;
+/// Figure 7.6's borders).
+fn film_by_skill(e: &Episode, steps: &[(u64, String)]) -> Result<Vec<Canvas>, String> {
+    let frames = film(e, steps)?;
+    let n = e.skill_names.len();
+    Ok(frames
+        .into_iter()
+        .zip(steps)
+        .map(|(mut c, (t, _))| {
+            // Frame t shows the state after step t: the skill of step t acted into it.
+            let skill = e.skills.get((*t as usize).saturating_sub(1).min(e.skills.len().saturating_sub(1))).copied().flatten();
+            if let Some(k) = skill {
+                let (w, h) = (c.width as f64 - 1.0, c.height as f64 - 1.0);
+                c.stroke_polygon(&[(0.0, 0.0), (w, 0.0), (w, h), (0.0, h)], skill_color(k as usize, n), 6.0);
+            }
+            c
+        })
+        .collect())
+}
+
 fn film(e: &Episode, steps: &[(u64, String)]) -> Result<Vec<Canvas>, String> {
     // read again here: only the few filmstrip episodes' recordings are held, one at a time
     let rec: Recording = devvfs_telemetry::record::read_recording(&e.path).map_err(|x| x.to_string())?;
@@ -1131,6 +1155,24 @@ fn film(e: &Episode, steps: &[(u64, String)]) -> Result<Vec<Canvas>, String> {
             Some(c)
         })
         .collect())
+}
+
+/// Figure 7.6: per selector condition, a success and a failure, framed by the active skill.
+fn selector_films(selectors: &[&Group]) -> Result<Canvas, String> {
+    let mut rows = Vec::new();
+    for g in selectors {
+        let success = g.episodes().find(|e| e.success == Some(true));
+        let failure = g.episodes().find(|e| e.success != Some(true));
+        for (what, e) in [("reached 1.2 m", success), ("did not", failure)] {
+            let Some(e) = e else { continue };
+            let label = format!("{}: {what} (seed {}, eval seed {})", g.label(), e.seed, e.reset_seed.map_or("-".into(), |s| s.to_string()));
+            rows.push((label, film_by_skill(e, &evenly(e)).map_err(|x| format!("{}: {x}", e.path.display()))?));
+        }
+    }
+    if rows.is_empty() {
+        return Err("no selector evaluation recordings yet".into());
+    }
+    Ok(figures::labelled_rows("selector episodes, frames framed by the active skill", &rows))
 }
 
 /// A filmstrip row per group (its representative episode at `steps`).

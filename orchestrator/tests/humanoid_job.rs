@@ -119,7 +119,7 @@ fn a_calibrated_hand_off_feeds_the_next_skill_and_the_report_shows_the_skill_met
     assert!(!rows.is_empty() && rows.iter().all(|r| r[z].is_some_and(|z| (0.05..1.5).contains(&z))), "{:?}", rows.iter().map(|r| r[z]).collect::<Vec<_>>());
     // The rise figures: torso height by active skill (7.5), and per method the torso height,
     // the COM margin and the energy (7.8-7.12, B.1).
-    for file in ["figure-7.5.png", "figure-7.7.png", "humanoid-torso.png", "humanoid-com-margin.png", "figure-B.1.png"] {
+    for file in ["figure-7.5.png", "figure-7.6.png", "figure-7.7.png", "humanoid-torso.png", "humanoid-com-margin.png", "figure-B.1.png"] {
         assert!(report.join(file).is_file() && md.contains(&format!("]({file})")), "{file}: {md}");
     }
     let _ = std::fs::remove_dir_all(&dir);
