@@ -23,6 +23,7 @@ tasks:
   stand_to_walk: {env: Humanoid-StandToWalk-v0}
   rise: {env: Humanoid-Rise-Selector-v0}
   rise_sparse: {env: Humanoid-Rise-Sparse-v0}
+  rise_distance: {env: Humanoid-Rise-Distance-v0}
 skills:
   stand_to_walk:
     task: stand_to_walk
@@ -62,6 +63,10 @@ baselines:
     task: rise_sparse
     steps: 1024
     reference: {table: \"7.2.4\", row: Flat PPO + sparse reward, steps: 40000000, metric: torso_height, value: 0.2}
+  hiro:
+    kind: hiro
+    task: rise_distance
+    steps: 2048
 ";
 
 #[test]
@@ -114,9 +119,11 @@ fn a_calibrated_hand_off_feeds_the_next_skill_and_the_report_shows_the_skill_met
     let contact = md.lines().find(|l| l.starts_with("| contact fraction |")).unwrap_or_else(|| panic!("{md}"));
     assert!(contact.contains("(n=1)") && contact.contains("0.49 ± 0.03"), "{contact}");
     // Humanoid runs log their mean torso height over training (the raw first observation).
-    let (cols, rows) = devvfs_telemetry::metrics::read_csv(&job.join("runs/baseline/sparse/seed-1/metrics/metrics.csv")).unwrap();
-    let z = cols.iter().position(|c| c == "charts/torso_height").unwrap_or_else(|| panic!("{cols:?}"));
-    assert!(!rows.is_empty() && rows.iter().all(|r| r[z].is_some_and(|z| (0.05..1.5).contains(&z))), "{:?}", rows.iter().map(|r| r[z]).collect::<Vec<_>>());
+    for baseline in ["sparse", "hiro"] {
+        let (cols, rows) = devvfs_telemetry::metrics::read_csv(&job.join(format!("runs/baseline/{baseline}/seed-1/metrics/metrics.csv"))).unwrap();
+        let z = cols.iter().position(|c| c == "charts/torso_height").unwrap_or_else(|| panic!("{baseline}: {cols:?}"));
+        assert!(!rows.is_empty() && rows.iter().all(|r| r[z].is_some_and(|z| (0.05..1.5).contains(&z))), "{baseline}: {:?}", rows.iter().map(|r| r[z]).collect::<Vec<_>>());
+    }
     // The rise figures: torso height by active skill (7.5), and per method the torso height,
     // the COM margin and the energy (7.8-7.12, B.1).
     for file in ["figure-7.5.png", "figure-7.6.png", "figure-7.7.png", "humanoid-torso.png", "humanoid-com-margin.png", "figure-B.1.png"] {

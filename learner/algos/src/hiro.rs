@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{NetworkConfig, PpoConfig};
 use crate::error::{LearnerError, Result};
-use crate::metrics::{names, Row, RunMetrics};
+use crate::metrics::{self, names, Row, RunMetrics};
 use crate::ppo::{Ppo, UpdateStats};
 use crate::train_loop::{run_loop, updates_in, Reported};
 use devvfs_core::Rollout;
@@ -162,6 +162,9 @@ pub struct HiroProgress {
     pub mean_low_reward: f64,
     /// High-level transitions (goal proposals) in the rollout.
     pub proposals: usize,
+    /// Humanoid runs: the rollout's mean torso height ([`names::TORSO_HEIGHT`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub torso_height: Option<f64>,
     pub low: UpdateStats,
     pub high: UpdateStats,
 }
@@ -173,6 +176,9 @@ impl HiroProgress {
         let mut row = Row::new();
         row.episodes(self.mean_return, self.episodes).ppo("low/", &self.low).ppo("high/", &self.high);
         row.put(names::LOW_REWARD, self.mean_low_reward).put(names::PROPOSALS, self.proposals as f64);
+        if let Some(z) = self.torso_height {
+            row.put(names::TORSO_HEIGHT, z);
+        }
         row
     }
 }
@@ -341,7 +347,8 @@ impl HiroPpo {
 
     /// Collects one rollout of both levels and updates each once.
     pub fn step(&mut self) -> Result<HiroProgress> {
-        let (lo, hi, mean_low_reward) = self.collect()?;
+        let (lo, hi, mean_low_reward, (z_sum, z_n)) = self.collect()?;
+        let humanoid = metrics::logs_torso_height(self.env.env(0).id());
         let low = self.low.update(&lo)?;
         let high = self.high.update(&hi)?;
         self.updates += 1;
@@ -352,6 +359,7 @@ impl HiroPpo {
             mean_return: self.mean_recent_return(),
             mean_low_reward,
             proposals: hi.num_steps,
+            torso_height: (humanoid && z_n > 0).then(|| z_sum / z_n as f64),
             low,
             high,
         };
@@ -368,7 +376,10 @@ impl HiroPpo {
 
     /// One rollout: the low level's batch, the high level's (one concatenated stream) and
     /// the mean low-level reward.
-    fn collect(&mut self) -> Result<(Rollout, Rollout, f64)> {
+    /// One rollout of both levels, the low level's mean reward, and the sum and count of the
+    /// raw observations' first values over its steps ([`metrics::first_column`]).
+    fn collect(&mut self) -> Result<(Rollout, Rollout, f64, (f64, usize))> {
+        let mut first = (0.0, 0usize);
         let (n, d, gd, c) = (self.env.num_envs(), self.env.obs_dim(), self.config.goal_dim, self.config.reproposal_period);
         let t_len = self.config.rollout_length;
         let ld = d + gd;
@@ -505,6 +516,8 @@ impl HiroPpo {
                 }
             }
             self.raw_obs.copy_from_slice(self.env.obs());
+            let (sum, count) = metrics::first_column(&self.raw_obs, d);
+            first = (first.0 + sum, first.1 + count);
             if let Some(nm) = self.obs_norm.as_mut() {
                 nm.update(&self.raw_obs)?;
             }
@@ -537,7 +550,7 @@ impl HiroPpo {
             policy_version: self.high.state().policy_version,
             intrinsic: None,
         };
-        Ok((lo, hi, low_reward_sum / total as f64))
+        Ok((lo, hi, low_reward_sum / total as f64, first))
     }
 
     /// Both levels, the normaliser and the runner state, ready to save.

@@ -80,6 +80,18 @@ pub mod names {
 
 use names::*;
 
+/// Whether runs on `env_id` log [`TORSO_HEIGHT`]: the Humanoid's (every Humanoid environment's
+/// first observation value is the torso's height).
+pub fn logs_torso_height(env_id: &str) -> bool {
+    devvfs_envs::registry::spec(env_id).is_ok_and(|s| s.domain == Some(devvfs_envs::spec::Domain::Humanoid))
+}
+
+/// The sum and the count of the first values of `obs`'s `dim`-wide rows (the torso heights of a
+/// batch of raw Humanoid observations).
+pub fn first_column(obs: &[f32], dim: usize) -> (f64, usize) {
+    obs.chunks_exact(dim.max(1)).fold((0.0, 0), |(s, n), row| (s + row[0] as f64, n + 1))
+}
+
 /// One row of metrics: values by name, in the order written.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Row(pub Vec<(String, f64)>);

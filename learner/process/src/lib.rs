@@ -276,13 +276,7 @@ impl RoundReport {
 /// The mean of the first observation value over every step of `parts` (raw observations):
 /// on the Humanoid, whose first observation is the torso's height, the round's mean height.
 fn mean_first_obs(parts: &[(u64, Rollout)]) -> Option<f64> {
-    let (mut sum, mut n) = (0.0, 0usize);
-    for (_, r) in parts {
-        for row in r.obs.chunks_exact(r.obs_dim.max(1)) {
-            sum += row[0] as f64;
-            n += 1;
-        }
-    }
+    let (sum, n) = parts.iter().map(|(_, r)| devvfs_algos::metrics::first_column(&r.obs, r.obs_dim)).fold((0.0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
     (n > 0).then(|| sum / n as f64)
 }
 
@@ -310,7 +304,7 @@ pub fn run_rounds(
 ) -> Result<RoundsEnd> {
     let t0 = Instant::now();
     let mut metrics = out.map(|out| RunMetrics::open(out, state.steps, ppo.state().updates)).transpose()?;
-    let humanoid = devvfs_envs::registry::spec(&state.env_id).is_ok_and(|s| s.domain == Some(devvfs_envs::spec::Domain::Humanoid));
+    let humanoid = devvfs_algos::metrics::logs_torso_height(&state.env_id);
     while state.steps < state.run.total_timesteps {
         // One span per round: collecting for `version`, then the update that publishes version + 1.
         let span = tracing::info_span!("round", run = %state.run_id, version = ppo.state().policy_version);
