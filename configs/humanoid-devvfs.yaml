@@ -44,7 +44,10 @@ tasks:
   rise_distance: {env: Humanoid-Rise-Distance-v0}
 
 # Table E.1 (the tasks' default preset): base MLP [256] + goal MLP [32], tanh, actor 1e-4,
-# critic 1e-3, rollout 1024, 5 epochs. Observation and reward normalisation on (docs/DECISIONS.md).
+# critic 1e-3, rollout 1024, 5 epochs. Observation and reward normalisation on, a KL stop
+# (target_kl 0.03) and, for training only, half the starts on the bridge to the target
+# (bridge_fraction 0.5: the recipe that trained kneel-to-lunge, docs/RESULTS.md; the thesis is
+# silent on all three, docs/DECISIONS.md).
 # Each entry's `reference`s are the thesis's terminal joint error (over the 12 relevant values:
 # torso height and the 11 abdomen and leg hinges) and terminal joint velocity (L1 of the 17
 # hinge velocities), mean +- sd.
@@ -53,6 +56,8 @@ skills:
     task: prone_to_crawl
     steps: 8000000
     run: {normalize_obs: true, normalize_reward: true}
+    ppo: {target_kl: 0.03}
+    train_config: {bridge_fraction: 0.5}
     reference:
       - {table: "7.1", row: Prone to crawl, steps: 8000000, metric: joint_error, value: 1.46, sd: 0.57}
       - {table: "7.1", row: Prone to crawl, steps: 8000000, metric: joint_velocity, value: 50.58, sd: 12.44}
@@ -60,6 +65,8 @@ skills:
     task: prone_to_pushup
     steps: 8000000
     run: {normalize_obs: true, normalize_reward: true}
+    ppo: {target_kl: 0.03}
+    train_config: {bridge_fraction: 0.5}
     reference:
       - {table: "7.1", row: Prone to pushup, steps: 8000000, metric: joint_error, value: 0.37, sd: 0.05}
       - {table: "7.1", row: Prone to pushup, steps: 8000000, metric: joint_velocity, value: 2.84, sd: 0.9}
@@ -67,6 +74,8 @@ skills:
     task: pushup_to_crawl
     steps: 8000000
     run: {normalize_obs: true, normalize_reward: true}
+    ppo: {target_kl: 0.03}
+    train_config: {bridge_fraction: 0.5}
     after: [prone_to_pushup]
     handoff_from: prone_to_pushup
     reference:
@@ -76,6 +85,8 @@ skills:
     task: crawl_to_kneel
     steps: 10000000
     run: {normalize_obs: true, normalize_reward: true}
+    ppo: {target_kl: 0.03}
+    train_config: {bridge_fraction: 0.5}
     reference:
       - {table: "7.2", row: Crawl to kneel, steps: 10000000, metric: joint_error, value: 0.43, sd: 0.09}
       - {table: "7.2", row: Crawl to kneel, steps: 10000000, metric: joint_velocity, value: 0.99, sd: 2.13}
@@ -83,6 +94,8 @@ skills:
     task: kneel_to_lunge
     steps: 10000000
     run: {normalize_obs: true, normalize_reward: true}
+    ppo: {target_kl: 0.03}
+    train_config: {bridge_fraction: 0.5}
     after: [crawl_to_kneel]
     handoff_from: crawl_to_kneel
     # Seed 1 is trained (docs/RESULTS.md, bridge starts, 2.15M steps): evaluated, not retrained.
@@ -94,6 +107,8 @@ skills:
     task: lunge_to_stand
     steps: 10000000
     run: {normalize_obs: true, normalize_reward: true}
+    ppo: {target_kl: 0.03}
+    train_config: {bridge_fraction: 0.5}
     after: [kneel_to_lunge]
     handoff_from: kneel_to_lunge
     reference:
@@ -103,6 +118,8 @@ skills:
     task: stand_to_walk
     steps: 10000000
     run: {normalize_obs: true, normalize_reward: true}
+    ppo: {target_kl: 0.03}
+    train_config: {bridge_fraction: 0.5}
     after: [lunge_to_stand]
     handoff_from: lunge_to_stand
     reference:
