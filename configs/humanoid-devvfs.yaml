@@ -126,7 +126,8 @@ skills:
       - {table: "7.2", row: Stand to walk, steps: 10000000, metric: joint_error, value: 0.42, sd: 0.03}
       - {table: "7.2", row: Stand to walk, steps: 10000000, metric: joint_velocity, value: 26.78, sd: 4.41}
 
-# The VFS selectors over the four chain skills (Table 7.4, T_option = 150; Tables E.3 / E.2).
+# The VFS selectors over the four chain skills (Table 7.4, T_option = 150; Tables E.3 / E.2),
+# three selector seeds over each of the three skill sets, as the thesis evaluates them.
 # Budgets in decisions: the thesis's 1.25M and 2.5M selector steps over 150 steps per option. The
 # option layer appends each skill's goal vector to the task's observation before its critic and
 # actor read it.
@@ -136,6 +137,7 @@ selectors:
     skills: [crawl_to_kneel, kneel_to_lunge, lunge_to_stand, stand_to_walk]
     algorithm: ddqn
     t_option: 150
+    selector_seeds: [1, 2, 3]   # 3 selectors per skill set (L692)
     steps: 8334
     reference:
       - {table: "7.4", row: DDQN, steps: 1250000, value: 0.933, sd: 0.094}
@@ -145,6 +147,7 @@ selectors:
     skills: [crawl_to_kneel, kneel_to_lunge, lunge_to_stand, stand_to_walk]
     algorithm: ppo
     t_option: 150
+    selector_seeds: [1, 2, 3]   # 3 selectors per skill set (L692)
     steps: 16667
     reference:
       - {table: "7.4", row: PPO, steps: 2500000, value: 0.911, sd: 0.12}
@@ -156,6 +159,7 @@ selectors:
     skills: [crawl_to_kneel, kneel_to_lunge, lunge_to_stand, stand_to_walk]
     algorithm: ddqn
     t_option: 150
+    selector_seeds: [1, 2, 3]   # 3 selectors per skill set (L692)
     steps: 8334
     observation: state
 

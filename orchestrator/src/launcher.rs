@@ -401,6 +401,8 @@ pub fn main_argv(run: &RunPlan, cx: &ArgvContext) -> Result<MainArgv, LaunchErro
             learner_argv(run, cx, fresh, cx.checkpoint_every, Vec::new())
         }
         RunWork::Selector { env_id, skills, learner, run: rc, options, t_option, .. } => {
+            // The selector's own seed (its `selector_seeds` entry), not its skills'.
+            let seed = rc.seed.to_string();
             let mut skill_args = Vec::new();
             for s in skills {
                 let ck = cx.skill_checkpoints.get(&s.run_id).ok_or_else(|| LaunchError::Unsupported { run: id.into(), reason: format!("no checkpoint given for skill run {}", s.run_id) })?;

@@ -275,6 +275,15 @@ pub fn skill_run_id(skill: &str, seed: u64) -> String {
 pub fn selector_run_id(selector: &str, algorithm: SelectorAlgorithm, t_option: u32, seed: u64) -> String {
     format!("selector/{selector}/{}-t{t_option}/seed-{seed}", algorithm.as_str())
 }
+/// A selector entry's selector seeds per skill set: its `selector_seeds`, else one selector
+/// seeded like its skills (`None`).
+fn selector_seeds(sel: &crate::spec::SelectorEntry) -> Vec<Option<u64>> {
+    match &sel.selector_seeds {
+        Some(q) => q.iter().map(|&q| Some(q)).collect(),
+        None => vec![None],
+    }
+}
+
 pub fn baseline_run_id(baseline: &str, seed: u64) -> String {
     format!("baseline/{baseline}/seed-{seed}")
 }
@@ -316,7 +325,7 @@ impl Plan {
         for sel in &spec.selectors {
             for &algorithm in &sel.algorithms {
                 for &t_option in &sel.t_options {
-                    for &seed in &spec.seeds {
+                    for (&seed, selector_seed) in spec.seeds.iter().flat_map(|s| selector_seeds(sel).into_iter().map(move |q| (s, q))) {
                         let learner = match algorithm {
                             SelectorAlgorithm::Ddqn => SelectorLearner::Ddqn(sel.ddqn.clone()),
                             SelectorAlgorithm::Ppo => SelectorLearner::Ppo(sel.ppo.clone()),
@@ -330,10 +339,13 @@ impl Plan {
                             .iter()
                             .map(|name| SelectorSkill { name: name.clone(), run_id: skill_run_id(name, seed), goal: spec.skill(name).and_then(|s| s.goal.clone()) })
                             .collect();
-                        let run = RunConfig { seed, total_timesteps: sel.steps, num_envs: sel.resources.num_envs(), ..sel.run.clone() };
-                        let options = OptionConfig { t_option, gamma, deterministic: sel.deterministic_skills, seed, observation: sel.observation };
+                        // The selector's own seed: its `selector_seeds` entry, else the skills'.
+                        let own = selector_seed.unwrap_or(seed);
+                        let run = RunConfig { seed: own, total_timesteps: sel.steps, num_envs: sel.resources.num_envs(), ..sel.run.clone() };
+                        let options = OptionConfig { t_option, gamma, deterministic: sel.deterministic_skills, seed: own, observation: sel.observation };
+                        let id = selector_run_id(&sel.name, algorithm, t_option, seed);
                         runs.push(RunPlan {
-                            id: selector_run_id(&sel.name, algorithm, t_option, seed),
+                            id: selector_seed.map_or(id.clone(), |q| format!("{id}-sel-{q}")),
                             kind: RunKind::Selector,
                             depends_on: skills.iter().map(|s| s.run_id.clone()).collect(),
                             resources: sel.resources,

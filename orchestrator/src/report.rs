@@ -382,7 +382,13 @@ fn row(groups: &[Group], g: &Group, reference: Option<&Reference>, metric: Metri
         steps.push(s);
     }
     let values: Vec<f64> = g.episodes().filter_map(|e| e.value(metric)).collect();
-    let seed_means: Vec<f64> = g.runs.iter().filter_map(|r| mean(&r.episodes.iter().filter_map(|e| e.value(metric)).collect::<Vec<_>>())).collect();
+    // Means per training seed: a selector's seed is its skill set's, so the selector seeds of
+    // one skill set are averaged together first (the thesis's protocol, L692-694).
+    let mut by_seed: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
+    for r in &g.runs {
+        by_seed.entry(r.plan.seed).or_default().extend(r.episodes.iter().filter_map(|e| e.value(metric)));
+    }
+    let seed_means: Vec<f64> = by_seed.values().filter_map(|v| mean(v)).collect();
     let returns: Vec<f64> = g.episodes().map(|e| e.episode_return).collect();
     let lengths: Vec<f64> = g.episodes().map(|e| e.steps as f64).collect();
     let ours = match (mean(&values), sd(&values, 0)) {

@@ -90,6 +90,26 @@ fn selectors_follow_their_seeds_skills_and_baselines_stand_alone() {
     assert_eq!(levels["baseline/flat/seed-2"], 0);
 }
 
+/// `selector_seeds`: the thesis's 3 selector seeds over each skill set, each its own run on its
+/// set's skills and evaluation starts, seeded by its selector seed.
+#[test]
+fn selector_seeds_train_several_selectors_per_skill_set() {
+    let text = SPEC.replace("    t_options: [10, 20]\n", "    t_options: [10]\n    selector_seeds: [7, 8, 9]\n").replace("    algorithms: [ddqn, ppo]\n", "    algorithm: ddqn\n");
+    let p = plan(&text);
+    let ids: Vec<&str> = p.runs.iter().filter(|r| r.kind == RunKind::Selector).map(|r| r.id.as_str()).collect();
+    assert_eq!(ids, ["selector/vfs/ddqn-t10/seed-1-sel-7", "selector/vfs/ddqn-t10/seed-1-sel-8", "selector/vfs/ddqn-t10/seed-1-sel-9", "selector/vfs/ddqn-t10/seed-2-sel-7", "selector/vfs/ddqn-t10/seed-2-sel-8", "selector/vfs/ddqn-t10/seed-2-sel-9"]);
+    let r = p.get("selector/vfs/ddqn-t10/seed-2-sel-8").unwrap();
+    assert_eq!((r.seed, r.condition(), r.depends_on.as_slice()), (2, "selector/vfs/ddqn-t10", &["skill/first/seed-2".to_string(), "skill/second/seed-2".to_string()][..]));
+    match &r.work {
+        RunWork::Selector { run, options, .. } => assert_eq!((run.seed, options.seed), (8, 8)),
+        other => panic!("{other:?}"),
+    }
+    let fp: HashSet<&str> = p.runs.iter().map(|r| r.fingerprint.as_str()).collect();
+    assert_eq!(fp.len(), p.runs.len(), "every run its own fingerprint");
+    let e = parse_str(&SPEC.replace("    steps: 100\n", "    steps: 100\n    selector_seeds: [1, 1]\n"), "dag.yaml").unwrap_err().to_string();
+    assert!(e.contains("selectors.vfs.selector_seeds[1]: seed 1 is listed twice"), "{e}");
+}
+
 #[test]
 fn ready_runs_follow_what_is_done() {
     let p = plan(SPEC);

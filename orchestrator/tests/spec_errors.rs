@@ -238,7 +238,8 @@ fn the_thesis_humanoid_curriculum_validates_at_both_budgets() {
         assert_eq!(s.selectors[2].observation, devvfs_sampling::options::SelectorObservation::State);
         assert_eq!(s.baselines.len(), 5);
         let plan = devvfs_orchestrator::plan::Plan::from_spec(&s);
-        assert_eq!(plan.runs.len(), 21 + 3 * 3 + 5 * 3);
+        assert!(s.selectors.iter().all(|x| x.selector_seeds.as_deref() == Some(&[1, 2, 3][..])), "3 selector seeds per skill set");
+        assert_eq!(plan.runs.len(), 21 + 3 * 3 * 3 + 5 * 3);
     }
 }
 

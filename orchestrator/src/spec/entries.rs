@@ -13,8 +13,8 @@ use super::*;
 
 const SKILL_KEYS: [&str; 16] =
     ["task", "description", "after", "handoff_from", "algorithm", "preset", "steps", "ppo", "run", "reward_weights", "init_noise", "train_config", "goal", "pretrained", "resources", "reference"];
-const SELECTOR_KEYS: [&str; 16] =
-    ["task", "description", "skills", "algorithm", "algorithms", "t_option", "t_options", "steps", "domain", "ddqn", "ppo", "run", "deterministic_skills", "observation", "resources", "reference"];
+const SELECTOR_KEYS: [&str; 17] =
+    ["task", "description", "skills", "algorithm", "algorithms", "t_option", "t_options", "steps", "domain", "ddqn", "ppo", "run", "deterministic_skills", "observation", "selector_seeds", "resources", "reference"];
 const BASELINE_KEYS: [&str; 10] = ["kind", "task", "description", "preset", "steps", "ppo", "hiro", "run", "resources", "reference"];
 
 fn resolve_resources(own: PartialResources, top: &PartialResources, default_envs: usize) -> Resources {
@@ -497,6 +497,10 @@ impl Ck {
             Some(n) => self.choice(n, &f.p("observation"), &["vfs", "state"]).map(|o| if o == "state" { SelectorObservation::State } else { SelectorObservation::Vfs }),
             None => Some(SelectorObservation::Vfs),
         };
+        let selector_seeds = match f.get("selector_seeds") {
+            Some(n) => self.seed_list(n, &f.p("selector_seeds")).map(Some),
+            None => Some(None),
+        };
         let run = self.run_config(&f, &RunConfig::default(), &resources, v.mark);
         let (domain, algorithms) = (domain?, algorithms?);
         for (key, algo) in [("ddqn", SelectorAlgorithm::Ddqn), ("ppo", SelectorAlgorithm::Ppo)] {
@@ -536,6 +540,7 @@ impl Ck {
             run: run?,
             deterministic_skills: deterministic_skills?,
             observation: observation?,
+            selector_seeds: selector_seeds?,
             reference: reference?,
         })
     }

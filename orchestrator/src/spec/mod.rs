@@ -250,6 +250,10 @@ pub struct SelectorEntry {
     /// What the selector observes: Z(s) (`vfs`, the thesis's) or the task's state (`state`,
     /// the ablation without Value Function Spaces).
     pub observation: SelectorObservation,
+    /// Selector seeds trained over each skill set (the thesis's 3 x 3, L692); `None`: one
+    /// selector per skill set, seeded as its skills (run ids `.../seed-S`; else `.../seed-S-sel-Q`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub selector_seeds: Option<Vec<u64>>,
     /// The thesis's numbers for this entry's runs (`orchestrator report`).
     pub reference: Vec<Reference>,
 }
@@ -794,17 +798,22 @@ impl Ck {
     }
 
     fn seeds(&mut self, n: &Node) -> Option<Vec<u64>> {
-        let items = self.seq(n, "seeds", "a list of seeds (integers >= 0)")?;
+        self.seed_list(n, "seeds")
+    }
+
+    /// A non-empty list of distinct seeds at `path`.
+    fn seed_list(&mut self, n: &Node, path: &str) -> Option<Vec<u64>> {
+        let items = self.seq(n, path, "a list of seeds (integers >= 0)")?;
         if items.is_empty() {
-            self.err(n.mark, "seeds", "expected at least one seed (got an empty list)");
+            self.err(n.mark, path, "expected at least one seed (got an empty list)");
             return None;
         }
         let mut out = Vec::new();
         let mut ok = true;
         for (i, s) in items.iter().enumerate() {
-            match self.uint(s, &format!("seeds[{i}]"), 0, u32::MAX as u64) {
+            match self.uint(s, &format!("{path}[{i}]"), 0, u32::MAX as u64) {
                 Some(v) if out.contains(&v) => {
-                    self.err(s.mark, &format!("seeds[{i}]"), format!("seed {v} is listed twice"));
+                    self.err(s.mark, &format!("{path}[{i}]"), format!("seed {v} is listed twice"));
                     ok = false;
                 }
                 Some(v) => out.push(v),
