@@ -26,7 +26,8 @@
 //!   devvfs-train-selector does and resumes from its newest checkpoint (replay included).
 //! - PPO selectors: in-process `devvfs-train-selector`; it starts over when interrupted.
 //! - HIRO-PPO baselines: in-process `devvfs-train-hiro`, which records its own evaluation
-//!   episodes like a selector; it starts over when interrupted.
+//!   episodes like a selector and checkpoints every 10 minutes; an interrupted run continues
+//!   with `--resume` from that checkpoint.
 //! - Environments with keyword arguments other than the defaults have no binary yet:
 //!   [`Launcher::check`] refuses them before anything starts.
 //!
@@ -313,7 +314,13 @@ impl LocalLauncher {
                     note = join(&n, &note);
                 }
             }
-            RunWork::Hiro { .. } => {}
+            RunWork::Hiro { .. } => {
+                // devvfs-train-hiro continues from its periodic checkpoint (run/checkpoint).
+                if ctx.run_dir.join("checkpoint").join("meta.json").is_file() {
+                    cx.resume = true;
+                    note = "resumed from its checkpoint".into();
+                }
+            }
             RunWork::Selector { skills, .. } => {
                 if !cx.resume {
                     // devvfs-train-selector starts over (a learner resuming trims its own).
@@ -431,8 +438,11 @@ pub fn main_argv(run: &RunPlan, cx: &ArgvContext) -> Result<MainArgv, LaunchErro
             }
         }
         RunWork::Hiro { env_id, hiro, run: rc, .. } => {
-            // Starts over: the in-process trainer cannot resume (it truncates progress.jsonl).
+            // Continues from its checkpoint when an interrupted start left one (--resume).
             let mut args = to(&["--env", env_id, "--out", out, "--steps", &steps, "--seed", &seed]);
+            if cx.resume {
+                args.push("--resume".into());
+            }
             args.extend(["--hiro-json".into(), json(id, hiro)?, "--run-json".into(), json(id, rc)?]);
             args.extend(eval_args(run));
             MainArgv { bin: "devvfs-train-hiro", label: "train-hiro", args }

@@ -332,6 +332,10 @@ impl HiroPpo {
     pub fn done(&self) -> bool {
         self.updates >= self.total_updates()
     }
+    /// Sets the run's budget (a resumed run may extend it).
+    pub fn set_total_steps(&mut self, steps: u64) {
+        self.run.total_timesteps = steps;
+    }
     /// Mean extrinsic return of the last (up to) 100 finished episodes.
     pub fn mean_recent_return(&self) -> Option<f64> {
         self.episodes.mean_recent_return()

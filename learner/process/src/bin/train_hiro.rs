@@ -18,6 +18,7 @@
 
 use std::io::Write;
 use std::process::ExitCode;
+use std::time::Instant;
 
 use anyhow::Context;
 use clap::builder::PossibleValuesParser;
@@ -25,8 +26,9 @@ use clap::Parser;
 use devvfs_envs::cli::EnvArg;
 use devvfs_envs::{registry, EnvError};
 use devvfs_telemetry::record::{RecordingMeta, TaskRecording};
-use devvfs_learner::cli::{count, run_main, write_eval_summary, EvalSeedArgs, OutArg, RunOverrides, SeedArg};
+use devvfs_learner::cli::{count, positive_seconds, run_main, write_eval_summary, EvalSeedArgs, OutArg, RunOverrides, SeedArg};
 use devvfs_sampling::RunConfig;
+use devvfs_algos::train_loop::Reported;
 use devvfs_algos::{with_overrides, HiroConfig, HiroPpo};
 
 /// Trains the thesis's HIRO-PPO baseline in one process: one JSON progress line per update
@@ -57,6 +59,12 @@ struct Cli {
     eval_episodes: usize,
     #[command(flatten)]
     eval_seeds: EvalSeedArgs,
+    /// Seconds between checkpoints (DIR/checkpoint, and one at the end)
+    #[arg(long = "checkpoint-every-s", value_name = "SECONDS", default_value_t = 600.0, value_parser = positive_seconds)]
+    checkpoint_every_s: f64,
+    /// Continue from DIR/checkpoint where it exists (both levels, the normaliser, the environments and the random stream, exactly where it stopped; progress lines and metrics from there on), else start fresh; --steps may extend the budget
+    #[arg(long)]
+    resume: bool,
 }
 
 struct Args {
@@ -69,6 +77,8 @@ struct Args {
     eval_episodes: usize,
     eval_seed: u64,
     eval_seed_step: u64,
+    checkpoint_every_s: f64,
+    resume: bool,
 }
 
 /// The preset with `--hiro-json`, the one-environment run with `--run-json`.
@@ -77,7 +87,7 @@ fn check(c: Cli) -> anyhow::Result<Args> {
     let hiro = with_overrides(preset, c.hiro_json.as_deref(), "--hiro-json")?;
     let run = with_overrides(RunConfig { num_envs: 1, ..RunConfig::default() }, c.run.run_json.as_deref(), "--run-json")?;
     let (eval_episodes, (eval_seed, eval_seed_step)) = (c.eval_episodes.min(10_000), c.eval_seeds.seeds());
-    Ok(Args { env: c.env.env, out: c.out.out, steps: c.steps, seed: c.seed.seed, hiro, run, eval_episodes, eval_seed, eval_seed_step })
+    Ok(Args { env: c.env.env, out: c.out.out, steps: c.steps, seed: c.seed.seed, hiro, run, eval_episodes, eval_seed, eval_seed_step, checkpoint_every_s: c.checkpoint_every_s, resume: c.resume })
 }
 
 fn run(a: Args) -> anyhow::Result<()> {
@@ -88,23 +98,34 @@ fn run(a: Args) -> anyhow::Result<()> {
         run.total_timesteps = s;
     }
     let env_id = a.env.clone();
-    let mut hiro = HiroPpo::new(|| registry::make(&env_id), a.hiro.clone(), run)?;
-    hiro.record_metrics(&a.out)?;
-    let progress_path = a.out.join("progress.jsonl");
-    let mut progress = std::fs::File::create(&progress_path).with_context(|| format!("creating {}", progress_path.display()))?;
-    let mut write_err = None;
-    hiro.run(1, |p| {
-        if let Ok(line) = serde_json::to_string(p) {
-            println!("{line}");
-            if let Err(e) = writeln!(progress, "{line}") {
-                write_err.get_or_insert(e);
-            }
-        }
-    })?;
-    if let Some(e) = write_err {
-        return Err(e).with_context(|| format!("writing {}", progress_path.display()));
-    }
     let dir = a.out.join("checkpoint");
+    let progress_path = a.out.join("progress.jsonl");
+    let mut hiro = if a.resume && dir.join("meta.json").is_file() {
+        let mut h = HiroPpo::resume(|| registry::make(&env_id), &devvfs_nets::Checkpoint::load(&dir)?)?;
+        h.set_total_steps(run.total_timesteps);
+        let dropped = devvfs_learner::trim_progress(&progress_path, h.updates())?;
+        eprintln!("devvfs-train-hiro: resumed from {} at step {} (update {}; {dropped} later progress lines dropped)", dir.display(), h.steps(), h.updates());
+        h
+    } else {
+        HiroPpo::new(|| registry::make(&env_id), a.hiro.clone(), run)?
+    };
+    hiro.record_metrics(&a.out)?;
+    let mut progress = std::fs::OpenOptions::new().create(true).append(true).open(&progress_path).with_context(|| format!("opening {}", progress_path.display()))?;
+    if hiro.updates() == 0 {
+        progress.set_len(0).with_context(|| format!("truncating {}", progress_path.display()))?;
+    }
+    let mut last_checkpoint = Instant::now();
+    while !hiro.done() {
+        let p = hiro.step()?;
+        p.log("hiro-ppo");
+        let line = serde_json::to_string(&p)?;
+        println!("{line}");
+        writeln!(progress, "{line}").with_context(|| format!("writing {}", progress_path.display()))?;
+        if last_checkpoint.elapsed().as_secs_f64() >= a.checkpoint_every_s && !hiro.done() {
+            hiro.checkpoint()?.save(&dir)?;
+            last_checkpoint = Instant::now();
+        }
+    }
     hiro.checkpoint()?.save(&dir)?;
     eprintln!("devvfs-train-hiro: {} steps, {} updates; checkpoint {}", hiro.steps(), hiro.updates(), dir.display());
     let (episodes, recordings) = evaluate(&a, &hiro, &dir)?;
