@@ -24,7 +24,8 @@
 //!   (it serves their files to its actors, which step option environments and push SMDP
 //!   transitions) and `resources.actors` actors; it records its greedy evaluation episodes as
 //!   devvfs-train-selector does and resumes from its newest checkpoint (replay included).
-//! - PPO selectors: in-process `devvfs-train-selector`; it starts over when interrupted.
+//! - PPO selectors: in-process `devvfs-train-selector`, which checkpoints every 10 minutes;
+//!   an interrupted run continues with `--resume` from its newest checkpoint.
 //! - HIRO-PPO baselines: in-process `devvfs-train-hiro`, which records its own evaluation
 //!   episodes like a selector and checkpoints every 10 minutes; an interrupted run continues
 //!   with `--resume` from that checkpoint.
@@ -321,7 +322,12 @@ impl LocalLauncher {
                     note = "resumed from its checkpoint".into();
                 }
             }
-            RunWork::Selector { skills, .. } => {
+            RunWork::Selector { skills, learner, .. } => {
+                // devvfs-train-selector continues a PPO selector from its newest checkpoint.
+                if matches!(learner, SelectorLearner::Ppo(_)) && final_checkpoint(&ctx.run_dir).is_some_and(|p| p.parent().is_some_and(|d| d.ends_with("checkpoints"))) {
+                    cx.resume = true;
+                    note = "resumed from its checkpoint".into();
+                }
                 if !cx.resume {
                     // devvfs-train-selector starts over (a learner resuming trims its own).
                     let _ = std::fs::remove_file(ctx.run_dir.join("progress.jsonl"));
@@ -432,6 +438,9 @@ pub fn main_argv(run: &RunPlan, cx: &ArgvContext) -> Result<MainArgv, LaunchErro
                     args.extend(skill_args);
                     args.extend(["--algorithm".into(), "ppo".into(), "--config-json".into(), json(id, c)?, "--run-json".into(), json(id, rc)?, "--options-json".into(), json(id, options)?]);
                     args.extend(to(&["--t-option", &t_option.to_string(), "--steps", &steps, "--seed", &seed]));
+                    if cx.resume {
+                        args.push("--resume".into());
+                    }
                     args.extend(eval_args(run));
                     MainArgv { bin: "devvfs-train-selector", label: "train-selector", args }
                 }

@@ -22,7 +22,7 @@
 use devvfs_envs::{Env, EnvError, VecEnv};
 use devvfs_nets::{ActorCritic, Actions, Checkpoint, Net, Rng, RunningMeanStd};
 use devvfs_sampling::options::{option_tau, OptionEnv, TauLog};
-use devvfs_sampling::{argmax, q_values, Collector, RunConfig};
+use devvfs_sampling::{argmax, q_values, Collector, CollectorState, RunConfig};
 use serde::{Deserialize, Serialize};
 
 use crate::config::PpoConfig;
@@ -62,6 +62,31 @@ fn check_gamma(env: &OptionEnv, gamma: f64, field: &'static str) -> Result<()> {
     Ok(())
 }
 
+/// `run.num_envs` option environments from `make` in a collector, each logging its options'
+/// taus (returned in environment order); every environment's discount must be `gamma`.
+fn option_collector(mut make: impl FnMut() -> std::result::Result<OptionEnv, EnvError>, run: &RunConfig, gamma: f64) -> Result<(Collector, Vec<TauLog>)> {
+    let mut logs = Vec::with_capacity(run.num_envs);
+    let mut bad_gamma = None;
+    let collector = Collector::new(
+        || {
+            let mut env = make()?;
+            if let Err(e) = check_gamma(&env, gamma, "gamma") {
+                bad_gamma.get_or_insert(e);
+            }
+            let log = TauLog::default();
+            env.log_taus_to(log.clone());
+            logs.push(log);
+            Ok(Box::new(env) as Box<dyn Env>)
+        },
+        run.clone(),
+        gamma,
+    )?;
+    match bad_gamma {
+        Some(e) => Err(e),
+        None => Ok((collector, logs)),
+    }
+}
+
 /// PPO over option environments with SMDP GAE, in one process.
 pub struct PpoSelector {
     pub ppo: Ppo,
@@ -76,29 +101,32 @@ pub struct PpoSelector {
 
 impl PpoSelector {
     /// `run.num_envs` option environments from `make` (reset with seeds `run.seed + i`).
-    pub fn new(mut make: impl FnMut() -> std::result::Result<OptionEnv, EnvError>, ppo: PpoConfig, run: RunConfig) -> Result<Self> {
+    pub fn new(make: impl FnMut() -> std::result::Result<OptionEnv, EnvError>, ppo: PpoConfig, run: RunConfig) -> Result<Self> {
         ppo.validate()?;
-        let mut logs = Vec::with_capacity(run.num_envs);
-        let mut bad_gamma = None;
-        let collector = Collector::new(
-            || {
-                let mut env = make()?;
-                if let Err(e) = check_gamma(&env, ppo.gamma, "gamma") {
-                    bad_gamma.get_or_insert(e);
-                }
-                let log = TauLog::default();
-                env.log_taus_to(log.clone());
-                logs.push(log);
-                Ok(Box::new(env) as Box<dyn Env>)
-            },
-            run.clone(),
-            ppo.gamma,
-        )?;
-        if let Some(e) = bad_gamma {
-            return Err(e);
-        }
+        let (collector, logs) = option_collector(make, &run, ppo.gamma)?;
         let ppo = Ppo::new(ppo, collector.observation_space(), collector.action_space(), run.seed)?;
         Ok(PpoSelector { ppo, collector, run, logs, task_steps: 0, taus: Vec::new(), metrics: None })
+    }
+
+    /// A selector continuing exactly where [`PpoSelector::checkpoint`] stopped (its learner,
+    /// option environments, normaliser and task-step count).
+    pub fn resume(make: impl FnMut() -> std::result::Result<OptionEnv, EnvError>, ck: &Checkpoint) -> Result<Self> {
+        let (ppo, runner) = Ppo::from_checkpoint(ck)?;
+        let field = |name: &str| runner.get(name).cloned().ok_or_else(|| LearnerError::Checkpoint(format!("runner.{name} is missing (not a PPO selector's checkpoint, or one from before selectors resumed)")));
+        let run: RunConfig = serde_json::from_value(field("run")?).map_err(|e| LearnerError::Checkpoint(format!("runner.run: {e}")))?;
+        let state: CollectorState = serde_json::from_value(field("collector")?).map_err(|e| LearnerError::Checkpoint(format!("runner.collector: {e}")))?;
+        let task_steps = field("task_steps")?.as_u64().ok_or_else(|| LearnerError::Checkpoint("runner.task_steps is not a count".into()))?;
+        let (mut collector, logs) = option_collector(make, &run, ppo.config.gamma)?;
+        collector.restore(&state)?;
+        if let Some(n) = collector.obs_norm_mut() {
+            ck.load_normalizer("obs_norm.", n)?;
+        }
+        Ok(PpoSelector { ppo, collector, run, logs, task_steps, taus: Vec::new(), metrics: None })
+    }
+
+    /// Sets the run's budget of decisions (a resumed run may extend it).
+    pub fn set_total_steps(&mut self, steps: u64) {
+        self.run.total_timesteps = steps;
     }
 
     /// From now on every [`step`](Self::step) writes its metrics row (steps: decisions) into
@@ -161,11 +189,10 @@ impl PpoSelector {
     /// (with the Z normaliser where the run normalises), `runner` holding the run and the
     /// task-step count.
     pub fn checkpoint(&self) -> Result<Checkpoint> {
-        let runner = serde_json::json!({ "run": self.run, "selector": "ppo", "task_steps": self.task_steps });
+        let runner = serde_json::json!({ "run": self.run, "selector": "ppo", "task_steps": self.task_steps, "collector": self.collector.state() });
         let mut ck = self.ppo.checkpoint(runner)?;
         if let Some(n) = self.collector.obs_norm() {
-            ck.add_normalizer("obs_norm.", n);
-            ck.meta["obs_norm"] = serde_json::json!({ "clip": n.clip, "eps": n.eps });
+            crate::runner::attach_obs_norm(&mut ck, n);
         }
         Ok(ck)
     }

@@ -2,7 +2,7 @@
 //! last for the rest of the episode), trains nothing, and is summarised and recorded like a
 //! trained selector; a plan naming no --skill is refused with the skills' names; goal-conditioned
 //! Humanoid skills (the committed checkpoints) run as options on the rise task with their goals
-//! appended (`--skill-goal`).
+//! appended (`--skill-goal`); a PPO selector stopped and resumed continues exactly.
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -93,5 +93,43 @@ fn goal_conditioned_humanoid_skills_run_as_options_with_their_goals() {
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("388") && err.contains("376"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `--resume`: a PPO selector stopped after its checkpoint and resumed with a larger budget
+/// writes the progress of one never stopped (wall times aside).
+#[test]
+fn a_resumed_ppo_selector_continues_exactly() {
+    let dir = std::env::temp_dir().join(format!("devvfs-train-selector-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    train_skill(&dir.join("a"), "1");
+    train_skill(&dir.join("b"), "2");
+    let run = |out: &str, steps: &str, resume: bool| {
+        let skill = |name: &str| format!("{name}={}", dir.join(name).join("checkpoint").display());
+        let mut c = Command::new(env!("CARGO_BIN_EXE_devvfs-train-selector"));
+        c.args(["--env", "CartPole-v1", "--skill", &skill("a"), "--skill", &skill("b"), "--t-option", "3", "--algorithm", "ppo"]);
+        c.args(["--config-json", r#"{"rollout_length": 8, "minibatch_size": 4}"#, "--steps", steps, "--eval-episodes", "0", "--report-every-s", "0.000001", "--out"]).arg(dir.join(out));
+        if resume {
+            c.arg("--resume");
+        }
+        let o = c.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let text = std::fs::read_to_string(dir.join(out).join("progress.jsonl")).unwrap();
+        text.lines()
+            .map(|l| {
+                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+                v.as_object_mut().unwrap().remove("wall_s");
+                v
+            })
+            .collect::<Vec<_>>()
+    };
+    let whole = run("whole", "32", false);
+    assert_eq!(whole.len(), 4, "{whole:?}");
+    assert_eq!(run("parts", "16", false).len(), 2);
+    let parts = run("parts", "32", true);
+    assert_eq!(parts, whole, "the resumed selector's progress is the uninterrupted one's");
+    assert_eq!(run("whole", "32", false), whole, "without --resume a run starts over");
+    let e = Command::new(env!("CARGO_BIN_EXE_devvfs-train-selector")).args(["--env", "CartPole-v1", "--skill", "a=x", "--resume", "--out"]).arg(dir.join("d")).output().unwrap();
+    assert!(String::from_utf8_lossy(&e.stderr).contains("--resume continues PPO selectors"), "{}", String::from_utf8_lossy(&e.stderr));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -69,6 +69,12 @@ struct Cli {
     /// Seconds between progress lines (and one after the last update)
     #[arg(long = "report-every-s", value_name = "SECONDS", default_value_t = 2.0, value_parser = positive_seconds)]
     report_every_s: f64,
+    /// PPO: seconds between checkpoints (DIR/checkpoints/update-N, and one at the end)
+    #[arg(long = "checkpoint-every-s", value_name = "SECONDS", default_value_t = 600.0, value_parser = positive_seconds)]
+    checkpoint_every_s: f64,
+    /// PPO: continue from the newest checkpoint in DIR where there is one (the selector, its option environments and normaliser, exactly where it stopped; progress lines and metrics from there on), else start fresh; --steps may extend the budget
+    #[arg(long)]
+    resume: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, ValueEnum)]
@@ -95,12 +101,17 @@ struct Args {
     /// The scripted plan as skill indices (empty: train).
     plan: Vec<u32>,
     report_every_s: f64,
+    checkpoint_every_s: f64,
+    resume: bool,
 }
 
 /// At least one skill; every --plan entry names one.
 fn check(c: Cli) -> anyhow::Result<Args> {
     if c.selector.skills.is_empty() {
         anyhow::bail!("missing --skill NAME=DIR (at least one skill)");
+    }
+    if c.resume && c.algorithm != Algorithm::Ppo {
+        anyhow::bail!("--resume continues PPO selectors; a DDQN selector resumes over the learner (learner --algo ddqn --resume)");
     }
     let names: Vec<&str> = c.selector.skills.iter().map(|k| k.name.as_str()).collect();
     let plan = c
@@ -126,6 +137,8 @@ fn check(c: Cli) -> anyhow::Result<Args> {
         eval_seeds: c.eval_seeds.seeds(),
         plan,
         report_every_s: c.report_every_s,
+        checkpoint_every_s: c.checkpoint_every_s,
+        resume: c.resume,
     })
 }
 
@@ -133,17 +146,6 @@ fn check(c: Cli) -> anyhow::Result<Args> {
 fn write_line(progress: &mut std::fs::File, line: &serde_json::Value) {
     println!("{line}");
     let _ = writeln!(progress, "{line}");
-}
-
-fn save(out: &Path, updates: u64, ck: devvfs_nets::Checkpoint) -> anyhow::Result<PathBuf> {
-    let root = out.join("checkpoints");
-    let name = format!("update-{updates:08}");
-    let (tmp, dir) = (root.join(format!(".{name}.tmp")), root.join(&name));
-    let _ = std::fs::remove_dir_all(&tmp);
-    ck.save(&tmp)?;
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::rename(&tmp, &dir)?;
-    Ok(dir)
 }
 
 /// The greedy evaluation (`--eval-episodes`, recorded: devvfs_learner::selector_eval).
@@ -185,8 +187,22 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
         (episodes, recordings) = evaluate(&a, &skills, None, |_, d| Ok(plan[d.min(plan.len() - 1)]))?;
     } else if a.ppo {
         let cfg: PpoConfig = with_overrides(a.domain.ppo(), a.config_json.as_deref(), "--config-json")?;
-        let mut sel = PpoSelector::new(make, cfg, run.clone())?;
+        let newest = a.resume.then(|| devvfs_learner::load_newest_checkpoint(&a.out).ok()).flatten();
+        let mut sel = match newest {
+            Some((ck, dir)) => {
+                let mut sel = PpoSelector::resume(make, &ck)?;
+                sel.set_total_steps(run.total_timesteps);
+                let dropped = devvfs_learner::trim_progress(&progress_path, sel.ppo.state().updates)?;
+                println!("resumed from {} at decision {} (update {}; {dropped} later progress lines dropped)", dir.display(), sel.collector.steps(), sel.ppo.state().updates);
+                sel
+            }
+            None => {
+                progress.set_len(0).with_context(|| format!("truncating {}", progress_path.display()))?;
+                PpoSelector::new(make, cfg, run.clone())?
+            }
+        };
         sel.record_metrics(&a.out)?;
+        let mut last_checkpoint = Instant::now();
         while !sel.done() {
             let p = sel.step()?;
             let wall = t0.elapsed().as_secs_f64();
@@ -195,9 +211,13 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
                 let line = serde_json::json!({ "update": p.update, "steps": p.steps, "task_steps": sel.task_steps(), "episodes": p.episodes, "mean_return": p.mean_return, "wall_s": wall, "stats": p.stats });
                 write_line(&mut progress, &line);
             }
+            if last_checkpoint.elapsed().as_secs_f64() >= a.checkpoint_every_s && !sel.done() {
+                devvfs_learner::save_checkpoint_dir(&a.out, sel.ppo.state().updates, &sel.checkpoint()?)?;
+                last_checkpoint = Instant::now();
+            }
         }
         updates = sel.ppo.state().updates;
-        let dir = save(&a.out, updates, sel.checkpoint()?)?;
+        let dir = devvfs_learner::save_checkpoint_dir(&a.out, updates, &sel.checkpoint()?)?;
         println!("checkpoint: {}", dir.display());
         let policy = sel.ppo.policy();
         (episodes, recordings) = {
@@ -218,7 +238,7 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
             }
         }
         updates = sel.ddqn.state().updates;
-        let dir = save(&a.out, updates, sel.checkpoint(false)?)?;
+        let dir = devvfs_learner::save_checkpoint_dir(&a.out, updates, &sel.checkpoint(false)?)?;
         println!("checkpoint: {}", dir.display());
         let q = sel.ddqn.policy();
         (episodes, recordings) = {
