@@ -352,6 +352,23 @@ fn checkpoint_steps(dir: &Path) -> u64 {
     runner.and_then(|r| r["distributed"]["steps"].as_u64().or_else(|| r["collector"]["steps"].as_u64())).unwrap_or(0)
 }
 
+impl DoneMarker {
+    /// The marker of `run` finished now: its steps, final checkpoint, evaluation recordings and
+    /// success (rate, episodes judged).
+    fn new(run: &RunPlan, steps: u64, checkpoint: PathBuf, recordings: Vec<PathBuf>, success: Option<(f64, usize)>) -> Self {
+        DoneMarker {
+            fingerprint: run.fingerprint.clone(),
+            steps,
+            checkpoint,
+            recording: recordings.first().cloned(),
+            recordings,
+            finished_unix_s: unix_now(),
+            success_rate: success.map(|s| s.0),
+            success_episodes: success.map_or(0, |s| s.1),
+        }
+    }
+}
+
 /// Records deterministic evaluation episode `episode` of a finished PPO run's policy
 /// (`recordings/eval-seed-S.mcap`, S = [`crate::plan::eval_seed`]).
 fn record_eval(run: &RunPlan, checkpoint: &Path, run_dir: &Path, episode: u32) -> Option<PathBuf> {
@@ -503,16 +520,7 @@ pub fn run_job(plan: &Plan, spec_text: &str, launcher: &dyn Launcher, opts: &Job
                     (true, Some(ck)) => {
                         let (recordings, success) = evaluation(r, &ck, &dir, opts.record_eval);
                         st.success_rate = success.map(|s| s.0);
-                        let marker = DoneMarker {
-                            fingerprint: r.fingerprint.clone(),
-                            steps: st.steps,
-                            checkpoint: ck,
-                            recording: recordings.first().cloned(),
-                            recordings,
-                            finished_unix_s: unix_now(),
-                            success_rate: success.map(|s| s.0),
-                            success_episodes: success.map_or(0, |s| s.1),
-                        };
+                        let marker = DoneMarker::new(r, st.steps, ck, recordings, success);
                         match write_json(&dir.join("done.json"), &marker) {
                             Ok(()) => {
                                 st.state = RunState::Done;
@@ -580,16 +588,7 @@ pub fn run_job(plan: &Plan, spec_text: &str, launcher: &dyn Launcher, opts: &Job
                     let st = &mut status.runs[k];
                     let (recordings, success) = evaluation(r, ck, &dir, opts.record_eval);
                     let steps = checkpoint_steps(ck);
-                    let marker = DoneMarker {
-                        fingerprint: r.fingerprint.clone(),
-                        steps,
-                        checkpoint: ck.clone(),
-                        recording: recordings.first().cloned(),
-                        recordings,
-                        finished_unix_s: unix_now(),
-                        success_rate: success.map(|s| s.0),
-                        success_episodes: success.map_or(0, |s| s.1),
-                    };
+                    let marker = DoneMarker::new(r, steps, ck.clone(), recordings, success);
                     match write_json(&dir.join("done.json"), &marker) {
                         Ok(()) => {
                             (st.state, st.steps, st.success_rate) = (RunState::Done, steps, marker.success_rate);
