@@ -402,6 +402,9 @@ pub fn main_argv(run: &RunPlan, cx: &ArgvContext) -> Result<MainArgv, LaunchErro
     let seed = run.seed.to_string();
     let to = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<String>>();
     Ok(match &run.work {
+        RunWork::Ppo { pretrained: Some(dir), .. } => {
+            return Err(LaunchError::Unsupported { run: id.into(), reason: format!("it is pretrained ({}): nothing to launch, the job evaluates the checkpoint and marks it done", dir.display()) });
+        }
         RunWork::Ppo { env_id, env_config, train_env_config, ppo, run: rc, .. } => {
             // The learner starts from the preset, which the run's --ppo-json and --run-json then
             // set field by field.
