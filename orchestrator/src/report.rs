@@ -62,9 +62,8 @@ struct Episode {
     /// The last step's `joint_error` and `joint_velocity_l1` info (Humanoid postural tasks).
     joint_error: Option<f64>,
     joint_velocity: Option<f64>,
-    /// The last step's `forward_motion` info and the mean `torso_height` (Humanoid rise tasks).
+    /// The last step's `forward_motion` info (Humanoid rise tasks).
     forward_motion: Option<f64>,
-    torso_height: Option<f64>,
     /// Per step (Humanoid rise tasks): the torso's height, the COM stability margin (NaN in the
     /// air) and the energy sum u^2.
     torso: Vec<f64>,
@@ -93,7 +92,7 @@ impl Episode {
             Metric::JointError => self.joint_error,
             Metric::JointVelocity => self.joint_velocity,
             Metric::ForwardMotion => self.forward_motion,
-            Metric::TorsoHeight => self.torso_height,
+            Metric::TorsoHeight => mean(&self.torso),
         }
     }
 
@@ -202,7 +201,6 @@ fn episode(path: &Path, run: &RunPlan, domain: Option<Domain>) -> Result<Episode
         joint_error: rec.steps.last().and_then(|s| info(s, "joint_error")),
         joint_velocity: rec.steps.last().and_then(|s| info(s, "joint_velocity_l1")),
         forward_motion: rec.steps.last().and_then(|s| info(s, "forward_motion")),
-        torso_height: mean(&rec.steps.iter().filter_map(|s| info(s, "torso_height")).collect::<Vec<_>>()),
         torso: rec.steps.iter().filter_map(|s| info(s, "torso_height")).collect(),
         com_margin: rec.steps.iter().filter_map(|s| Some(if info(s, "airborne")? == 1.0 { f64::NAN } else { info(s, "com_margin")? })).collect(),
         energy: rec.steps.iter().filter_map(|s| info(s, "energy")).collect(),
@@ -650,8 +648,6 @@ fn figures_for(domain: Option<Domain>, groups: &[&Group]) -> Vec<Fig> {
         let heights: Vec<&Group> = selectors.iter().copied().filter(rise).collect();
         if !heights.is_empty() {
             out.push(fig(domain, "heights", "torso height coloured by the active skill", "Per selector condition: left, the mean torso height (m) over the evaluation episodes that reached 1.2 m (every seed's), coloured by the skill most of them run at that step, with a band of one sd; right, each episode that did not, coloured by its skills (crawl-to-kneel red, kneel-to-lunge orange, lunge-to-stand green, stand-to-walk blue). Dashed grey: the 1.2 m target.".into(), Ok(skill_heights(&heights))));
-        }
-        if !heights.is_empty() {
             out.push(fig(domain, "filmstrips", "selector episodes framed by the active skill", format!("Per selector condition, a successful evaluation episode (one that reached 1.2 m) if there is one, else the first, and the first failure: {FILM_FRAMES} frames from start to end, each framed in the colour of the skill acting (crawl-to-kneel red, kneel-to-lunge orange, lunge-to-stand green, stand-to-walk blue)."), selector_films(&heights)));
         }
         let methods: Vec<&Group> = selectors.iter().take(1).chain(&baselines).copied().filter(rise).collect();
@@ -757,13 +753,12 @@ fn torso_curves(groups: &[&Group], baselines: &[&Group], selectors: &[&Group]) -
         lines.push(Line::new(mean_curve, color, 2.5));
         legend.push((g.label(), color));
     }
-    let all: Vec<&Group> = groups.to_vec();
     let mut points = Vec::new();
     for (i, g) in selectors.iter().enumerate() {
         let color = COLORS[(baselines.len() + i) % COLORS.len()];
-        let z = mean(&g.episodes().filter_map(|e| e.torso_height).collect::<Vec<_>>());
+        let z = mean(&g.episodes().filter_map(|e| mean(&e.torso)).collect::<Vec<_>>());
         let cost = mean(&g.runs.iter().filter(|r| r.done.is_some()).map(|r| {
-            let skills: u64 = r.plan.depends_on.iter().filter_map(|d| all.iter().flat_map(|h| h.runs.iter()).find(|x| &x.plan.id == d).and_then(|x| x.steps)).sum();
+            let skills: u64 = r.plan.depends_on.iter().filter_map(|d| groups.iter().flat_map(|h| h.runs.iter()).find(|x| &x.plan.id == d).and_then(|x| x.steps)).sum();
             (skills + r.steps.unwrap_or(0)) as f64
         }).collect::<Vec<_>>());
         if let (Some(z), Some(x)) = (z, cost) {

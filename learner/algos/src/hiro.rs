@@ -235,6 +235,8 @@ struct Segment {
 
 /// Both levels over a `VecEnv`, in one process, deterministic for a seed.
 pub struct HiroPpo {
+    /// Whether its environment is the Humanoid's, whose progress carries the torso height.
+    logs_torso_height: bool,
     pub config: HiroConfig,
     pub run: RunConfig,
     pub high: Ppo,
@@ -293,6 +295,7 @@ impl HiroPpo {
             n.update(&raw_obs)?;
         }
         Ok(HiroPpo {
+            logs_torso_height: metrics::logs_torso_height(env.env(0).id()),
             rng: Rng::derive(run.seed, 0x4849_524f),
             episodes: EpisodeWindow::new(run.num_envs),
             steps: 0,
@@ -332,10 +335,6 @@ impl HiroPpo {
     pub fn done(&self) -> bool {
         self.updates >= self.total_updates()
     }
-    /// Sets the run's budget (a resumed run may extend it).
-    pub fn set_total_steps(&mut self, steps: u64) {
-        self.run.total_timesteps = steps;
-    }
     /// Mean extrinsic return of the last (up to) 100 finished episodes.
     pub fn mean_recent_return(&self) -> Option<f64> {
         self.episodes.mean_recent_return()
@@ -352,7 +351,6 @@ impl HiroPpo {
     /// Collects one rollout of both levels and updates each once.
     pub fn step(&mut self) -> Result<HiroProgress> {
         let (lo, hi, mean_low_reward, (z_sum, z_n)) = self.collect()?;
-        let humanoid = metrics::logs_torso_height(self.env.env(0).id());
         let low = self.low.update(&lo)?;
         let high = self.high.update(&hi)?;
         self.updates += 1;
@@ -363,7 +361,7 @@ impl HiroPpo {
             mean_return: self.mean_recent_return(),
             mean_low_reward,
             proposals: hi.num_steps,
-            torso_height: (humanoid && z_n > 0).then(|| z_sum / z_n as f64),
+            torso_height: (self.logs_torso_height && z_n > 0).then(|| z_sum / z_n as f64),
             low,
             high,
         };

@@ -124,10 +124,6 @@ impl PpoSelector {
         Ok(PpoSelector { ppo, collector, run, logs, task_steps, taus: Vec::new(), metrics: None })
     }
 
-    /// Sets the run's budget of decisions (a resumed run may extend it).
-    pub fn set_total_steps(&mut self, steps: u64) {
-        self.run.total_timesteps = steps;
-    }
 
     /// From now on every [`step`](Self::step) writes its metrics row (steps: decisions) into
     /// `out/metrics/` (what it holds beyond the current step is dropped).

@@ -537,28 +537,35 @@ impl Humanoid {
         sum_of_squares(self.data.ctrl())
     }
 
+    /// Whether geom `g` (a MuJoCo geom id) is a plane (the floor).
+    pub fn is_plane(&self, g: i32) -> bool {
+        const PLANE: i32 = 0;
+        usize::try_from(g).ok().and_then(|g| self.geom_types.get(g)) == Some(&PLANE)
+    }
+
+    /// The contacts of a body geom with a plane: (the body geom's id, the contact point's x, y).
+    fn floor_contact_points(&self) -> impl Iterator<Item = (i32, [f64; 2])> + '_ {
+        self.data.contact().iter().filter_map(|c| match (self.is_plane(c.geom[0]), self.is_plane(c.geom[1])) {
+            (true, false) => Some((c.geom[1], [c.pos[0], c.pos[1]])),
+            (false, true) => Some((c.geom[0], [c.pos[0], c.pos[1]])),
+            _ => None,
+        })
+    }
+
     /// The ground contacts' points (x, y): every contact of a body geom with a plane.
     pub fn floor_contacts(&self) -> Vec<[f64; 2]> {
-        const PLANE: i32 = 0;
-        let on_plane = |g: i32| usize::try_from(g).ok().and_then(|g| self.geom_types.get(g)) == Some(&PLANE);
-        let contacts = self.data.contact();
-        contacts.iter().filter(|c| on_plane(c.geom[0]) != on_plane(c.geom[1])).map(|c| [c.pos[0], c.pos[1]]).collect()
+        self.floor_contact_points().map(|(_, p)| p).collect()
     }
 
     /// Whether the `left_foot` and the `right_foot` geom touch a plane (the gait's contacts,
     /// Table 7.3).
     pub fn foot_contacts(&self) -> [bool; 2] {
-        const PLANE: i32 = 0;
         let id = |name: &str| self.geom_names.iter().position(|n| n == name).map(|g| g as i32);
         let feet = [id("left_foot"), id("right_foot")];
-        let on_plane = |g: i32| usize::try_from(g).ok().and_then(|g| self.geom_types.get(g)) == Some(&PLANE);
         let mut touching = [false; 2];
-        for c in self.data.contact() {
-            for (k, foot) in feet.iter().enumerate() {
-                let pair = [c.geom[0], c.geom[1]];
-                if let Some(f) = foot {
-                    touching[k] |= (pair[0] == *f && on_plane(pair[1])) || (pair[1] == *f && on_plane(pair[0]));
-                }
+        for (g, _) in self.floor_contact_points() {
+            for (t, foot) in touching.iter_mut().zip(feet) {
+                *t |= foot == Some(g);
             }
         }
         touching

@@ -25,7 +25,7 @@
 //! lunge and stand goals reached, diverged (each 1 or 0).
 
 use super::humanoid::Humanoid;
-use super::humanoid_tasks::{load_posture, ObsTail, PosturalHumanoid, StartNoise};
+use super::humanoid_tasks::{check_ranges_kwarg, load_posture, ObsTail, PosturalHumanoid, StartNoise};
 use crate::registry::humanoid_task_entry;
 use crate::spec::{typed, Build, EnvSpec, Success};
 use crate::task::{bit, flags, task_kwargs, TaskLayer, TaskReward};
@@ -287,7 +287,8 @@ impl HumanoidRise {
             RiseTask::IntermediateGoals(r) => upright_reward(r.upright_reward, r.forward_weight) + r.goal_reward * new_goals as f64,
             RiseTask::Distance(r) => {
                 let timestep = h.model().opt().timestep;
-                r.height_weight * h.torso_height() / timestep - r.ctrl_cost_weight * h.energy() - r.impact_weight * h.contact_cost() + r.alive_reward
+                // The Humanoid's control cost is weighted with `ctrl_cost_weight` (see `new`).
+                r.height_weight * h.torso_height() / timestep - h.control_cost() - r.impact_weight * h.contact_cost() + r.alive_reward
             }
         }
     }
@@ -390,9 +391,7 @@ impl TaskReward for DistanceReward {
 /// `configure` of a rise task's entry: the kwargs as [`RiseConfig<R>`], checked; the postures
 /// load when it is built.
 fn configure<R: TaskReward>(kwargs: &Map<String, Value>, task: fn(R) -> RiseTask) -> Result<Build, EnvError> {
-    if let Some(ranges) = kwargs.get("ranges") {
-        serde_json::from_value::<std::collections::BTreeMap<String, [f64; 2]>>(ranges.clone()).map_err(|e| EnvError::Config(format!("ranges: {e}")))?;
-    }
+    check_ranges_kwarg(kwargs)?;
     let c: RiseConfig<R> = typed(kwargs)?;
     let task = task(c.reward);
     task.check(&c.rules)?;

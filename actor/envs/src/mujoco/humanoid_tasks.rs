@@ -358,14 +358,13 @@ impl PosturalTaskConfig {
 /// The height (m) of the body's lowest point: the minimum over its geoms (the floor plane
 /// excluded) of a sphere's or capsule's bottom; other shapes count by their largest size.
 pub fn lowest_geom_point(humanoid: &Humanoid) -> f64 {
-    const PLANE: i32 = 0;
     const CAPSULE: i32 = 3;
     let (types, sizes, xpos, xmat) = (humanoid.geom_types(), humanoid.geom_sizes(), humanoid.geom_xpos(), humanoid.geom_xmat());
     let bottom = |g: usize| match types[g] {
         CAPSULE => xpos[g][2] - sizes[g][1] * xmat[g][8].abs() - sizes[g][0],
         _ => xpos[g][2] - sizes[g].iter().fold(0.0f64, |m, v| m.max(*v)),
     };
-    (0..types.len()).filter(|&g| types[g] != PLANE).map(bottom).fold(f64::INFINITY, f64::min)
+    (0..types.len()).filter(|&g| !humanoid.is_plane(g as i32)).map(bottom).fold(f64::INFINITY, f64::min)
 }
 
 /// `postures::load`'s error as the environment's.
@@ -483,8 +482,8 @@ impl Env for PosturalHumanoid {
         });
         let (mut qpos, qvel) = self.noise.sample(bridge.as_ref().unwrap_or(&self.start), &mut self.rng);
         self.humanoid.reset_to(&qpos, &qvel, &mut obs[..HUMANOID_OBS_DIM])?;
-        let sunk = -lowest_geom_point(&self.humanoid);
-        if bridge.is_some() && sunk > 0.0 {
+        let sunk = if bridge.is_some() { -lowest_geom_point(&self.humanoid) } else { 0.0 };
+        if sunk > 0.0 {
             qpos[2] += sunk;
             self.humanoid.reset_to(&qpos, &qvel, &mut obs[..HUMANOID_OBS_DIM])?;
         }
@@ -754,6 +753,15 @@ fn goal_of(target: &Posture) -> Vec<f32> {
     target.goal_vector().map(|v| v as f32).to_vec()
 }
 
+/// The `ranges` kwarg read on its own first, so a malformed map's message names it (the
+/// flattened config's would not); every task with [`StartNoise`] calls it.
+pub(crate) fn check_ranges_kwarg(kwargs: &Map<String, Value>) -> Result<(), EnvError> {
+    if let Some(ranges) = kwargs.get("ranges") {
+        serde_json::from_value::<BTreeMap<String, [f64; 2]>>(ranges.clone()).map_err(|e| EnvError::Config(format!("ranges: {e}")))?;
+    }
+    Ok(())
+}
+
 /// The kwargs that weight the reward (a skill's `reward_weights`).
 const REWARD_WEIGHTS: &[&str] =
     &["height_weight", "joint_weight", "velocity_weight", "ctrl_cost_weight", "healthy_reward", "x_velocity_weight", "y_velocity_weight"];
@@ -768,11 +776,7 @@ fn kwargs_defaults<const K: usize>() -> Map<String, Value> {
 /// `configure` of task `K`'s entry: the kwargs as [`PosturalTaskConfig`], checked; the postures
 /// load when it is built.
 fn configure<const K: usize>(kwargs: &Map<String, Value>) -> Result<Build, EnvError> {
-    // Read on its own first, so a malformed map's message names it (the flattened struct's
-    // would not).
-    if let Some(ranges) = kwargs.get("ranges") {
-        serde_json::from_value::<BTreeMap<String, [f64; 2]>>(ranges.clone()).map_err(|e| EnvError::Config(format!("ranges: {e}")))?;
-    }
+    check_ranges_kwarg(kwargs)?;
     let config: PosturalTaskConfig = typed(kwargs)?;
     config.validate()?;
     Ok(Build::new(move || PosturalTask::new(PosturalSkill::ALL[K], config)))

@@ -102,7 +102,7 @@ fn run(a: Args) -> anyhow::Result<()> {
     let progress_path = a.out.join("progress.jsonl");
     let mut hiro = if a.resume && dir.join("meta.json").is_file() {
         let mut h = HiroPpo::resume(|| registry::make(&env_id), &devvfs_nets::Checkpoint::load(&dir)?)?;
-        h.set_total_steps(run.total_timesteps);
+        h.run.total_timesteps = run.total_timesteps;
         let dropped = devvfs_learner::trim_progress(&progress_path, h.updates())?;
         eprintln!("devvfs-train-hiro: resumed from {} at step {} (update {}; {dropped} later progress lines dropped)", dir.display(), h.steps(), h.updates());
         h

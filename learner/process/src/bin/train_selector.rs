@@ -191,7 +191,7 @@ fn run(a: Args, argv: &[String]) -> anyhow::Result<()> {
         let mut sel = match newest {
             Some((ck, dir)) => {
                 let mut sel = PpoSelector::resume(make, &ck)?;
-                sel.set_total_steps(run.total_timesteps);
+                sel.run.total_timesteps = run.total_timesteps;
                 let dropped = devvfs_learner::trim_progress(&progress_path, sel.ppo.state().updates)?;
                 println!("resumed from {} at decision {} (update {}; {dropped} later progress lines dropped)", dir.display(), sel.collector.steps(), sel.ppo.state().updates);
                 sel
